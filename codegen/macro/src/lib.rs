@@ -1,0 +1,1 @@
+//! The thin proc-macro that runs codegen at build time. Not built yet (issue 4).

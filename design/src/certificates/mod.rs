@@ -1,0 +1,76 @@
+//! Lyapunov certificates from LMIs, each re-verified without the solver.
+//!
+//! A certificate is a result, never a crash: infeasible LMIs, solver failures and failed
+//! re-checks all come back as a [`Certificate`] with `holds = false` and the reason.
+//!
+//! Re-verification is independent of clarabel and of the LMI layer's own check: the
+//! matrices that make the claim (P and the Lyapunov differences) are rebuilt from the
+//! solution and the plant, and their eigenvalues computed with nalgebra. A certificate holds
+//! only when every such eigenvalue clears its margin.
+//!
+//! - [`decay`]: P ≻ 0 and AᵀPA ⪯ ρ²P with the best ρ, for one loop or a set of loops
+//!   (robust stability over the parameter box uses the same code with one A per vertex).
+//! - [`saturation`]: the largest ellipsoid certified invariant and attractive under the
+//!   torque limit, as the largest initial pitch angle it contains.
+//! - [`robust`]: the vertices of the parameter box.
+//! - [`quantized`]: the decay certificate re-checked with fixed-point gains.
+
+pub mod decay;
+pub mod quantized;
+pub mod robust;
+pub mod saturation;
+
+use nalgebra::{DMatrix, SymmetricEigen};
+use serde::Serialize;
+
+/// One certificate's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct Certificate {
+    /// What is certified, e.g. `pole_placement.decay`.
+    pub name: String,
+    /// True when the certificate was found and survived re-verification.
+    pub holds: bool,
+    /// The smallest re-verified eigenvalue margin, relative to the size of P (> 0 when it
+    /// holds; the worst violation when it does not).
+    pub margin: f64,
+    /// What was certified, or why not, in words.
+    pub detail: String,
+    /// The figure of merit: the decay rate ρ, the certified pitch angle in degrees, ...
+    pub value: Option<f64>,
+    /// The solver's last status.
+    pub solver_status: String,
+}
+
+impl Certificate {
+    /// A certificate that could not even be set up.
+    pub fn failed(name: impl Into<String>, detail: impl Into<String>) -> Certificate {
+        Certificate {
+            name: name.into(),
+            holds: false,
+            margin: f64::NEG_INFINITY,
+            detail: detail.into(),
+            value: None,
+            solver_status: "not run".into(),
+        }
+    }
+}
+
+/// The smallest eigenvalue of the symmetric part of `m`.
+pub(crate) fn min_eigenvalue(m: &DMatrix<f64>) -> f64 {
+    let symmetric = (m + m.transpose()) * 0.5;
+    SymmetricEigen::new(symmetric)
+        .eigenvalues
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The largest eigenvalue of the symmetric part of `m`.
+pub(crate) fn max_eigenvalue(m: &DMatrix<f64>) -> f64 {
+    let symmetric = (m + m.transpose()) * 0.5;
+    SymmetricEigen::new(symmetric)
+        .eigenvalues
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max)
+}

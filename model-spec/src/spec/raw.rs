@@ -1,0 +1,246 @@
+//! The spec as serde reads it: every field as written, with its byte span.
+//!
+//! Nothing here is validated beyond TOML types and known keys; [`super::validate`] turns
+//! these into the checked [`super::Spec`]. Each top-level section and each entry of a map
+//! section is decoded on its own, so that one bad entry does not hide the others.
+
+use indexmap::IndexMap;
+use serde::Deserialize;
+use toml::Spanned;
+
+/// `[robot]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRobot {
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub doc: Option<Spanned<String>>,
+}
+
+/// One entry of `[parameters]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawParameter {
+    pub value: Spanned<f64>,
+    pub unit: Spanned<String>,
+    pub doc: Spanned<String>,
+    #[serde(default)]
+    pub uncertainty: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub uncertainty_pct: Option<Spanned<f64>>,
+}
+
+/// One entry of `[states]` or `[inputs]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSignal {
+    pub unit: Spanned<String>,
+    pub range: Spanned<[f64; 2]>,
+    pub doc: Spanned<String>,
+}
+
+/// `[sensors.gyro]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawGyro {
+    pub measures: Spanned<String>,
+    pub full_scale: Spanned<f64>,
+    pub adc_bits: Spanned<i64>,
+    pub noise_std: Spanned<f64>,
+    pub bias: Spanned<f64>,
+}
+
+/// `[sensors.accelerometer]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawAccelerometer {
+    pub full_scale: Spanned<f64>,
+    pub adc_bits: Spanned<i64>,
+    pub noise_std: Spanned<f64>,
+    pub bias: Spanned<f64>,
+}
+
+/// `[sensors.encoders]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEncoders {
+    pub counts_per_rev: Spanned<i64>,
+    pub counter_bits: Spanned<i64>,
+}
+
+/// `[sensors]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSensors {
+    pub gyro: Spanned<RawGyro>,
+    pub accelerometer: Spanned<RawAccelerometer>,
+    pub encoders: Spanned<RawEncoders>,
+}
+
+/// `[actuators.wheel]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawWheel {
+    pub torque_limit: Spanned<f64>,
+    pub rated_torque: Spanned<f64>,
+}
+
+/// `[actuators]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawActuators {
+    pub wheel: Spanned<RawWheel>,
+}
+
+/// `[controllers.pole_placement]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPolePlacement {
+    pub states: Spanned<Vec<Spanned<String>>>,
+    pub input: Spanned<String>,
+    pub poles: Spanned<Vec<Spanned<[f64; 2]>>>,
+    #[serde(default)]
+    pub published_gain: Option<Spanned<Vec<f64>>>,
+}
+
+/// `[controllers.lqr]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawLqr {
+    pub states: Spanned<Vec<Spanned<String>>>,
+    pub input: Spanned<String>,
+    pub q: Spanned<Vec<Spanned<f64>>>,
+    pub r: Spanned<f64>,
+}
+
+/// `[controllers.pid]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPid {
+    pub kp: Spanned<f64>,
+    pub ki: Spanned<f64>,
+    pub kd: Spanned<f64>,
+}
+
+/// `[controllers.backstepping]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawBackstepping {
+    pub k1: Spanned<f64>,
+    pub k2: Spanned<f64>,
+    pub c1: Spanned<f64>,
+}
+
+/// `[controllers.sliding_mode]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSlidingMode {
+    pub tau: Spanned<f64>,
+    pub k: Spanned<f64>,
+    pub sat_limit: Spanned<f64>,
+}
+
+/// `[controllers.position]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPosition {
+    pub kp: Spanned<f64>,
+    pub kd: Spanned<f64>,
+    pub clamp_pct: Spanned<f64>,
+    pub combine: Spanned<String>,
+}
+
+/// `[controllers.yaw]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawYaw {
+    pub kp: Spanned<f64>,
+    pub kd: Spanned<f64>,
+}
+
+/// `[estimator]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEstimator {
+    pub q_angle: Spanned<f64>,
+    pub q_bias: Spanned<f64>,
+    pub r_angle: Spanned<f64>,
+}
+
+/// `[target]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTarget {
+    pub mcu: Spanned<String>,
+    pub word_bits: Spanned<i64>,
+    pub bus_clock_hz: Spanned<f64>,
+    pub sample_time: Spanned<f64>,
+}
+
+/// A number, or an expression string over the constants `pi` and `deg`.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub(crate) enum RawQuantity {
+    Number(f64),
+    Expression(String),
+}
+
+/// One entry of a scenario's `commands`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCommand {
+    pub at: Spanned<f64>,
+    pub op: Spanned<String>,
+    #[serde(default)]
+    pub x: Option<Spanned<RawQuantity>>,
+    #[serde(default)]
+    pub theta: Option<Spanned<RawQuantity>>,
+    #[serde(default)]
+    pub yaw_rate: Option<Spanned<RawQuantity>>,
+}
+
+/// One entry of a scenario's `disturbances`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDisturbance {
+    pub at: Spanned<f64>,
+    #[serde(default)]
+    pub duration: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub kick: Option<Spanned<IndexMap<Spanned<String>, Spanned<RawQuantity>>>>,
+    #[serde(default)]
+    pub input: Option<Spanned<IndexMap<Spanned<String>, Spanned<RawQuantity>>>>,
+}
+
+/// A scenario's `pass` criteria.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPass {
+    #[serde(default)]
+    pub settle_time: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub settle_band: Option<Spanned<RawQuantity>>,
+    #[serde(default)]
+    pub max_theta: Option<Spanned<RawQuantity>>,
+    #[serde(default)]
+    pub final_position_error: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub max_theta_deviation: Option<Spanned<RawQuantity>>,
+}
+
+/// One `[[scenarios]]` entry.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawScenario {
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub doc: Option<Spanned<String>>,
+    pub duration: Spanned<f64>,
+    #[serde(default)]
+    pub initial: Option<Spanned<IndexMap<Spanned<String>, Spanned<RawQuantity>>>>,
+    pub commands: Spanned<Vec<Spanned<RawCommand>>>,
+    #[serde(default)]
+    pub disturbances: Option<Spanned<Vec<Spanned<RawDisturbance>>>>,
+    #[serde(default)]
+    pub pass: Option<Spanned<RawPass>>,
+}

@@ -1,0 +1,1910 @@
+//! Raw spec to checked [`Spec`]: names, values, expressions, units, dynamics, controllers.
+//!
+//! Every check runs on whatever decoded, and every failure is recorded, so one pass over
+//! a spec reports all of its problems. A check that depends on an earlier one being clean
+//! (the linearization needs resolved, acyclic, differentiable dynamics) runs only when
+//! that earlier part produced no error, so one mistake is not reported three times.
+
+use std::collections::{BTreeSet, HashMap};
+use std::ops::Range;
+
+use indexmap::IndexMap;
+use toml::Spanned;
+
+use super::decode::{RawSpec, decode};
+use super::raw::*;
+use super::*;
+use crate::diagnostic::{Collector, Diagnostics, SourceFile};
+use crate::expr::{self, Expr, Func};
+use crate::units::{self, Dimension};
+
+/// The names a two-wheeled robot's controllers rely on; see README "Required names".
+const BALANCE_STATES: [&str; 4] = ["theta", "theta_dot", "x", "x_dot"];
+const YAW_STATES: [&str; 2] = ["delta", "delta_dot"];
+const TORQUE_SUM_INPUT: &str = "C";
+const TORQUE_DIFFERENCE_INPUT: &str = "Cd";
+
+/// Names that scenario quantities may use.
+const SCENARIO_CONSTANTS: [(&str, f64); 2] = [
+    ("pi", std::f64::consts::PI),
+    ("deg", std::f64::consts::PI / 180.0),
+];
+
+/// How far from zero the dynamics may be at the upright point and still count as an
+/// equilibrium (absolute, in the state derivative's unit).
+const EQUILIBRIUM_TOLERANCE: f64 = 1e-9;
+
+pub(super) fn validate(source: SourceFile) -> Result<Spec, Diagnostics> {
+    let mut collector = Collector::new(&source);
+    let raw = decode(&source.text, &mut collector);
+    let spec = Checker {
+        c: &mut collector,
+        raw: &raw,
+    }
+    .check();
+    if spec.is_none() && collector.count() == 0 {
+        // Every path that gives up records why; this guards that promise.
+        collector.error(
+            0..0,
+            "(spec)",
+            "internal error: validation failed without a diagnostic; please report this spec",
+        );
+    }
+    let diagnostics = collector.finish();
+    match spec {
+        Some(fields) if diagnostics.is_empty() => Ok(fields.into_spec(source)),
+        _ => Err(diagnostics),
+    }
+}
+
+/// Everything a [`Spec`] holds but its source.
+struct Checked {
+    robot: Robot,
+    parameters: IndexMap<String, Parameter>,
+    definitions: IndexMap<String, Definition>,
+    states: Vec<State>,
+    inputs: Vec<Input>,
+    sensors: Sensors,
+    actuators: Actuators,
+    controllers: Controllers,
+    estimator: Estimator,
+    target: Target,
+    scenarios: Vec<Scenario>,
+}
+
+impl Checked {
+    fn into_spec(self, source: SourceFile) -> Spec {
+        Spec {
+            source,
+            robot: self.robot,
+            parameters: self.parameters,
+            definitions: self.definitions,
+            states: self.states,
+            inputs: self.inputs,
+            sensors: self.sensors,
+            actuators: self.actuators,
+            controllers: self.controllers,
+            estimator: self.estimator,
+            target: self.target,
+            scenarios: self.scenarios,
+        }
+    }
+}
+
+/// What a name in an expression refers to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum SymbolKind {
+    Parameter,
+    Definition,
+    State,
+    Input,
+}
+
+impl SymbolKind {
+    fn section(self) -> &'static str {
+        match self {
+            SymbolKind::Parameter => "parameters",
+            SymbolKind::Definition => "definitions",
+            SymbolKind::State => "states",
+            SymbolKind::Input => "inputs",
+        }
+    }
+}
+
+struct Checker<'c, 's, 'r> {
+    c: &'c mut Collector<'s>,
+    raw: &'r RawSpec,
+}
+
+/// A parsed expression and where it was written.
+struct SourcedExpr {
+    expr: Expr,
+    text: String,
+    identifiers: Vec<(String, Range<usize>)>,
+}
+
+impl Checker<'_, '_, '_> {
+    fn check(&mut self) -> Option<Checked> {
+        let symbols = self.check_names();
+        let robot = self.check_robot();
+        let parameters = self.check_parameters();
+        let states = self.check_signals(&self.raw.states, "states");
+        let inputs = self.check_signals(&self.raw.inputs, "inputs");
+        let definitions = self.check_definitions(&symbols, &states, &inputs);
+        let dynamics = self.check_dynamics(&symbols, &definitions, &states, &inputs);
+        self.check_required_names(&states, &inputs);
+        let sensors = self.check_sensors(&states);
+        let actuators = self.check_actuators();
+        let controllers = self.check_controllers(&states, &inputs);
+        let estimator = self.check_estimator();
+        let target = self.check_target();
+        let scenarios = self.check_scenarios(&states, &inputs, controllers.as_ref());
+
+        let dynamics = dynamics?;
+        let states = states
+            .into_iter()
+            .zip(dynamics)
+            .map(|(signal, (derivative_text, derivative))| State {
+                name: signal.name,
+                unit: signal.unit,
+                dimension: signal.dimension,
+                range: signal.range,
+                doc: signal.doc,
+                derivative_text,
+                derivative,
+            })
+            .collect::<Vec<_>>();
+        let inputs = inputs
+            .into_iter()
+            .map(|signal| Input {
+                name: signal.name,
+                unit: signal.unit,
+                dimension: signal.dimension,
+                range: signal.range,
+                doc: signal.doc,
+            })
+            .collect::<Vec<_>>();
+        let checked = Checked {
+            robot: robot?,
+            parameters,
+            definitions: definitions.unwrap_or_default(),
+            states,
+            inputs,
+            sensors: sensors?,
+            actuators: actuators?,
+            controllers: controllers?,
+            estimator: estimator?,
+            target: target?,
+            scenarios,
+        };
+        if self.c.count() == 0 {
+            self.check_linearization(&checked);
+        }
+        Some(checked)
+    }
+
+    // ---- names ------------------------------------------------------------------------
+
+    /// Every name across parameters, definitions, states and inputs: valid, and unique.
+    fn check_names(&mut self) -> HashMap<String, SymbolKind> {
+        let mut symbols: HashMap<String, SymbolKind> = HashMap::new();
+        let sections: [(SymbolKind, Vec<&Spanned<String>>); 4] = [
+            (
+                SymbolKind::Parameter,
+                self.raw.parameters.iter().map(|(k, _)| k).collect(),
+            ),
+            (
+                SymbolKind::Definition,
+                self.raw.definitions.iter().map(|(k, _)| k).collect(),
+            ),
+            (
+                SymbolKind::State,
+                self.raw.states.iter().map(|(k, _)| k).collect(),
+            ),
+            (
+                SymbolKind::Input,
+                self.raw.inputs.iter().map(|(k, _)| k).collect(),
+            ),
+        ];
+        for (kind, keys) in sections {
+            for key in keys {
+                let name = key.get_ref();
+                let field = format!("{}.{name}", kind.section());
+                if let Some(problem) = identifier_problem(name) {
+                    self.c.error(key.span(), &field, problem);
+                    continue;
+                }
+                if let Some(previous) = symbols.get(name) {
+                    self.c.error(
+                        key.span(),
+                        &field,
+                        format!("`{name}` is already declared in [{}]", previous.section()),
+                    );
+                    continue;
+                }
+                symbols.insert(name.clone(), kind);
+            }
+        }
+        symbols
+    }
+
+    fn check_robot(&mut self) -> Option<Robot> {
+        let robot = self.raw.robot.as_ref()?.get_ref();
+        self.require_text(&robot.name, "robot.name");
+        Some(Robot {
+            name: robot.name.get_ref().clone(),
+            doc: robot
+                .doc
+                .as_ref()
+                .map(|doc| doc.get_ref().clone())
+                .unwrap_or_default(),
+        })
+    }
+
+    // ---- parameters, states, inputs ---------------------------------------------------
+
+    fn check_parameters(&mut self) -> IndexMap<String, Parameter> {
+        let mut parameters = IndexMap::new();
+        for (key, entry) in &self.raw.parameters {
+            let name = key.get_ref();
+            let path = format!("parameters.{name}");
+            let raw = entry.get_ref();
+            let dimension = self.check_unit(&raw.unit, &format!("{path}.unit"));
+            self.require_text(&raw.doc, &format!("{path}.doc"));
+            let value = *raw.value.get_ref();
+            let mut ok = self.require_finite(&raw.value, &format!("{path}.value"));
+            if ok {
+                if let Some(dimension) = dimension {
+                    if let Some(quantity) = positive_quantity(dimension) {
+                        if value <= 0.0 {
+                            self.c.error(
+                                raw.value.span(),
+                                format!("{path}.value"),
+                                format!("a {quantity} must be > 0, got {value}"),
+                            );
+                            ok = false;
+                        }
+                    }
+                }
+            }
+            let uncertainty = match (&raw.uncertainty, &raw.uncertainty_pct) {
+                (Some(_), Some(pct)) => {
+                    self.c.error(
+                        pct.span(),
+                        format!("{path}.uncertainty_pct"),
+                        "give either `uncertainty` (absolute) or `uncertainty_pct`, not both",
+                    );
+                    None
+                }
+                (Some(absolute), None) => {
+                    self.check_uncertainty(absolute, 1.0, value, &format!("{path}.uncertainty"))
+                }
+                (None, Some(pct)) => {
+                    if *pct.get_ref() > 100.0 {
+                        self.c.error(
+                            pct.span(),
+                            format!("{path}.uncertainty_pct"),
+                            format!("must be at most 100 %, got {}", pct.get_ref()),
+                        );
+                        None
+                    } else {
+                        self.check_uncertainty(
+                            pct,
+                            value.abs() / 100.0,
+                            value,
+                            &format!("{path}.uncertainty_pct"),
+                        )
+                    }
+                }
+                (None, None) => None,
+            };
+            if let (true, Some(dimension)) = (ok, dimension) {
+                parameters.insert(
+                    name.clone(),
+                    Parameter {
+                        value,
+                        unit: raw.unit.get_ref().clone(),
+                        dimension,
+                        doc: raw.doc.get_ref().clone(),
+                        uncertainty,
+                    },
+                );
+            }
+        }
+        parameters
+    }
+
+    /// An uncertainty as an absolute spread, which must keep a positive quantity positive.
+    fn check_uncertainty(
+        &mut self,
+        raw: &Spanned<f64>,
+        scale: f64,
+        value: f64,
+        path: &str,
+    ) -> Option<f64> {
+        if !self.require_finite(raw, path) {
+            return None;
+        }
+        let spread = raw.get_ref() * scale;
+        if *raw.get_ref() < 0.0 {
+            self.c.error(
+                raw.span(),
+                path,
+                format!("must be >= 0, got {}", raw.get_ref()),
+            );
+            return None;
+        }
+        if value > 0.0 && spread >= value {
+            self.c.error(
+                raw.span(),
+                path,
+                format!("a spread of +-{spread} would let the value {value} reach zero or below"),
+            );
+            return None;
+        }
+        Some(spread)
+    }
+
+    fn check_signals(
+        &mut self,
+        entries: &[(Spanned<String>, Spanned<RawSignal>)],
+        section: &str,
+    ) -> Vec<Signal> {
+        let mut signals = Vec::new();
+        for (key, entry) in entries {
+            let name = key.get_ref();
+            let path = format!("{section}.{name}");
+            let raw = entry.get_ref();
+            let dimension = self.check_unit(&raw.unit, &format!("{path}.unit"));
+            self.require_text(&raw.doc, &format!("{path}.doc"));
+            let range = self.check_range(&raw.range, &format!("{path}.range"));
+            signals.push(Signal {
+                name: name.clone(),
+                unit: raw.unit.get_ref().clone(),
+                dimension: dimension.unwrap_or(Dimension::DIMENSIONLESS),
+                unit_ok: dimension.is_some(),
+                // An invalid range (reported) constrains nothing, so that scenario values
+                // are not also reported as outside it.
+                range: range.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]),
+                doc: raw.doc.get_ref().clone(),
+            });
+        }
+        signals
+    }
+
+    fn check_range(&mut self, range: &Spanned<[f64; 2]>, path: &str) -> Option<[f64; 2]> {
+        let [min, max] = *range.get_ref();
+        if !min.is_finite() || !max.is_finite() {
+            self.c.error(
+                range.span(),
+                path,
+                format!("must be finite, got [{min}, {max}]"),
+            );
+            return None;
+        }
+        if min >= max {
+            self.c.error(
+                range.span(),
+                path,
+                format!("min must be < max, got [{min}, {max}]"),
+            );
+            return None;
+        }
+        Some([min, max])
+    }
+
+    fn check_required_names(&mut self, states: &[Signal], inputs: &[Signal]) {
+        if self.raw.damaged.contains(&"states") || self.raw.damaged.contains(&"inputs") {
+            return;
+        }
+        let states_span = self.raw.states.first().map_or(0..0, |(k, _)| k.span());
+        let inputs_span = self.raw.inputs.first().map_or(0..0, |(k, _)| k.span());
+        for name in BALANCE_STATES {
+            if !states.iter().any(|s| s.name == name) {
+                self.c.error(
+                    states_span.clone(),
+                    "states",
+                    format!(
+                        "a two-wheeled robot needs the state `{name}` (see README, required names)"
+                    ),
+                );
+            }
+        }
+        if !inputs.iter().any(|s| s.name == TORQUE_SUM_INPUT) {
+            self.c.error(
+                inputs_span,
+                "inputs",
+                format!("a two-wheeled robot needs the input `{TORQUE_SUM_INPUT}` (sum of the wheel torques)"),
+            );
+        }
+    }
+
+    // ---- expressions ------------------------------------------------------------------
+
+    /// Parses an expression field, reporting parse errors and unknown names at their column.
+    fn parse_expression(
+        &mut self,
+        field: &Spanned<String>,
+        path: &str,
+        known: &dyn Fn(&str) -> bool,
+    ) -> Option<SourcedExpr> {
+        let text = field.get_ref();
+        let base =
+            field.span().start + string_content_offset(&self.c.source.text, field.span().start);
+        match expr::parse(text) {
+            Err(error) => {
+                self.c.error(
+                    base + error.span.start..base + error.span.end,
+                    path,
+                    error.message.clone(),
+                );
+                None
+            }
+            Ok(parsed) => {
+                let mut ok = true;
+                let identifiers = parsed
+                    .identifiers
+                    .iter()
+                    .map(|(name, span)| (name.clone(), base + span.start..base + span.end))
+                    .collect::<Vec<_>>();
+                for (name, span) in &identifiers {
+                    if !known(name) {
+                        self.c
+                            .error(span.clone(), path, format!("unknown name `{name}`"));
+                        ok = false;
+                    }
+                }
+                ok.then(|| SourcedExpr {
+                    expr: parsed.expr,
+                    text: text.clone(),
+                    identifiers,
+                })
+            }
+        }
+    }
+
+    fn check_definitions(
+        &mut self,
+        symbols: &HashMap<String, SymbolKind>,
+        states: &[Signal],
+        inputs: &[Signal],
+    ) -> Option<IndexMap<String, Definition>> {
+        let undecoded = &self.raw.undecoded_names;
+        let known = |name: &str| symbols.contains_key(name) || undecoded.iter().any(|n| n == name);
+        let mut parsed: IndexMap<String, (Spanned<String>, SourcedExpr)> = IndexMap::new();
+        let mut failed = false;
+        for (key, text) in &self.raw.definitions {
+            let path = format!("definitions.{}", key.get_ref());
+            match self.parse_expression(text, &path, &known) {
+                Some(sourced) => {
+                    parsed.insert(key.get_ref().clone(), (key.clone(), sourced));
+                }
+                None => failed = true,
+            }
+        }
+        let order = self.definition_order(&parsed)?;
+        let damaged = ["parameters", "states", "inputs", "definitions"]
+            .iter()
+            .any(|s| self.raw.damaged.contains(s));
+        if failed || damaged {
+            return None;
+        }
+        // Infer each definition's dimension in dependency order.
+        let mut dimensions = self.declared_dimensions(states, inputs);
+        let mut definitions = IndexMap::new();
+        let mut dimension_failed = false;
+        for name in order {
+            let Some((key, sourced)) = parsed.get(&name) else {
+                continue;
+            };
+            if !all_have_dimensions(sourced, &dimensions) {
+                dimension_failed = true;
+                continue;
+            }
+            let path = format!("definitions.{name}");
+            match sourced
+                .expr
+                .dimension(&|variable: &str| dimensions.get(variable).copied())
+            {
+                Ok(dimension) => {
+                    dimensions.insert(name.clone(), dimension);
+                    definitions.insert(
+                        name.clone(),
+                        Definition {
+                            text: sourced.text.clone(),
+                            expr: sourced.expr.clone(),
+                            dimension,
+                        },
+                    );
+                }
+                Err(error) => {
+                    let span = self
+                        .raw
+                        .definitions
+                        .iter()
+                        .find(|(k, _)| k == key)
+                        .map_or(key.span(), |(_, v)| v.span());
+                    self.c
+                        .error(span, &path, format!("inconsistent units: {error}"));
+                    dimension_failed = true;
+                }
+            }
+        }
+        (!dimension_failed).then_some(definitions)
+    }
+
+    /// The dimension of every parameter, state and input whose unit is valid, whether or
+    /// not its value was accepted. A declared name missing here has had its problem
+    /// reported (a bad unit, an entry that did not decode).
+    fn declared_dimensions(
+        &self,
+        states: &[Signal],
+        inputs: &[Signal],
+    ) -> HashMap<String, Dimension> {
+        let parameters = self.raw.parameters.iter().filter_map(|(key, entry)| {
+            let dimension = units::parse_unit(entry.get_ref().unit.get_ref()).ok()?;
+            Some((key.get_ref().clone(), dimension))
+        });
+        let signals = states
+            .iter()
+            .chain(inputs)
+            .filter(|signal| signal.unit_ok)
+            .map(|signal| (signal.name.clone(), signal.dimension));
+        parameters.chain(signals).collect()
+    }
+
+    /// A dependency order of the definitions, or a reported cycle.
+    fn definition_order(
+        &mut self,
+        parsed: &IndexMap<String, (Spanned<String>, SourcedExpr)>,
+    ) -> Option<Vec<String>> {
+        #[derive(Clone, Copy, PartialEq)]
+        enum Mark {
+            Unvisited,
+            InProgress,
+            Done,
+        }
+        let mut marks: HashMap<&str, Mark> = parsed
+            .keys()
+            .map(|k| (k.as_str(), Mark::Unvisited))
+            .collect();
+        let mut order = Vec::new();
+        let mut reported: BTreeSet<String> = BTreeSet::new();
+        // Iterative depth-first search, so a long chain of definitions cannot overflow the stack.
+        for root in parsed.keys() {
+            if marks.get(root.as_str()) != Some(&Mark::Unvisited) {
+                continue;
+            }
+            let mut stack: Vec<(&str, usize)> = vec![(root.as_str(), 0)];
+            marks.insert(root.as_str(), Mark::InProgress);
+            while let Some((name, next_child)) = stack.last().copied() {
+                let dependencies: Vec<&str> = parsed
+                    .get(name)
+                    .map(|(_, sourced)| {
+                        sourced
+                            .identifiers
+                            .iter()
+                            .map(|(n, _)| n.as_str())
+                            .filter(|n| parsed.contains_key(*n))
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                if let Some(child) = dependencies.get(next_child).copied() {
+                    if let Some(top) = stack.last_mut() {
+                        top.1 += 1;
+                    }
+                    match marks.get(child).copied() {
+                        Some(Mark::Unvisited) => {
+                            marks.insert(child, Mark::InProgress);
+                            stack.push((child, 0));
+                        }
+                        Some(Mark::InProgress) => {
+                            let start = stack.iter().position(|(n, _)| *n == child).unwrap_or(0);
+                            let mut cycle: Vec<&str> =
+                                stack[start..].iter().map(|(n, _)| *n).collect();
+                            cycle.push(child);
+                            let key = {
+                                let mut members: Vec<&str> = cycle.clone();
+                                members.sort_unstable();
+                                members.join(",")
+                            };
+                            if reported.insert(key) {
+                                if let Some((key, _)) = parsed.get(child) {
+                                    self.c.error(
+                                        key.span(),
+                                        format!("definitions.{child}"),
+                                        format!("circular definition: {}", cycle.join(" -> ")),
+                                    );
+                                }
+                            }
+                        }
+                        _ => {}
+                    }
+                } else {
+                    marks.insert(name, Mark::Done);
+                    order.push(name.to_string());
+                    stack.pop();
+                }
+            }
+        }
+        reported.is_empty().then_some(order)
+    }
+
+    /// Each state's derivative from `[dynamics]`, in state order.
+    fn check_dynamics(
+        &mut self,
+        symbols: &HashMap<String, SymbolKind>,
+        definitions: &Option<IndexMap<String, Definition>>,
+        states: &[Signal],
+        inputs: &[Signal],
+    ) -> Option<Vec<(String, Expr)>> {
+        let undecoded = &self.raw.undecoded_names;
+        let known = |name: &str| symbols.contains_key(name) || undecoded.iter().any(|n| n == name);
+        // Units are checked only once the definitions' dimensions are known.
+        let dimensions = definitions.as_ref().map(|definitions| {
+            let mut dimensions = self.declared_dimensions(states, inputs);
+            dimensions.extend(
+                definitions
+                    .iter()
+                    .map(|(name, d)| (name.clone(), d.dimension)),
+            );
+            dimensions
+        });
+        let mut by_state: HashMap<String, (String, Expr)> = HashMap::new();
+        let mut failed = false;
+        for (key, text) in &self.raw.dynamics {
+            let name = key.get_ref();
+            let path = format!("dynamics.{name}");
+            let Some(state) = states.iter().find(|s| &s.name == name) else {
+                if !self.raw.damaged.contains(&"states") {
+                    self.c.error(
+                        key.span(),
+                        &path,
+                        format!("no state named `{name}` in [states]"),
+                    );
+                }
+                failed = true;
+                continue;
+            };
+            let Some(sourced) = self.parse_expression(text, &path, &known) else {
+                failed = true;
+                continue;
+            };
+            if let Some(dimensions) = &dimensions {
+                if !state.unit_ok || !all_have_dimensions(&sourced, dimensions) {
+                    failed = true;
+                    continue;
+                }
+                match sourced
+                    .expr
+                    .dimension(&|variable: &str| dimensions.get(variable).copied())
+                {
+                    Ok(dimension) => {
+                        let expected = state.dimension.div(SECOND);
+                        if dimension != expected {
+                            self.c.error(
+                                text.span(),
+                                &path,
+                                format!(
+                                    "d({name})/dt must be in {expected} ({} per second), but the expression is in {dimension}",
+                                    state.unit
+                                ),
+                            );
+                            failed = true;
+                        }
+                    }
+                    Err(error) => {
+                        self.c
+                            .error(text.span(), &path, format!("inconsistent units: {error}"));
+                        failed = true;
+                    }
+                }
+            }
+            by_state.insert(name.clone(), (sourced.text, sourced.expr));
+        }
+        if !self.raw.damaged.contains(&"dynamics") {
+            for (key, _) in &self.raw.states {
+                if !self
+                    .raw
+                    .dynamics
+                    .iter()
+                    .any(|(k, _)| k.get_ref() == key.get_ref())
+                {
+                    self.c.error(
+                        key.span(),
+                        format!("states.{}", key.get_ref()),
+                        format!("state `{}` has no entry in [dynamics]", key.get_ref()),
+                    );
+                }
+            }
+        }
+        let dynamics: Option<Vec<(String, Expr)>> =
+            states.iter().map(|s| by_state.remove(&s.name)).collect();
+        if failed || self.raw.damaged.contains(&"dynamics") {
+            None
+        } else {
+            dynamics
+        }
+    }
+
+    /// Differentiability and equilibrium at the upright point; runs only on a clean spec.
+    fn check_linearization(&mut self, checked: &Checked) {
+        let spec_like = Spec {
+            source: self.c.source.clone(),
+            robot: checked.robot.clone(),
+            parameters: checked.parameters.clone(),
+            definitions: checked.definitions.clone(),
+            states: checked.states.clone(),
+            inputs: checked.inputs.clone(),
+            sensors: checked.sensors.clone(),
+            actuators: checked.actuators.clone(),
+            controllers: checked.controllers.clone(),
+            estimator: checked.estimator.clone(),
+            target: checked.target.clone(),
+            scenarios: checked.scenarios.clone(),
+        };
+        let dynamics_span = |name: &str| {
+            self.raw
+                .dynamics
+                .iter()
+                .find(|(k, _)| k.get_ref() == name)
+                .map_or(0..0, |(_, v)| v.span())
+        };
+        let env = |name: &str| -> Option<f64> {
+            if spec_like.state_index(name).is_some() || spec_like.input_index(name).is_some() {
+                return Some(0.0);
+            }
+            spec_like.parameter(name)
+        };
+        for (state, expanded) in spec_like.states.iter().zip(spec_like.expanded_dynamics()) {
+            let span = dynamics_span(&state.name);
+            let path = format!("dynamics.{}", state.name);
+            match expanded.eval(&env) {
+                Ok(value) if value.abs() > EQUILIBRIUM_TOLERANCE => self.c.error(
+                    span.clone(),
+                    &path,
+                    format!(
+                        "the upright point (all states and inputs 0) is not an equilibrium: d({})/dt = {value:e} there",
+                        state.name
+                    ),
+                ),
+                Ok(_) => {}
+                Err(error) => self.c.error(
+                    span.clone(),
+                    &path,
+                    format!("cannot be evaluated at the upright point: {error}"),
+                ),
+            }
+            let names = spec_like
+                .states
+                .iter()
+                .map(|s| &s.name)
+                .chain(spec_like.inputs.iter().map(|u| &u.name));
+            for variable in names {
+                match expanded.derivative(variable) {
+                    Ok(partial) => {
+                        if let Err(error) = partial.eval(&env) {
+                            self.c.error(
+                                span.clone(),
+                                &path,
+                                format!("d/d{variable} cannot be evaluated at the upright point: {error}"),
+                            );
+                        }
+                    }
+                    Err(error) => self.c.error(
+                        span.clone(),
+                        &path,
+                        format!("cannot be linearized in `{variable}`: {error}"),
+                    ),
+                }
+            }
+        }
+    }
+
+    // ---- hardware ---------------------------------------------------------------------
+
+    fn check_sensors(&mut self, states: &[Signal]) -> Option<Sensors> {
+        let sensors = self.raw.sensors.as_ref()?.get_ref();
+        let gyro = sensors.gyro.get_ref();
+        if !self.raw.damaged.contains(&"states")
+            && !states.iter().any(|s| &s.name == gyro.measures.get_ref())
+        {
+            self.c.error(
+                gyro.measures.span(),
+                "sensors.gyro.measures",
+                format!("no state named `{}` in [states]", gyro.measures.get_ref()),
+            );
+        }
+        let gyro_ok = [
+            self.require_positive(&gyro.full_scale, "sensors.gyro.full_scale"),
+            self.require_non_negative(&gyro.noise_std, "sensors.gyro.noise_std"),
+            self.require_non_negative(&gyro.bias, "sensors.gyro.bias"),
+        ];
+        let gyro_bits = self.require_integer_in(&gyro.adc_bits, 1, 16, "sensors.gyro.adc_bits");
+        let accelerometer = sensors.accelerometer.get_ref();
+        let accelerometer_ok = [
+            self.require_positive(
+                &accelerometer.full_scale,
+                "sensors.accelerometer.full_scale",
+            ),
+            self.require_non_negative(&accelerometer.noise_std, "sensors.accelerometer.noise_std"),
+            self.require_non_negative(&accelerometer.bias, "sensors.accelerometer.bias"),
+        ];
+        let accelerometer_bits = self.require_integer_in(
+            &accelerometer.adc_bits,
+            1,
+            16,
+            "sensors.accelerometer.adc_bits",
+        );
+        let encoders = sensors.encoders.get_ref();
+        let counts = self.require_integer_in(
+            &encoders.counts_per_rev,
+            1,
+            1 << 20,
+            "sensors.encoders.counts_per_rev",
+        );
+        let counter_bits = self.require_integer_in(
+            &encoders.counter_bits,
+            8,
+            32,
+            "sensors.encoders.counter_bits",
+        );
+        if gyro_ok.contains(&false) || accelerometer_ok.contains(&false) {
+            return None;
+        }
+        Some(Sensors {
+            gyro: Gyro {
+                measures: gyro.measures.get_ref().clone(),
+                full_scale: *gyro.full_scale.get_ref(),
+                adc_bits: gyro_bits?,
+                noise_std: *gyro.noise_std.get_ref(),
+                bias: *gyro.bias.get_ref(),
+            },
+            accelerometer: Accelerometer {
+                full_scale: *accelerometer.full_scale.get_ref(),
+                adc_bits: accelerometer_bits?,
+                noise_std: *accelerometer.noise_std.get_ref(),
+                bias: *accelerometer.bias.get_ref(),
+            },
+            encoders: Encoders {
+                counts_per_rev: counts?,
+                counter_bits: counter_bits?,
+            },
+        })
+    }
+
+    fn check_actuators(&mut self) -> Option<Actuators> {
+        let wheel = self.raw.actuators.as_ref()?.get_ref().wheel.get_ref();
+        let limit_ok = self.require_positive(&wheel.torque_limit, "actuators.wheel.torque_limit");
+        let rated_ok = self.require_positive(&wheel.rated_torque, "actuators.wheel.rated_torque");
+        if !(limit_ok && rated_ok) {
+            return None;
+        }
+        if wheel.rated_torque.get_ref() > wheel.torque_limit.get_ref() {
+            self.c.error(
+                wheel.rated_torque.span(),
+                "actuators.wheel.rated_torque",
+                format!(
+                    "the rated torque {} exceeds the torque limit {}",
+                    wheel.rated_torque.get_ref(),
+                    wheel.torque_limit.get_ref()
+                ),
+            );
+            return None;
+        }
+        Some(Actuators {
+            wheel: Wheel {
+                torque_limit: *wheel.torque_limit.get_ref(),
+                rated_torque: *wheel.rated_torque.get_ref(),
+            },
+        })
+    }
+
+    // ---- controllers ------------------------------------------------------------------
+
+    fn check_subsystem(
+        &mut self,
+        states: &Spanned<Vec<Spanned<String>>>,
+        input: &Spanned<String>,
+        path: &str,
+        all_states: &[Signal],
+        all_inputs: &[Signal],
+    ) -> Option<Subsystem> {
+        let mut state_indices = Vec::new();
+        let mut ok = true;
+        let mut seen = BTreeSet::new();
+        if states.get_ref().is_empty() {
+            self.c.error(
+                states.span(),
+                format!("{path}.states"),
+                "must name at least one state",
+            );
+            ok = false;
+        }
+        for (index, name) in states.get_ref().iter().enumerate() {
+            match all_states.iter().position(|s| &s.name == name.get_ref()) {
+                Some(position) if seen.insert(position) => state_indices.push(position),
+                Some(_) => {
+                    self.c.error(
+                        name.span(),
+                        format!("{path}.states[{index}]"),
+                        format!("`{}` is listed twice", name.get_ref()),
+                    );
+                    ok = false;
+                }
+                None => {
+                    self.c.error(
+                        name.span(),
+                        format!("{path}.states[{index}]"),
+                        format!("no state named `{}`", name.get_ref()),
+                    );
+                    ok = false;
+                }
+            }
+        }
+        let input_index = all_inputs.iter().position(|u| &u.name == input.get_ref());
+        if input_index.is_none() {
+            self.c.error(
+                input.span(),
+                format!("{path}.input"),
+                format!("no input named `{}`", input.get_ref()),
+            );
+        }
+        if !ok {
+            return None;
+        }
+        Some(Subsystem {
+            states: states
+                .get_ref()
+                .iter()
+                .map(|s| s.get_ref().clone())
+                .collect(),
+            state_indices,
+            input: input.get_ref().clone(),
+            input_index: input_index?,
+        })
+    }
+
+    fn check_controllers(&mut self, states: &[Signal], inputs: &[Signal]) -> Option<Controllers> {
+        if self.raw.damaged.contains(&"controllers") && self.raw.controllers.span.is_none() {
+            return None;
+        }
+        let raw = &self.raw.controllers;
+        let mut ok = true;
+        let mut controllers = Controllers::default();
+
+        if let Some(entry) = &raw.pole_placement {
+            let pp = entry.get_ref();
+            let path = "controllers.pole_placement";
+            let subsystem = self.check_subsystem(&pp.states, &pp.input, path, states, inputs);
+            let poles = self.check_poles(&pp.poles, &format!("{path}.poles"));
+            if let (Some(subsystem), Some(poles)) = (&subsystem, &poles) {
+                if poles.len() != subsystem.states.len() {
+                    self.c.error(
+                        pp.poles.span(),
+                        format!("{path}.poles"),
+                        format!(
+                            "{} poles for {} states; give exactly one pole per state",
+                            poles.len(),
+                            subsystem.states.len()
+                        ),
+                    );
+                    ok = false;
+                }
+            }
+            if let (Some(subsystem), Some(published)) = (&subsystem, &pp.published_gain) {
+                if published.get_ref().len() != subsystem.states.len()
+                    || published.get_ref().iter().any(|k| !k.is_finite())
+                {
+                    self.c.error(
+                        published.span(),
+                        format!("{path}.published_gain"),
+                        format!(
+                            "must be {} finite gains, one per state",
+                            subsystem.states.len()
+                        ),
+                    );
+                    ok = false;
+                }
+            }
+            match (subsystem, poles) {
+                (Some(subsystem), Some(poles)) => {
+                    controllers.pole_placement = Some(PolePlacement {
+                        subsystem,
+                        poles,
+                        published_gain: pp.published_gain.as_ref().map(|g| g.get_ref().clone()),
+                    })
+                }
+                _ => ok = false,
+            }
+        }
+
+        if let Some(entry) = &raw.lqr {
+            let lqr = entry.get_ref();
+            let path = "controllers.lqr";
+            let subsystem = self.check_subsystem(&lqr.states, &lqr.input, path, states, inputs);
+            let mut weights_ok = true;
+            for (index, weight) in lqr.q.get_ref().iter().enumerate() {
+                weights_ok &= self.require_non_negative(weight, &format!("{path}.q[{index}]"));
+            }
+            weights_ok &= self.require_positive(&lqr.r, &format!("{path}.r"));
+            if let Some(subsystem) = &subsystem {
+                if lqr.q.get_ref().len() != subsystem.states.len() {
+                    self.c.error(
+                        lqr.q.span(),
+                        format!("{path}.q"),
+                        format!(
+                            "{} weights for {} states",
+                            lqr.q.get_ref().len(),
+                            subsystem.states.len()
+                        ),
+                    );
+                    weights_ok = false;
+                }
+            }
+            match subsystem {
+                Some(subsystem) if weights_ok => {
+                    controllers.lqr = Some(Lqr {
+                        subsystem,
+                        q: lqr.q.get_ref().iter().map(|w| *w.get_ref()).collect(),
+                        r: *lqr.r.get_ref(),
+                    })
+                }
+                _ => ok = false,
+            }
+        }
+
+        if let Some(entry) = &raw.pid {
+            let pid = entry.get_ref();
+            let path = "controllers.pid";
+            let fine = [
+                self.require_non_negative(&pid.kp, &format!("{path}.kp")),
+                self.require_non_negative(&pid.ki, &format!("{path}.ki")),
+                self.require_non_negative(&pid.kd, &format!("{path}.kd")),
+            ];
+            if fine.contains(&false) {
+                ok = false;
+            } else {
+                controllers.pid = Some(Pid {
+                    kp: *pid.kp.get_ref(),
+                    ki: *pid.ki.get_ref(),
+                    kd: *pid.kd.get_ref(),
+                });
+            }
+        }
+
+        if let Some(entry) = &raw.backstepping {
+            let bs = entry.get_ref();
+            let path = "controllers.backstepping";
+            let fine = [
+                self.require_positive(&bs.k1, &format!("{path}.k1")),
+                self.require_positive(&bs.k2, &format!("{path}.k2")),
+                self.require_non_negative(&bs.c1, &format!("{path}.c1")),
+            ];
+            if fine.contains(&false) {
+                ok = false;
+            } else {
+                controllers.backstepping = Some(Backstepping {
+                    k1: *bs.k1.get_ref(),
+                    k2: *bs.k2.get_ref(),
+                    c1: *bs.c1.get_ref(),
+                });
+            }
+        }
+
+        if let Some(entry) = &raw.sliding_mode {
+            let sm = entry.get_ref();
+            let path = "controllers.sliding_mode";
+            let fine = [
+                self.require_positive(&sm.tau, &format!("{path}.tau")),
+                self.require_positive(&sm.k, &format!("{path}.k")),
+                self.require_positive(&sm.sat_limit, &format!("{path}.sat_limit")),
+            ];
+            if fine.contains(&false) {
+                ok = false;
+            } else {
+                controllers.sliding_mode = Some(SlidingMode {
+                    tau: *sm.tau.get_ref(),
+                    k: *sm.k.get_ref(),
+                    sat_limit: *sm.sat_limit.get_ref(),
+                });
+            }
+        }
+
+        if let Some(entry) = &raw.position {
+            let position = entry.get_ref();
+            let path = "controllers.position";
+            let mut fine = self.require_non_negative(&position.kp, &format!("{path}.kp"));
+            fine &= self.require_non_negative(&position.kd, &format!("{path}.kd"));
+            fine &= self.require_positive(&position.clamp_pct, &format!("{path}.clamp_pct"));
+            if *position.clamp_pct.get_ref() > 100.0 {
+                self.c.error(
+                    position.clamp_pct.span(),
+                    format!("{path}.clamp_pct"),
+                    format!(
+                        "must be at most 100 (% of the rated torque), got {}",
+                        position.clamp_pct.get_ref()
+                    ),
+                );
+                fine = false;
+            }
+            let combine = match position.combine.get_ref().as_str() {
+                "additive" => Some(PositionCombine::Additive),
+                "printed" => Some(PositionCombine::Printed),
+                other => {
+                    self.c.error(
+                        position.combine.span(),
+                        format!("{path}.combine"),
+                        format!("unknown value `{other}`, expected `additive` or `printed`"),
+                    );
+                    None
+                }
+            };
+            match combine {
+                Some(combine) if fine => {
+                    controllers.position = Some(PositionLoop {
+                        kp: *position.kp.get_ref(),
+                        kd: *position.kd.get_ref(),
+                        clamp_pct: *position.clamp_pct.get_ref(),
+                        combine,
+                    })
+                }
+                _ => ok = false,
+            }
+        } else {
+            let needs_position = [
+                raw.pid.as_ref().map(|e| ("pid", e.span())),
+                raw.backstepping
+                    .as_ref()
+                    .map(|e| ("backstepping", e.span())),
+                raw.sliding_mode
+                    .as_ref()
+                    .map(|e| ("sliding_mode", e.span())),
+            ];
+            for (name, span) in needs_position.into_iter().flatten() {
+                self.c.error(
+                    span,
+                    format!("controllers.{name}"),
+                    "this pitch law runs inside the position loop: add [controllers.position]",
+                );
+                ok = false;
+            }
+        }
+
+        if let Some(entry) = &raw.yaw {
+            let yaw = entry.get_ref();
+            let path = "controllers.yaw";
+            let fine = [
+                self.require_non_negative(&yaw.kp, &format!("{path}.kp")),
+                self.require_non_negative(&yaw.kd, &format!("{path}.kd")),
+            ];
+            let missing: Vec<&str> = YAW_STATES
+                .iter()
+                .copied()
+                .filter(|name| !states.iter().any(|s| s.name == *name))
+                .chain(
+                    (!inputs.iter().any(|u| u.name == TORQUE_DIFFERENCE_INPUT))
+                        .then_some(TORQUE_DIFFERENCE_INPUT),
+                )
+                .collect();
+            if !missing.is_empty() && !self.raw.damaged.contains(&"states") {
+                self.c.error(
+                    entry.span(),
+                    path,
+                    format!("the yaw loop needs the states `delta`, `delta_dot` and the input `Cd`; missing: {}", missing.join(", ")),
+                );
+                ok = false;
+            } else if fine.contains(&false) {
+                ok = false;
+            } else {
+                controllers.yaw = Some(YawLoop {
+                    kp: *yaw.kp.get_ref(),
+                    kd: *yaw.kd.get_ref(),
+                });
+            }
+        }
+        ok.then_some(controllers)
+    }
+
+    /// Poles: finite, strictly in the left half plane, and closed under conjugation.
+    fn check_poles(
+        &mut self,
+        poles: &Spanned<Vec<Spanned<[f64; 2]>>>,
+        path: &str,
+    ) -> Option<Vec<Pole>> {
+        let mut ok = true;
+        let list: Vec<Pole> = poles
+            .get_ref()
+            .iter()
+            .map(|p| Pole {
+                re: p.get_ref()[0],
+                im: p.get_ref()[1],
+            })
+            .collect();
+        if list.is_empty() {
+            self.c
+                .error(poles.span(), path, "must list at least one pole");
+            return None;
+        }
+        for (index, (pole, raw)) in list.iter().zip(poles.get_ref()).enumerate() {
+            let field = format!("{path}[{index}]");
+            if !pole.re.is_finite() || !pole.im.is_finite() {
+                self.c.error(raw.span(), field, "must be finite");
+                ok = false;
+                continue;
+            }
+            if pole.re >= 0.0 {
+                self.c.error(
+                    raw.span(),
+                    &field,
+                    format!(
+                        "pole {} is not in the open left half plane (real part must be < 0)",
+                        format_pole(pole)
+                    ),
+                );
+                ok = false;
+            }
+            if pole.im != 0.0 {
+                let own = list
+                    .iter()
+                    .filter(|p| p.re == pole.re && p.im == pole.im)
+                    .count();
+                let conjugates = list
+                    .iter()
+                    .filter(|p| p.re == pole.re && p.im == -pole.im)
+                    .count();
+                if own != conjugates {
+                    self.c.error(
+                        raw.span(),
+                        &field,
+                        format!(
+                            "complex pole {} has no conjugate {} in the list",
+                            format_pole(pole),
+                            format_pole(&Pole {
+                                re: pole.re,
+                                im: -pole.im
+                            })
+                        ),
+                    );
+                    ok = false;
+                }
+            }
+        }
+        ok.then_some(list)
+    }
+
+    fn check_estimator(&mut self) -> Option<Estimator> {
+        let estimator = self.raw.estimator.as_ref()?.get_ref();
+        let fine = [
+            self.require_positive(&estimator.q_angle, "estimator.q_angle"),
+            self.require_positive(&estimator.q_bias, "estimator.q_bias"),
+            self.require_positive(&estimator.r_angle, "estimator.r_angle"),
+        ];
+        if fine.contains(&false) {
+            return None;
+        }
+        Some(Estimator {
+            q_angle: *estimator.q_angle.get_ref(),
+            q_bias: *estimator.q_bias.get_ref(),
+            r_angle: *estimator.r_angle.get_ref(),
+        })
+    }
+
+    fn check_target(&mut self) -> Option<Target> {
+        let target = self.raw.target.as_ref()?.get_ref();
+        self.require_text(&target.mcu, "target.mcu");
+        let clock_ok = self.require_positive(&target.bus_clock_hz, "target.bus_clock_hz");
+        let sample_ok = self.require_positive(&target.sample_time, "target.sample_time");
+        let word_bits = *target.word_bits.get_ref();
+        if word_bits != 16 {
+            self.c.error(
+                target.word_bits.span(),
+                "target.word_bits",
+                format!("only 16-bit targets are supported, got {word_bits}"),
+            );
+            return None;
+        }
+        if !(clock_ok && sample_ok) {
+            return None;
+        }
+        Some(Target {
+            mcu: target.mcu.get_ref().clone(),
+            word_bits: 16,
+            bus_clock_hz: *target.bus_clock_hz.get_ref(),
+            sample_time: *target.sample_time.get_ref(),
+        })
+    }
+
+    // ---- scenarios --------------------------------------------------------------------
+
+    fn check_scenarios(
+        &mut self,
+        states: &[Signal],
+        inputs: &[Signal],
+        controllers: Option<&Controllers>,
+    ) -> Vec<Scenario> {
+        let mut scenarios = Vec::new();
+        let mut names = BTreeSet::new();
+        for (index, entry) in self.raw.scenarios.iter().enumerate() {
+            let raw = entry.get_ref();
+            let path = format!("scenarios[{index}]");
+            let before = self.c.count();
+            let name = raw.name.get_ref();
+            if let Some(problem) = identifier_problem(name) {
+                self.c
+                    .error(raw.name.span(), format!("{path}.name"), problem);
+            } else if !names.insert(name.clone()) {
+                self.c.error(
+                    raw.name.span(),
+                    format!("{path}.name"),
+                    format!("a scenario named `{name}` already exists"),
+                );
+            }
+            let duration = *raw.duration.get_ref();
+            self.require_positive(&raw.duration, &format!("{path}.duration"));
+
+            let mut initial_state = vec![0.0; states.len()];
+            if let Some(initial) = &raw.initial {
+                for (key, quantity) in initial.get_ref() {
+                    let field = format!("{path}.initial.{}", key.get_ref());
+                    let Some(value) = self.quantity(quantity, &field) else {
+                        continue;
+                    };
+                    match states.iter().position(|s| &s.name == key.get_ref()) {
+                        None => self.c.error(
+                            key.span(),
+                            &field,
+                            format!("no state named `{}`", key.get_ref()),
+                        ),
+                        Some(state_index) => {
+                            let [min, max] = states[state_index].range;
+                            if value < min || value > max {
+                                self.c.error(
+                                    quantity.span(),
+                                    &field,
+                                    format!("{value} is outside the state's range [{min}, {max}]"),
+                                );
+                            }
+                            initial_state[state_index] = value;
+                        }
+                    }
+                }
+            }
+
+            let mut commands = Vec::new();
+            let mut last_time = f64::NEG_INFINITY;
+            if raw.commands.get_ref().is_empty() {
+                self.c.error(
+                    raw.commands.span(),
+                    format!("{path}.commands"),
+                    "must list at least one command",
+                );
+            }
+            for (command_index, command) in raw.commands.get_ref().iter().enumerate() {
+                let field = format!("{path}.commands[{command_index}]");
+                if let Some(command) = self.check_command(
+                    command,
+                    &field,
+                    duration,
+                    &mut last_time,
+                    states,
+                    controllers,
+                ) {
+                    commands.push(command);
+                }
+            }
+
+            let mut disturbances = Vec::new();
+            if let Some(list) = &raw.disturbances {
+                for (disturbance_index, disturbance) in list.get_ref().iter().enumerate() {
+                    let field = format!("{path}.disturbances[{disturbance_index}]");
+                    if let Some(disturbance) =
+                        self.check_disturbance(disturbance, &field, duration, states, inputs)
+                    {
+                        disturbances.push(disturbance);
+                    }
+                }
+            }
+            disturbances.sort_by(|a, b| a.at.total_cmp(&b.at));
+
+            let pass = self.check_pass(raw.pass.as_ref(), &path, duration);
+            if self.c.count() == before {
+                scenarios.push(Scenario {
+                    name: name.clone(),
+                    doc: raw
+                        .doc
+                        .as_ref()
+                        .map(|d| d.get_ref().clone())
+                        .unwrap_or_default(),
+                    duration,
+                    initial_state,
+                    commands,
+                    disturbances,
+                    pass,
+                });
+            }
+        }
+        scenarios
+    }
+
+    fn check_command(
+        &mut self,
+        command: &Spanned<RawCommand>,
+        field: &str,
+        duration: f64,
+        last_time: &mut f64,
+        states: &[Signal],
+        controllers: Option<&Controllers>,
+    ) -> Option<Command> {
+        let raw = command.get_ref();
+        let at = *raw.at.get_ref();
+        if !at.is_finite() || at < 0.0 || at > duration {
+            self.c.error(
+                raw.at.span(),
+                format!("{field}.at"),
+                format!("must be within [0, duration = {duration}], got {at}"),
+            );
+            return None;
+        }
+        if at < *last_time {
+            self.c.error(
+                raw.at.span(),
+                format!("{field}.at"),
+                format!("commands must be in time order ({at} < {last_time})"),
+            );
+            return None;
+        }
+        *last_time = at;
+        let op = raw.op.get_ref().as_str();
+        let arguments = [
+            ("x", &raw.x),
+            ("theta", &raw.theta),
+            ("yaw_rate", &raw.yaw_rate),
+        ];
+        let wanted: &[&str] = match op {
+            "balance" => &[],
+            "forward" | "backward" => &["theta"],
+            "turn_left" | "turn_right" => &["yaw_rate"],
+            "goto" => &["x"],
+            other => {
+                self.c.error(
+                    raw.op.span(),
+                    format!("{field}.op"),
+                    format!("unknown operation `{other}`, expected one of `balance`, `forward`, `backward`, `turn_left`, `turn_right`, `goto`"),
+                );
+                return None;
+            }
+        };
+        let mut value = None;
+        for (name, argument) in arguments {
+            match (wanted.contains(&name), argument) {
+                (true, Some(quantity)) => {
+                    value = self.quantity(quantity, &format!("{field}.{name}"))
+                }
+                (true, None) => {
+                    self.c
+                        .error(command.span(), field, format!("`{op}` needs `{name}`"));
+                    return None;
+                }
+                (false, Some(quantity)) => {
+                    self.c.error(
+                        quantity.span(),
+                        format!("{field}.{name}"),
+                        format!("`{op}` takes no `{name}`"),
+                    );
+                    return None;
+                }
+                (false, None) => {}
+            }
+        }
+        let positive = |checker: &mut Self, name: &str, value: f64| -> Option<f64> {
+            if value > 0.0 {
+                Some(value)
+            } else {
+                checker.c.error(
+                    command.span(),
+                    format!("{field}.{name}"),
+                    format!("must be > 0 (the operation gives the direction), got {value}"),
+                );
+                None
+            }
+        };
+        let operation = match op {
+            "balance" => Operation::Balance,
+            "forward" => Operation::Forward {
+                theta: positive(self, "theta", value?)?,
+            },
+            "backward" => Operation::Backward {
+                theta: positive(self, "theta", value?)?,
+            },
+            "turn_left" | "turn_right" => {
+                if controllers.is_some_and(|c| c.yaw.is_none()) {
+                    self.c.error(
+                        raw.op.span(),
+                        format!("{field}.op"),
+                        "turning needs [controllers.yaw]",
+                    );
+                    return None;
+                }
+                let yaw_rate = positive(self, "yaw_rate", value?)?;
+                if op == "turn_left" {
+                    Operation::TurnLeft { yaw_rate }
+                } else {
+                    Operation::TurnRight { yaw_rate }
+                }
+            }
+            _ => {
+                let x = value?;
+                if let Some(state) = states.iter().find(|s| s.name == "x") {
+                    let [min, max] = state.range;
+                    if x < min || x > max {
+                        self.c.error(
+                            command.span(),
+                            format!("{field}.x"),
+                            format!("{x} is outside the range of `x`, [{min}, {max}]"),
+                        );
+                        return None;
+                    }
+                }
+                Operation::Goto { x }
+            }
+        };
+        Some(Command { at, operation })
+    }
+
+    fn check_disturbance(
+        &mut self,
+        disturbance: &Spanned<RawDisturbance>,
+        field: &str,
+        duration: f64,
+        states: &[Signal],
+        inputs: &[Signal],
+    ) -> Option<Disturbance> {
+        let raw = disturbance.get_ref();
+        let at = *raw.at.get_ref();
+        if !at.is_finite() || at < 0.0 || at > duration {
+            self.c.error(
+                raw.at.span(),
+                format!("{field}.at"),
+                format!("must be within [0, duration = {duration}], got {at}"),
+            );
+            return None;
+        }
+        let resolve = |checker: &mut Self,
+                       map: &Spanned<IndexMap<Spanned<String>, Spanned<RawQuantity>>>,
+                       kind: &str,
+                       names: &[Signal]|
+         -> Option<Vec<(usize, f64)>> {
+            let mut resolved = Vec::new();
+            let mut ok = true;
+            if map.get_ref().is_empty() {
+                checker.c.error(
+                    map.span(),
+                    format!("{field}.{kind}"),
+                    "must name at least one variable",
+                );
+                return None;
+            }
+            for (key, quantity) in map.get_ref() {
+                let path = format!("{field}.{kind}.{}", key.get_ref());
+                let value = checker.quantity(quantity, &path);
+                match (names.iter().position(|s| &s.name == key.get_ref()), value) {
+                    (Some(index), Some(value)) => resolved.push((index, value)),
+                    (None, _) => {
+                        checker.c.error(
+                            key.span(),
+                            &path,
+                            format!("no such variable `{}`", key.get_ref()),
+                        );
+                        ok = false;
+                    }
+                    _ => ok = false,
+                }
+            }
+            ok.then_some(resolved)
+        };
+        match (&raw.kick, &raw.input) {
+            (Some(kick), None) => {
+                if let Some(duration) = &raw.duration {
+                    self.c.error(
+                        duration.span(),
+                        format!("{field}.duration"),
+                        "a kick is instantaneous; remove `duration`",
+                    );
+                    return None;
+                }
+                Some(Disturbance {
+                    at,
+                    kind: DisturbanceKind::Kick(resolve(self, kick, "kick", states)?),
+                })
+            }
+            (None, Some(input)) => {
+                let Some(length) = &raw.duration else {
+                    self.c.error(
+                        disturbance.span(),
+                        field,
+                        "an input disturbance needs `duration`",
+                    );
+                    return None;
+                };
+                if !self.require_positive(length, &format!("{field}.duration")) {
+                    return None;
+                }
+                Some(Disturbance {
+                    at,
+                    kind: DisturbanceKind::Input {
+                        offsets: resolve(self, input, "input", inputs)?,
+                        duration: *length.get_ref(),
+                    },
+                })
+            }
+            _ => {
+                self.c.error(
+                    disturbance.span(),
+                    field,
+                    "give exactly one of `kick` (state jump) or `input` (input offset)",
+                );
+                None
+            }
+        }
+    }
+
+    fn check_pass(
+        &mut self,
+        pass: Option<&Spanned<RawPass>>,
+        path: &str,
+        duration: f64,
+    ) -> PassCriteria {
+        let degree = std::f64::consts::PI / 180.0;
+        let mut criteria = PassCriteria {
+            max_theta: 45.0 * degree,
+            settle_time: duration,
+            settle_band: degree,
+            final_position_error: None,
+            max_theta_deviation: 0.1 * degree,
+        };
+        let Some(pass) = pass else { return criteria };
+        let raw = pass.get_ref();
+        if let Some(settle_time) = &raw.settle_time {
+            let value = *settle_time.get_ref();
+            if !(value > 0.0 && value <= duration) {
+                self.c.error(
+                    settle_time.span(),
+                    format!("{path}.pass.settle_time"),
+                    format!("must be within (0, duration = {duration}], got {value}"),
+                );
+            } else {
+                criteria.settle_time = value;
+            }
+        }
+        let quantities = [
+            (&raw.settle_band, "settle_band", &mut criteria.settle_band),
+            (&raw.max_theta, "max_theta", &mut criteria.max_theta),
+            (
+                &raw.max_theta_deviation,
+                "max_theta_deviation",
+                &mut criteria.max_theta_deviation,
+            ),
+        ];
+        for (quantity, name, slot) in quantities {
+            if let Some(quantity) = quantity {
+                let field = format!("{path}.pass.{name}");
+                if let Some(value) = self.quantity(quantity, &field) {
+                    if value > 0.0 {
+                        *slot = value;
+                    } else {
+                        self.c
+                            .error(quantity.span(), field, format!("must be > 0, got {value}"));
+                    }
+                }
+            }
+        }
+        if let Some(error) = &raw.final_position_error {
+            if self.require_positive(error, &format!("{path}.pass.final_position_error")) {
+                criteria.final_position_error = Some(*error.get_ref());
+            }
+        }
+        criteria
+    }
+
+    /// A number, or an expression over `pi` and `deg`, as a finite value.
+    fn quantity(&mut self, quantity: &Spanned<RawQuantity>, path: &str) -> Option<f64> {
+        let value = match quantity.get_ref() {
+            RawQuantity::Number(value) => *value,
+            RawQuantity::Expression(text) => {
+                let spanned = Spanned::new(quantity.span(), text.clone());
+                let known = |name: &str| {
+                    SCENARIO_CONSTANTS
+                        .iter()
+                        .any(|(constant, _)| *constant == name)
+                };
+                let sourced = self.parse_expression(&spanned, path, &known)?;
+                let env = |name: &str| {
+                    SCENARIO_CONSTANTS
+                        .iter()
+                        .find(|(c, _)| *c == name)
+                        .map(|(_, v)| *v)
+                };
+                match sourced.expr.eval(&env) {
+                    Ok(value) => value,
+                    Err(error) => {
+                        self.c.error(
+                            quantity.span(),
+                            path,
+                            format!("cannot be evaluated: {error}"),
+                        );
+                        return None;
+                    }
+                }
+            }
+        };
+        if value.is_finite() {
+            Some(value)
+        } else {
+            self.c.error(
+                quantity.span(),
+                path,
+                format!("must be finite, got {value}"),
+            );
+            None
+        }
+    }
+
+    // ---- small checks -----------------------------------------------------------------
+
+    fn check_unit(&mut self, unit: &Spanned<String>, path: &str) -> Option<Dimension> {
+        match units::parse_unit(unit.get_ref()) {
+            Ok(dimension) => Some(dimension),
+            Err(error) => {
+                self.c.error(
+                    unit.span(),
+                    path,
+                    format!("bad unit `{}`: {error}", unit.get_ref()),
+                );
+                None
+            }
+        }
+    }
+
+    fn require_text(&mut self, text: &Spanned<String>, path: &str) {
+        if text.get_ref().trim().is_empty() {
+            self.c.error(text.span(), path, "must not be empty");
+        }
+    }
+
+    fn require_finite(&mut self, value: &Spanned<f64>, path: &str) -> bool {
+        let ok = value.get_ref().is_finite();
+        if !ok {
+            self.c.error(
+                value.span(),
+                path,
+                format!("must be finite, got {}", value.get_ref()),
+            );
+        }
+        ok
+    }
+
+    fn require_positive(&mut self, value: &Spanned<f64>, path: &str) -> bool {
+        if !self.require_finite(value, path) {
+            return false;
+        }
+        let ok = *value.get_ref() > 0.0;
+        if !ok {
+            self.c.error(
+                value.span(),
+                path,
+                format!("must be > 0, got {}", value.get_ref()),
+            );
+        }
+        ok
+    }
+
+    fn require_non_negative(&mut self, value: &Spanned<f64>, path: &str) -> bool {
+        if !self.require_finite(value, path) {
+            return false;
+        }
+        let ok = *value.get_ref() >= 0.0;
+        if !ok {
+            self.c.error(
+                value.span(),
+                path,
+                format!("must be >= 0, got {}", value.get_ref()),
+            );
+        }
+        ok
+    }
+
+    fn require_integer_in(
+        &mut self,
+        value: &Spanned<i64>,
+        min: i64,
+        max: i64,
+        path: &str,
+    ) -> Option<u32> {
+        let v = *value.get_ref();
+        if v < min || v > max {
+            self.c.error(
+                value.span(),
+                path,
+                format!("must be an integer in [{min}, {max}], got {v}"),
+            );
+            return None;
+        }
+        u32::try_from(v).ok()
+    }
+}
+
+/// A state or input as checked, before its dynamics are attached.
+struct Signal {
+    name: String,
+    unit: String,
+    dimension: Dimension,
+    /// Whether `unit` parsed; when not, `dimension` is a placeholder.
+    unit_ok: bool,
+    range: [f64; 2],
+    doc: String,
+}
+
+/// Whether every name in an expression has a known dimension. When one does not, its own
+/// problem has been reported, and checking the expression's units would only repeat it as
+/// "unknown variable".
+fn all_have_dimensions(sourced: &SourcedExpr, dimensions: &HashMap<String, Dimension>) -> bool {
+    sourced
+        .identifiers
+        .iter()
+        .all(|(name, _)| dimensions.contains_key(name))
+}
+
+/// One second, for the dimension of a time derivative.
+const SECOND: Dimension = Dimension::SECOND;
+
+/// Why a name cannot be used in expressions, if it cannot.
+fn identifier_problem(name: &str) -> Option<String> {
+    let mut chars = name.chars();
+    let valid = chars
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !valid {
+        return Some(format!(
+            "`{name}` is not a valid name (letters, digits and `_`, not starting with a digit)"
+        ));
+    }
+    if Func::from_name(name).is_some() {
+        return Some(format!(
+            "`{name}` is a function name and cannot be declared"
+        ));
+    }
+    None
+}
+
+/// Which physical quantity must be positive, for dimensions where that is always so.
+fn positive_quantity(dimension: Dimension) -> Option<&'static str> {
+    if dimension == Dimension::KILOGRAM {
+        Some("mass")
+    } else if dimension == Dimension::METRE {
+        Some("length")
+    } else {
+        None
+    }
+}
+
+/// Bytes between the start of a TOML string token and its content.
+fn string_content_offset(text: &str, start: usize) -> usize {
+    let rest = text.get(start..).unwrap_or("");
+    if rest.starts_with("\"\"\"") || rest.starts_with("'''") {
+        3
+    } else if rest.starts_with('"') || rest.starts_with('\'') {
+        1
+    } else {
+        0
+    }
+}
+
+fn format_pole(pole: &Pole) -> String {
+    if pole.im >= 0.0 {
+        format!("{}+{}i", pole.re, pole.im)
+    } else {
+        format!("{}{}i", pole.re, pole.im)
+    }
+}
