@@ -1,3 +1,10 @@
-//! The codegen stage: chooses fixed-point formats by range analysis and emits `#![no_std]`
-//! controller modules. Not built yet (issue 4); this crate holds no code so that nothing can
-//! call a stage that does not exist.
+//! The codegen stage: fixed-point formats by range analysis, and `#![no_std]` firmware.
+//!
+//! - [`program`]: a firmware module as a real-valued step function (let-bindings of
+//!   expressions over inputs and persistent states).
+//! - [`firmware`]: every part of the firmware written as a program from the spec and design.
+//! - [`fixed`]: the fixed-point compiler: formats, range and error analysis, lowering to
+//!   16/32-bit integer operations, and emission as Rust tokens.
+pub mod firmware;
+pub mod fixed;
+pub mod program;

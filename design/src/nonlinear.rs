@@ -145,17 +145,20 @@ pub const BACKSTEPPING_CHECK: &str = "backstepping_lyapunov";
 pub const SLIDING_MODE_CHECK: &str = "sliding_mode_reaching";
 
 /// Grid of the backstepping check: top-level cells per axis of `(e1, e2, z1)`.
-const BS_CELLS_PER_AXIS: usize = 6;
+const BS_CELLS_PER_AXIS: usize = 8;
 /// Bisection depth limit of the backstepping check.
-const BS_MAX_DEPTH: usize = 12;
+const BS_MAX_DEPTH: usize = 15;
 /// Grid of the sliding-mode check: top-level cells per axis of `(θ, θ̇)`.
 const SM_CELLS_PER_AXIS: usize = 16;
 /// Bisection depth limit of the sliding-mode check.
 const SM_MAX_DEPTH: usize = 12;
-/// The search on `c` or `s` stops when the bracket is this small relative to its top.
+/// Bisection depth limit of the counterexample hunt (violations are found by the centre
+/// probes long before this).
+const HUNT_MAX_DEPTH: usize = 9;
+/// The search on `c` or `s` stops when the bracket is this small relative to its upper end.
 const SEARCH_TOLERANCE: f64 = 1e-3;
 /// The search on `c` or `s` takes at most this many bisection steps.
-const SEARCH_STEPS: usize = 24;
+const SEARCH_STEPS: usize = 40;
 /// Counterexamples reported at most.
 const MAX_COUNTEREXAMPLES: usize = 8;
 
@@ -171,13 +174,47 @@ fn failed(name: &str, detail: String) -> NonlinearCheck {
     }
 }
 
-fn search_settings(cells_per_axis: usize, max_depth: usize, stop_after: usize) -> Settings {
+/// Settings of a certifying run (it stops at the first failure).
+fn certify_settings(cells_per_axis: usize, max_depth: usize) -> Settings {
     Settings {
         cells_per_axis,
         max_depth,
-        stop_after,
+        stop_after: 1,
+        stop_after_violations: 1,
         max_counterexamples: MAX_COUNTEREXAMPLES,
     }
+}
+
+/// Settings of a run hunting counterexamples (it stops once it has enough of them).
+fn hunt_settings(cells_per_axis: usize, max_depth: usize) -> Settings {
+    Settings {
+        cells_per_axis,
+        max_depth,
+        stop_after: usize::MAX,
+        stop_after_violations: MAX_COUNTEREXAMPLES,
+        max_counterexamples: MAX_COUNTEREXAMPLES,
+    }
+}
+
+/// Looks for genuine counterexamples just beyond a failing parameter: at `failing`, then
+/// at levels growing by 2 %, 4 %, 8 %, ... up to `top`. Returns the first level with
+/// counterexamples and its run, or the run at `failing` if none has any.
+fn hunt(failing: f64, top: f64, run: &dyn Fn(f64) -> Outcome) -> (f64, Outcome) {
+    let first = run(failing);
+    if first.violations > 0 {
+        return (failing, first);
+    }
+    let mut step = 0.02;
+    let mut level = failing;
+    while level < top {
+        level = (failing * (1.0 + step)).min(top);
+        step *= 2.0;
+        let outcome = run(level);
+        if outcome.violations > 0 {
+            return (level, outcome);
+        }
+    }
+    (failing, first)
 }
 
 /// A bisection search for the largest parameter in `(lo, hi]` that `certify` accepts,
@@ -213,9 +250,9 @@ fn bisect_parameter(lo: f64, hi: f64, certify: &dyn Fn(f64) -> Outcome) -> Searc
         return search;
     }
     let (mut lo, mut hi) = (lo, hi);
-    let top = hi;
     for _ in 0..SEARCH_STEPS {
-        if hi - lo <= SEARCH_TOLERANCE * top {
+        // Relative to the bracket: with nothing accepted yet (lo = 0) keep halving.
+        if lo > 0.0 && hi - lo <= SEARCH_TOLERANCE * hi {
             break;
         }
         let mid = lo + (hi - lo) / 2.0;
@@ -244,6 +281,46 @@ fn describe_failure(outcome: &Outcome) -> String {
                 .unwrap_or_default()
         )
     }
+}
+
+/// What fails beyond the certified parameter: the smallest failing value tried and, if the
+/// hunt found any, the first level with genuine counterexamples.
+fn beyond_description(
+    symbol: &str,
+    value_name: &str,
+    rejected: Option<&(f64, Outcome)>,
+    hunted: &(f64, Outcome),
+    top: f64,
+) -> String {
+    let mut text = match rejected {
+        Some((value, outcome)) => format!(
+            " The smallest failing {symbol} tried, {symbol} = {}, fails: {}.",
+            fmt_num(*value),
+            describe_failure(outcome)
+        ),
+        None => String::new(),
+    };
+    let (level, found) = hunted;
+    match found.counterexamples.first() {
+        Some(example) => {
+            let at: Vec<String> = example
+                .point
+                .iter()
+                .map(|(name, value)| format!("{name} = {}", fmt_num(*value)))
+                .collect();
+            text += &format!(
+                " Genuine counterexamples at {symbol} = {} ({} kept), e.g. {value_name} = {} ≥ 0 at {}.",
+                fmt_num(*level),
+                found.counterexamples.len(),
+                fmt_num(example.value),
+                at.join(", ")
+            );
+        }
+        None => {
+            text += &format!(" No genuine counterexample was found up to {symbol} = {}.", fmt_num(top));
+        }
+    }
+    text
 }
 
 fn fmt_num(x: f64) -> String {
@@ -281,7 +358,7 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
     if c_region <= 0.0 || !c_region.is_finite() {
         return failed(name, "The declared pitch ranges do not contain the upright equilibrium in their interior; no sublevel set fits.".into());
     }
-    let certify = |c: f64| -> Outcome {
+    let run_level = |c: f64, settings: Settings| -> Outcome {
         let problem = backstepping::SublevelProblem {
             plant,
             gains: gains.clone(),
@@ -296,31 +373,13 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
             Interval::symmetric(radius),
             Interval::symmetric(z_radius),
         ];
-        search::run(&problem, domain, search_settings(BS_CELLS_PER_AXIS, BS_MAX_DEPTH, 1))
+        search::run(&problem, domain, settings)
     };
+    let certify = |c: f64| run_level(c, certify_settings(BS_CELLS_PER_AXIS, BS_MAX_DEPTH));
     let search = bisect_parameter(0.0, c_region, &certify);
-    // The counterexamples of the smallest failing level, collected in a fuller run.
-    let beyond = search.rejected.as_ref().map(|(c, outcome)| {
-        let problem = backstepping::SublevelProblem {
-            plant,
-            gains: gains.clone(),
-            c: *c,
-            check_region: true,
-            inside_analytically: *c <= c_region,
-        };
-        let radius = (2.0 * c).sqrt() * (1.0 + 1e-12);
-        let z_radius = if c1 > 0.0 { (2.0 * c / c1).sqrt() * (1.0 + 1e-12) } else { 0.0 };
-        let domain = [
-            Interval::symmetric(radius),
-            Interval::symmetric(radius),
-            Interval::symmetric(z_radius),
-        ];
-        let full = if outcome.violations > 0 {
-            search::run(&problem, domain, search_settings(BS_CELLS_PER_AXIS, BS_MAX_DEPTH, MAX_COUNTEREXAMPLES))
-        } else {
-            outcome.clone()
-        };
-        (*c, full)
+    // Genuine counterexamples just beyond the certified level, if any are found.
+    let beyond = search.rejected.as_ref().map(|(c, _)| {
+        hunt(*c, c_region, &|level| run_level(level, hunt_settings(BS_CELLS_PER_AXIS, HUNT_MAX_DEPTH)))
     });
     let [c_min, c_max] = plant.torque_range();
     let head = format!(
@@ -328,8 +387,15 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
         plant.affinity()
     );
     let beyond_text = match &beyond {
-        Some((c, outcome)) => format!(" The first failing level tried, c = {}, fails: {}.", fmt_num(*c), describe_failure(outcome)),
-        None => format!(" Beyond c = {} the sublevel set leaves the declared ranges |θ| ≤ {}, |θ̇| ≤ {}.", fmt_num(c_region), plant.theta_range()[1], plant.rate_range()[1]),
+        Some(hunted) => beyond_description("c", "V̇2", search.rejected.as_ref(), hunted, c_region),
+        None => format!(
+            " Beyond c = {} the sublevel set leaves the declared ranges θ ∈ [{}, {}], θ̇ ∈ [{}, {}].",
+            fmt_num(c_region),
+            plant.theta_range()[0],
+            plant.theta_range()[1],
+            plant.rate_range()[0],
+            plant.rate_range()[1]
+        ),
     };
     let counterexamples = beyond
         .map(|(_, outcome)| outcome.counterexamples)
@@ -343,7 +409,7 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
                 holds: c > 0.0,
                 margin,
                 detail: format!(
-                    "{head} Certified: V2 = c1/2·z1² + e1²/2 + e2²/2 satisfies V̇2 ≤ {}·(e1² + e2²) ≤ 0 on all of Ω_c = {{V2 ≤ {}}} ({} of the level c_region = {} at which Ω_c leaves the declared ranges), proven with interval bounds on {} cells ({} proven, 0 undecided; {} runs, {} cells in the whole search). V̇2 is only negative semidefinite in (z1, e1, e2): it vanishes on the z1 axis, so asymptotic stability follows by LaSalle (on e1 = e2 = 0, θ ≡ 0 forces θ̇ = c1·z1 = 0). Largest certified initial pitch at zero rate and zero integral: θ0 = {} rad = {:.3}°.{beyond_text}",
+                    "{head} Certified: V2 = c1/2·z1² + e1²/2 + e2²/2 satisfies V̇2 ≤ {}·(e1² + e2²) ≤ 0 on all of Ω_c = {{V2 ≤ {}}} ({} of the level c_region = {} at which Ω_c leaves the declared ranges), proven with interval bounds on {} cells ({} proven, 0 undecided; {} run(s), {} cells in the whole search). V̇2 is only negative semidefinite in (z1, e1, e2): it vanishes on the z1 axis, so asymptotic stability follows by LaSalle (on e1 = e2 = 0, θ ≡ 0 forces θ̇ = c1·z1 = 0). Largest certified initial pitch at zero rate and zero integral: θ0 = {} rad = {:.3}°.{beyond_text}",
                     fmt_num(margin),
                     fmt_num(c),
                     if c >= c_region { "all".to_string() } else { format!("{:.1} %", 100.0 * c / c_region) },
@@ -408,21 +474,20 @@ pub fn check_sliding_mode_on(plant: &PitchPlant, gains: &SlidingMode) -> Nonline
         };
     }
     let problem = sliding::ReachingProblem { plant, gains: gains.clone() };
-    let certify_with = |s: f64, stop_after: usize| -> Outcome {
+    let run_scale = |s: f64, settings: Settings| -> Outcome {
         let (theta, rate) = boxed(s);
         let domain = [
             Interval { lo: theta[0], hi: theta[1] },
             Interval { lo: rate[0], hi: rate[1] },
         ];
-        search::run(&problem, domain, search_settings(SM_CELLS_PER_AXIS, SM_MAX_DEPTH, stop_after))
+        search::run(&problem, domain, settings)
     };
-    let search = bisect_parameter(layer, 1.0, &|s| certify_with(s, 1));
-    let beyond = search.rejected.as_ref().map(|(s, outcome)| {
-        let full = if outcome.violations > 0 { certify_with(*s, MAX_COUNTEREXAMPLES) } else { outcome.clone() };
-        (*s, full)
+    let search = bisect_parameter(layer, 1.0, &|s| run_scale(s, certify_settings(SM_CELLS_PER_AXIS, SM_MAX_DEPTH)));
+    let beyond = search.rejected.as_ref().map(|(s, _)| {
+        hunt(*s, 1.0, &|scale| run_scale(scale, hunt_settings(SM_CELLS_PER_AXIS, HUNT_MAX_DEPTH)))
     });
     let beyond_text = match &beyond {
-        Some((s, outcome)) => format!(" The first failing scale tried, s = {}, fails: {}.", fmt_num(*s), describe_failure(outcome)),
+        Some(hunted) => beyond_description("s", "S·Ṡ", search.rejected.as_ref(), hunted, 1.0),
         None => " The whole declared box is certified.".to_string(),
     };
     let counterexamples = beyond.map(|(_, outcome)| outcome.counterexamples).unwrap_or_default();
@@ -435,7 +500,7 @@ pub fn check_sliding_mode_on(plant: &PitchPlant, gains: &SlidingMode) -> Nonline
                 holds: true,
                 margin,
                 detail: format!(
-                    "{head} Certified: S·Ṡ ≤ {} < 0 at every point of the box θ ∈ [{}, {}] rad, θ̇ ∈ [{}, {}] rad/s (scale s = {} of the declared ranges) outside the boundary layer |S| ≤ {sat_limit}, so S reaches the layer from everywhere in the box; proven with interval bounds on {} cells ({} proven, 0 undecided; {} runs, {} cells in the whole search). Below s = {} the box lies inside the layer, where sat is linear and the unsaturated law gives Ṡ = −k·S; the layer itself is not part of this certificate.{beyond_text}",
+                    "{head} Certified: S·Ṡ ≤ {} < 0 at every point of the box θ ∈ [{}, {}] rad, θ̇ ∈ [{}, {}] rad/s (scale s = {} of the declared ranges) outside the boundary layer |S| ≤ {sat_limit}, so S reaches the layer from everywhere in the box; proven with interval bounds on {} cells ({} proven, 0 undecided; {} run(s), {} cells in the whole search). Below s = {} the box lies inside the layer, where sat is linear and the unsaturated law gives Ṡ = −k·S; the layer itself is not part of this certificate.{beyond_text}",
                     fmt_num(margin),
                     fmt_num(theta[0]),
                     fmt_num(theta[1]),

@@ -144,7 +144,7 @@ impl<'s> Collector<'s> {
 
     pub(crate) fn finish(mut self) -> Diagnostics {
         self.items
-            .sort_by(|a, b| (a.line, a.column).cmp(&(b.line, b.column)));
+            .sort_by_key(|a| (a.line, a.column));
         self.items.dedup();
         Diagnostics { items: self.items }
     }

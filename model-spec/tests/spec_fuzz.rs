@@ -341,25 +341,49 @@ fn cases() -> u32 {
     }
 }
 
-#[test]
-fn mutated_specs_never_panic() {
+/// Runs `cases` random mutants through [`check`]; the error describes the shrunk failure.
+fn fuzz(cases: u32) -> Result<(), String> {
     let config = Config {
-        cases: cases(),
+        cases,
         failure_persistence: None,
         ..Config::default()
     };
     let mut runner = TestRunner::new(config);
     let mutants = prop::collection::vec(mutation(), 1..=4);
-    let outcome = runner.run(&mutants, |mutations| {
-        let mut bytes = BUNDLED_SPEC_TEXT.as_bytes().to_vec();
-        for mutation in &mutations {
-            apply(&mut bytes, mutation);
-        }
-        check(&String::from_utf8_lossy(&bytes))
+    runner
+        .run(&mutants, |mutations| {
+            let mut bytes = BUNDLED_SPEC_TEXT.as_bytes().to_vec();
+            for mutation in &mutations {
+                apply(&mut bytes, mutation);
+            }
+            check(&String::from_utf8_lossy(&bytes))
+        })
+        .map_err(|error| error.to_string())
+}
+
+/// The cases are shared among one runner per core (each with its own random seed): the
+/// 10^6 of CI take about 0.6 ms each, mostly spent in mutants that validate.
+#[test]
+fn mutated_specs_never_panic() {
+    let total = cases();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let runners = u32::try_from(cores).unwrap_or(1).clamp(1, total.max(1));
+    let failures: Vec<String> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..runners)
+            .map(|index| {
+                let share = total / runners + u32::from(index < total % runners);
+                scope.spawn(move || fuzz(share))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .filter_map(|handle| match handle.join() {
+                Ok(outcome) => outcome.err(),
+                Err(_) => Some("a fuzz runner thread panicked outside proptest".to_string()),
+            })
+            .collect()
     });
-    if let Err(error) = outcome {
-        panic!("{error}");
-    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
 
 #[test]

@@ -265,7 +265,7 @@ pub fn loop_certificate(name: &str, control_loop: &crate::gains::DiscreteLoop, o
             p: None,
         },
         Some(Ok(reduction)) => {
-            let mut result = common_decay(name, &[reduction.reduced.clone()], options);
+            let mut result = common_decay(name, std::slice::from_ref(&reduction.reduced), options);
             let described: Vec<String> = reduction
                 .conserved
                 .iter()

@@ -54,9 +54,10 @@ pub fn saturation_certificate(
         || k.nrows() != 1
         || k.ncols() != n
         || pitch_index >= n
-        || !(u_max > 0.0)
+        || u_max.is_nan()
+        || u_max <= 0.0
         || state_bounds.len() != n
-        || state_bounds.iter().any(|r| !(*r > 0.0))
+        || state_bounds.iter().any(|r| r.is_nan() || *r <= 0.0)
     {
         return Certificate::failed(name, "the saturation certificate needs a single-input loop and a positive limit");
     }

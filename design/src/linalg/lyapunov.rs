@@ -7,9 +7,10 @@
 //! AᵀXA − X + Q = 0      ⇔  (Aᵀ ⊗ Aᵀ − I)     vec X = −vec Q
 //! ```
 //!
-//! The `n² × n²` system is solved with LU and full pivoting, costing `O(n⁶)` flops; that is
-//! trivial for the state dimensions met here and limited to `n ≤` [`MAX_KRONECKER_DIM`]
-//! (a Bartels–Stewart solver would be the tool for larger `n`). The operator is singular
+//! The `n² × n²` system is solved with LU and full pivoting plus one step of iterative
+//! refinement, costing `O(n⁶)` flops; that is trivial for the state dimensions met here and
+//! limited to `n ≤` [`MAX_KRONECKER_DIM`] (a Bartels–Stewart solver would be the tool for
+//! larger `n`). A pivot ratio below `n²·ε` counts as singular. The operator is singular
 //! exactly when `λᵢ + λⱼ = 0` (continuous) or `λᵢλⱼ = 1` (discrete) for eigenvalues of `A`,
 //! which is reported as [`LinalgError::Singular`]. Stability of `A` is not required; when `A`
 //! is stable and `Q ⪰ 0`, the solution is the (positive semidefinite) Gramian-type integral.

@@ -10,7 +10,7 @@
 //! |------|----------|--------|
 //! | eigenvalues | [`eigenvalues`] | balancing + Householder Hessenberg + Francis double-shift QR |
 //! | pole matching | [`match_poles`] | exact bottleneck assignment |
-//! | controllability / observability | [`controllability`], [`observability`] | one-sided Jacobi SVD rank with relative tolerance |
+//! | controllability / observability | [`controllability()`], [`observability()`] | one-sided Jacobi SVD rank with relative tolerance |
 //! | matrix exponential | [`expm`] | scaling and squaring, Padé degree 3–13 (Higham 2005) |
 //! | zero-order hold | [`zoh`] | exponential of the augmented matrix `[[A, B], [0, 0]]·Ts` |
 //! | pole placement | [`ackermann`] | Ackermann's formula with an LU solve and a residual check |
@@ -127,7 +127,9 @@ pub enum LinalgError {
     /// Ackermann's formula produced a gain whose closed-loop poles miss the requested ones.
     #[error(
         "pole placement inaccurate: eig(A − B·K) misses the requested poles by {max_pole_error:e} \
-         (allowed {tolerance:e}); controllability matrix condition number {condition_number:e}"
+         (allowed {tolerance:e}); controllability matrix condition number {condition_number:e} — \
+         the closed-loop poles are too sensitive (ill-conditioned placement, very large gain) \
+         to be placed and verified at this tolerance"
     )]
     PolePlacementInaccurate {
         /// Largest distance between an achieved and its paired requested pole.

@@ -68,7 +68,7 @@ pub struct PolePlacement {
 /// # Errors
 /// * shape errors, `NonFinite` (matrices or poles), `WrongPoleCount`;
 /// * `NotConjugateClosed` when no real gain can realise the poles;
-/// * `UncontrollablePair` when `rank 𝒞 < n` (tolerance of [`super::controllability`]);
+/// * `UncontrollablePair` when `rank 𝒞 < n` (tolerance of [`super::controllability()`]);
 /// * `Singular` when `𝒞` is singular to working precision;
 /// * `PolePlacementInaccurate` when the verified closed-loop poles miss the requested ones
 ///   by more than the tolerance described in the module docs.

@@ -25,9 +25,13 @@
 //!   neither `A` nor an initial gain to be invertible/stabilizing.
 //! * **Refinement** (both, for `n ≤` [`super::MAX_KRONECKER_DIM`]): Newton steps in
 //!   defect-correction form — Kleinman for CARE (`A_cᵀΔ + ΔA_c = −Res(X)`), Hewer for DARE
-//!   (`A_cᵀΔA_c − Δ = −Res(X)`), `A_c = A − BK(X)` — starting from the already stabilizing
-//!   doubling/sign solution, kept only while the residual decreases. This polishes the
-//!   solution to rounding level.
+//!   (`A_cᵀΔA_c − Δ = −Res(X)`), `A_c = A − BK(X)` — starting from the doubling/sign
+//!   solution; a step is kept only if it lowers the residual and does not make a stabilizing
+//!   iterate non-stabilizing. This polishes well-conditioned problems to rounding level.
+//!
+//! On ill-conditioned problems (nearly uncontrollable modes, `‖X‖` many orders above the
+//! data) the residual stays small — the methods are backward stable in practice — but the
+//! forward error of `X`, and hence the closed-loop poles, degrade with the conditioning.
 //!
 //! Every iterate is symmetrised. The final solution is accepted only if its relative residual
 //! is at most [`RICCATI_RESIDUAL_TOLERANCE`] and the closed loop is stable with the margin

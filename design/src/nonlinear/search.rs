@@ -69,6 +69,8 @@ pub(crate) struct Settings {
     /// The run stops after this many failures (violations, undecided boxes, points
     /// outside the region).
     pub stop_after: usize,
+    /// The run stops after this many violations.
+    pub stop_after_violations: usize,
     /// Counterexamples kept at most.
     pub max_counterexamples: usize,
 }
@@ -179,7 +181,9 @@ pub(crate) fn run<const D: usize, P: Problem<D>>(
                     }
                 }
             }
-            if outcome.failures() >= settings.stop_after {
+            if outcome.failures() >= settings.stop_after
+                || outcome.violations >= settings.stop_after_violations
+            {
                 outcome.stopped = true;
                 return outcome;
             }
@@ -206,9 +210,12 @@ fn probe<const D: usize, P: Problem<D>>(
             true
         }
         PointVerdict::Violates(counterexample) => {
-            outcome.violations += 1;
-            if outcome.counterexamples.len() < settings.max_counterexamples {
-                outcome.counterexamples.push(counterexample);
+            // Corners are shared between neighbouring boxes: count each point once.
+            if !outcome.counterexamples.contains(&counterexample) {
+                outcome.violations += 1;
+                if outcome.counterexamples.len() < settings.max_counterexamples {
+                    outcome.counterexamples.push(counterexample);
+                }
             }
             true
         }

@@ -9,8 +9,13 @@
 //! by later stages.
 //!
 //! Semantics shared by every evaluator: `clamp(x, lo, hi) = min(max(x, lo),
-//! hi)` (total even when `lo > hi`), `sat(x, l) = clamp(x, -l, l)`, and
-//! `x^0 = 1`.
+//! hi)` (total even when `lo > hi`), `sat(x, l) = clamp(x, -l, l)`,
+//! `x^0 = 1`, and `atan2` treats `-0` as `+0` (range `(-pi, pi]`).
+//!
+//! Every pass recurses over the tree. The parser bounds nesting to
+//! [`MAX_DEPTH`] and tree height to twice that, so parsed input cannot exhaust
+//! the stack; trees grown by [`Expr::substitute`] or built by hand should stay
+//! within a few thousand levels ([`Expr::depth`] tells).
 
 mod diff;
 mod dimension;

@@ -464,6 +464,16 @@ pub struct Scenario {
     pub pass: PassCriteria,
 }
 
+/// The symbolic Jacobians of the dynamics, definitions inlined: entry (i, j) of `a` is
+/// d(dx_i/dt)/dx_j, of `b` d(dx_i/dt)/du_j.
+#[derive(Clone, Debug)]
+pub struct Jacobian {
+    /// With respect to the states.
+    pub a: Vec<Vec<Expr>>,
+    /// With respect to the inputs.
+    pub b: Vec<Vec<Expr>>,
+}
+
 /// The linearization of the dynamics at an operating point: dx/dt = A*dx + B*du.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Linearization {
@@ -575,7 +585,7 @@ impl Spec {
 
     /// Every symbolic partial derivative of the dynamics: (dF/dx, dF/du), definitions
     /// inlined and simplified. Validation has shown these exist.
-    pub fn jacobian(&self) -> Result<(Vec<Vec<Expr>>, Vec<Vec<Expr>>), crate::expr::DiffError> {
+    pub fn jacobian(&self) -> Result<Jacobian, crate::expr::DiffError> {
         let dynamics = self.expanded_dynamics();
         let by = |names: Vec<&str>| -> Result<Vec<Vec<Expr>>, crate::expr::DiffError> {
             dynamics
@@ -585,7 +595,7 @@ impl Spec {
         };
         let a = by(self.states.iter().map(|s| s.name.as_str()).collect())?;
         let b = by(self.inputs.iter().map(|u| u.name.as_str()).collect())?;
-        Ok((a, b))
+        Ok(Jacobian { a, b })
     }
 
     /// The linearization at an operating point (state and input vectors) with the nominal
@@ -602,7 +612,7 @@ impl Spec {
         input: &[f64],
         parameter_value: &dyn Fn(&str) -> Option<f64>,
     ) -> Result<Linearization, String> {
-        let (a, b) = self.jacobian().map_err(|error| error.to_string())?;
+        let Jacobian { a, b } = self.jacobian().map_err(|error| error.to_string())?;
         let env = |name: &str| -> Option<f64> {
             if let Some(index) = self.state_index(name) {
                 return state.get(index).copied();

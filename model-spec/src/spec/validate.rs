@@ -253,10 +253,10 @@ impl Checker<'_, '_, '_> {
             self.require_text(&raw.doc, &format!("{path}.doc"));
             let value = *raw.value.get_ref();
             let mut ok = self.require_finite(&raw.value, &format!("{path}.value"));
-            if ok {
-                if let Some(dimension) = dimension {
-                    if let Some(quantity) = positive_quantity(dimension) {
-                        if value <= 0.0 {
+            if ok
+                && let Some(dimension) = dimension
+                    && let Some(quantity) = positive_quantity(dimension)
+                        && value <= 0.0 {
                             self.c.error(
                                 raw.value.span(),
                                 format!("{path}.value"),
@@ -264,9 +264,6 @@ impl Checker<'_, '_, '_> {
                             );
                             ok = false;
                         }
-                    }
-                }
-            }
             let uncertainty = match (&raw.uncertainty, &raw.uncertainty_pct) {
                 (Some(_), Some(pct)) => {
                     self.c.error(
@@ -429,15 +426,17 @@ impl Checker<'_, '_, '_> {
         known: &dyn Fn(&str) -> bool,
     ) -> Option<SourcedExpr> {
         let text = field.get_ref();
-        let base =
-            field.span().start + string_content_offset(&self.c.source.text, field.span().start);
+        let base = verbatim_content_start(&self.c.source.text, field.span().start, text);
+        // A span of the expression as a span of the source; the whole string when the
+        // string is not written verbatim (escapes), so that no column is wrong.
+        let in_source = |span: expr::Span| match base {
+            Some(base) => base + span.start..base + span.end,
+            None => field.span(),
+        };
         match expr::parse(text) {
             Err(error) => {
-                self.c.error(
-                    base + error.span.start..base + error.span.end,
-                    path,
-                    error.message.clone(),
-                );
+                self.c
+                    .error(in_source(error.span), path, error.message.clone());
                 None
             }
             Ok(parsed) => {
@@ -445,7 +444,7 @@ impl Checker<'_, '_, '_> {
                 let identifiers = parsed
                     .identifiers
                     .iter()
-                    .map(|(name, span)| (name.clone(), base + span.start..base + span.end))
+                    .map(|(name, span)| (name.clone(), in_source(*span)))
                     .collect::<Vec<_>>();
                 for (name, span) in &identifiers {
                     if !known(name) {
@@ -608,15 +607,14 @@ impl Checker<'_, '_, '_> {
                                 members.sort_unstable();
                                 members.join(",")
                             };
-                            if reported.insert(key) {
-                                if let Some((key, _)) = parsed.get(child) {
+                            if reported.insert(key)
+                                && let Some((key, _)) = parsed.get(child) {
                                     self.c.error(
                                         key.span(),
                                         format!("definitions.{child}"),
                                         format!("circular definition: {}", cycle.join(" -> ")),
                                     );
                                 }
-                            }
                         }
                         _ => {}
                     }
@@ -932,6 +930,7 @@ impl Checker<'_, '_, '_> {
                     );
                     ok = false;
                 }
+                None if self.undecoded(name.get_ref()) => ok = false,
                 None => {
                     self.c.error(
                         name.span(),
@@ -943,7 +942,7 @@ impl Checker<'_, '_, '_> {
             }
         }
         let input_index = all_inputs.iter().position(|u| &u.name == input.get_ref());
-        if input_index.is_none() {
+        if input_index.is_none() && !self.undecoded(input.get_ref()) {
             self.c.error(
                 input.span(),
                 format!("{path}.input"),
@@ -978,8 +977,8 @@ impl Checker<'_, '_, '_> {
             let path = "controllers.pole_placement";
             let subsystem = self.check_subsystem(&pp.states, &pp.input, path, states, inputs);
             let poles = self.check_poles(&pp.poles, &format!("{path}.poles"));
-            if let (Some(subsystem), Some(poles)) = (&subsystem, &poles) {
-                if poles.len() != subsystem.states.len() {
+            if let (Some(subsystem), Some(poles)) = (&subsystem, &poles)
+                && poles.len() != subsystem.states.len() {
                     self.c.error(
                         pp.poles.span(),
                         format!("{path}.poles"),
@@ -991,10 +990,9 @@ impl Checker<'_, '_, '_> {
                     );
                     ok = false;
                 }
-            }
-            if let (Some(subsystem), Some(published)) = (&subsystem, &pp.published_gain) {
-                if published.get_ref().len() != subsystem.states.len()
-                    || published.get_ref().iter().any(|k| !k.is_finite())
+            if let (Some(subsystem), Some(published)) = (&subsystem, &pp.published_gain)
+                && (published.get_ref().len() != subsystem.states.len()
+                    || published.get_ref().iter().any(|k| !k.is_finite()))
                 {
                     self.c.error(
                         published.span(),
@@ -1006,7 +1004,6 @@ impl Checker<'_, '_, '_> {
                     );
                     ok = false;
                 }
-            }
             match (subsystem, poles) {
                 (Some(subsystem), Some(poles)) => {
                     controllers.pole_placement = Some(PolePlacement {
@@ -1028,8 +1025,8 @@ impl Checker<'_, '_, '_> {
                 weights_ok &= self.require_non_negative(weight, &format!("{path}.q[{index}]"));
             }
             weights_ok &= self.require_positive(&lqr.r, &format!("{path}.r"));
-            if let Some(subsystem) = &subsystem {
-                if lqr.q.get_ref().len() != subsystem.states.len() {
+            if let Some(subsystem) = &subsystem
+                && lqr.q.get_ref().len() != subsystem.states.len() {
                     self.c.error(
                         lqr.q.span(),
                         format!("{path}.q"),
@@ -1041,7 +1038,6 @@ impl Checker<'_, '_, '_> {
                     );
                     weights_ok = false;
                 }
-            }
             match subsystem {
                 Some(subsystem) if weights_ok => {
                     controllers.lqr = Some(Lqr {
@@ -1351,6 +1347,7 @@ impl Checker<'_, '_, '_> {
                         continue;
                     };
                     match states.iter().position(|s| &s.name == key.get_ref()) {
+                        None if self.undecoded(key.get_ref()) => {}
                         None => self.c.error(
                             key.span(),
                             &field,
@@ -1590,6 +1587,7 @@ impl Checker<'_, '_, '_> {
                 let value = checker.quantity(quantity, &path);
                 match (names.iter().position(|s| &s.name == key.get_ref()), value) {
                     (Some(index), Some(value)) => resolved.push((index, value)),
+                    (None, _) if checker.undecoded(key.get_ref()) => ok = false,
                     (None, _) => {
                         checker.c.error(
                             key.span(),
@@ -1699,11 +1697,10 @@ impl Checker<'_, '_, '_> {
                 }
             }
         }
-        if let Some(error) = &raw.final_position_error {
-            if self.require_positive(error, &format!("{path}.pass.final_position_error")) {
+        if let Some(error) = &raw.final_position_error
+            && self.require_positive(error, &format!("{path}.pass.final_position_error")) {
                 criteria.final_position_error = Some(*error.get_ref());
             }
-        }
         criteria
     }
 
@@ -1751,6 +1748,12 @@ impl Checker<'_, '_, '_> {
     }
 
     // ---- small checks -----------------------------------------------------------------
+
+    /// Whether `name` was declared by an entry that failed to decode (and was reported), so
+    /// that a reference to it is not reported again as undeclared.
+    fn undecoded(&self, name: &str) -> bool {
+        self.raw.undecoded_names.iter().any(|n| n == name)
+    }
 
     fn check_unit(&mut self, unit: &Spanned<String>, path: &str) -> Option<Dimension> {
         match units::parse_unit(unit.get_ref()) {
@@ -1889,16 +1892,25 @@ fn positive_quantity(dimension: Dimension) -> Option<&'static str> {
     }
 }
 
-/// Bytes between the start of a TOML string token and its content.
-fn string_content_offset(text: &str, start: usize) -> usize {
-    let rest = text.get(start..).unwrap_or("");
+/// Where the content of the TOML string token at `start` begins, if `content` (its decoded
+/// value) is written there verbatim, so that offsets into the value are offsets into the
+/// source; `None` when escapes or line-ending backslashes make them differ.
+fn verbatim_content_start(text: &str, start: usize, content: &str) -> Option<usize> {
+    let rest = text.get(start..)?;
+    let mut offset = start;
     if rest.starts_with("\"\"\"") || rest.starts_with("'''") {
-        3
+        offset += 3;
+        // A newline right after the opening delimiter is not part of the string.
+        let after = &rest[3..];
+        offset += if after.starts_with("\r\n") {
+            2
+        } else {
+            usize::from(after.starts_with('\n'))
+        };
     } else if rest.starts_with('"') || rest.starts_with('\'') {
-        1
-    } else {
-        0
+        offset += 1;
     }
+    text.get(offset..)?.starts_with(content).then_some(offset)
 }
 
 fn format_pole(pole: &Pole) -> String {
