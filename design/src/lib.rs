@@ -35,6 +35,7 @@ use crate::gains::{
     KalmanDesign, LqrDesign, PidDesign, PolePlacementDesign, YawDesign, design_kalman, design_lqr,
     design_pid, design_pole_placement, design_yaw, pid_loop, pole_placement_loop,
 };
+use crate::nonlinear::{CertifiedRegion, NonlinearCheck};
 use crate::plant::{LinearPlant, rows};
 
 /// Why a design step could not be made.
@@ -66,7 +67,7 @@ pub struct DesignReport {
     /// Every certificate, held or not.
     pub certificates: Vec<Certificate>,
     /// The nonlinear region checks in full (each also appears among `certificates`).
-    pub nonlinear: Vec<serde_json::Value>,
+    pub nonlinear: Vec<NonlinearCheck>,
     /// Published gains and the poles they achieve.
     pub audit: Vec<AuditEntry>,
     /// Design steps that could not be made.
@@ -308,8 +309,11 @@ pub fn design(spec: &Spec) -> DesignReport {
         }
     };
 
-    // NONLINEAR-PENDING
-    let nonlinear: Vec<serde_json::Value> = Vec::new();
+    let nonlinear: Vec<NonlinearCheck> = [nonlinear::check_backstepping(spec), nonlinear::check_sliding_mode(spec)]
+        .into_iter()
+        .flatten()
+        .collect();
+    certificates.extend(nonlinear.iter().map(nonlinear_certificate));
 
     DesignReport {
         spec: spec.source.path.clone(),
@@ -358,5 +362,23 @@ impl DesignReport {
             audit: Vec::new(),
             failures,
         }
+    }
+}
+
+/// A nonlinear region check as a certificate: its margin turned so that > 0 is good, and
+/// its figure of merit (the certified pitch angle in degrees, or the certified box scale).
+fn nonlinear_certificate(check: &NonlinearCheck) -> Certificate {
+    let value = match check.certified_region {
+        CertifiedRegion::SublevelSet { theta0_max, .. } => Some(theta0_max.to_degrees()),
+        CertifiedRegion::Box { scale, .. } => Some(scale),
+        CertifiedRegion::None => None,
+    };
+    Certificate {
+        name: check.name.clone(),
+        holds: check.holds,
+        margin: -check.margin,
+        detail: check.detail.clone(),
+        value,
+        solver_status: format!("interval grid, {} cells", check.cells_checked),
     }
 }

@@ -20,9 +20,19 @@
 //! box with none is "undecided" and blocks certification.
 //!
 //! - [`check_backstepping`]: the largest `c` (bisection) such that `V̇2 ≤ 0` on
-//!   `Ω_c = {V2 ≤ c}` and `Ω_c` stays in the declared ranges.
+//!   `Ω_c = {V2 ≤ c}` and `Ω_c` stays in the declared ranges. Cells live in `(e1, e2, z1)`
+//!   on the bounding box of `Ω_c`; cells with `V2 > c` throughout are skipped, the others
+//!   are bounded whole (sound, if conservative, for cells straddling the level set).
+//!   `Ω_c ⊂` declared ranges is decided exactly by the support function of the ellipsoid,
+//!   `max |θ| = √(2c)` and `max |θ̇| = √(2c·(k1² + 1 + c1))`, which gives the top of the
+//!   search, `c_region`; above it a cell must also have its `(θ, θ̇)` intervals inside the
+//!   ranges. `V̇2` is only negative semidefinite (zero on the `z1` axis): stability is
+//!   asymptotic by LaSalle.
 //! - [`check_sliding_mode`]: the largest scale `s ∈ (0, 1]` of the declared `(θ, θ̇)` box on
 //!   which `S·Ṡ < 0` outside the boundary layer.
+//!
+//! After the search, levels just beyond the certified one are probed for genuine
+//! counterexamples (the first failing level may fail only by undecided cells).
 //!
 //! Neither function panics: a spec it cannot handle (no pitch states, non-affine dynamics,
 //! an evaluation error) gives a [`NonlinearCheck`] with `holds = false` and the reason.
@@ -267,7 +277,10 @@ fn bisect_parameter(lo: f64, hi: f64, certify: &dyn Fn(f64) -> Outcome) -> Searc
 
 fn describe_failure(outcome: &Outcome) -> String {
     if !outcome.counterexamples.is_empty() || outcome.violations > 0 {
-        format!("{} genuine counterexample(s)", outcome.violations.max(outcome.counterexamples.len()))
+        format!(
+            "{} genuine counterexample(s)",
+            outcome.violations.max(outcome.counterexamples.len())
+        )
     } else if outcome.leaves > 0 {
         "it leaves the declared region".to_string()
     } else {
@@ -317,7 +330,10 @@ fn beyond_description(
             );
         }
         None => {
-            text += &format!(" No genuine counterexample was found up to {symbol} = {}.", fmt_num(top));
+            text += &format!(
+                " No genuine counterexample was found up to {symbol} = {}.",
+                fmt_num(top)
+            );
         }
     }
     text
@@ -343,7 +359,10 @@ pub fn check_backstepping(spec: &Spec) -> Option<NonlinearCheck> {
     let gains = spec.controllers.backstepping.clone()?;
     Some(match PitchPlant::from_spec(spec) {
         Ok(plant) => check_backstepping_on(&plant, &gains),
-        Err(reason) => failed(BACKSTEPPING_CHECK, format!("Backstepping check not run: {reason}.")),
+        Err(reason) => failed(
+            BACKSTEPPING_CHECK,
+            format!("Backstepping check not run: {reason}."),
+        ),
     })
 }
 
@@ -352,7 +371,12 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
     let name = BACKSTEPPING_CHECK;
     let Backstepping { k1, k2, c1 } = *gains;
     if !(k1.is_finite() && k2.is_finite() && c1.is_finite() && c1 >= 0.0) {
-        return failed(name, format!("Backstepping gains k1 = {k1}, k2 = {k2}, c1 = {c1} are not usable (need finite gains, c1 ≥ 0)."));
+        return failed(
+            name,
+            format!(
+                "Backstepping gains k1 = {k1}, k2 = {k2}, c1 = {c1} are not usable (need finite gains, c1 ≥ 0)."
+            ),
+        );
     }
     let c_region = backstepping::region_limit(plant, gains);
     if c_region <= 0.0 || !c_region.is_finite() {
@@ -367,7 +391,11 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
             inside_analytically: c <= c_region,
         };
         let radius = (2.0 * c).sqrt() * (1.0 + 1e-12);
-        let z_radius = if c1 > 0.0 { (2.0 * c / c1).sqrt() * (1.0 + 1e-12) } else { 0.0 };
+        let z_radius = if c1 > 0.0 {
+            (2.0 * c / c1).sqrt() * (1.0 + 1e-12)
+        } else {
+            0.0
+        };
         let domain = [
             Interval::symmetric(radius),
             Interval::symmetric(radius),
@@ -379,7 +407,9 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
     let search = bisect_parameter(0.0, c_region, &certify);
     // Genuine counterexamples just beyond the certified level, if any are found.
     let beyond = search.rejected.as_ref().map(|(c, _)| {
-        hunt(*c, c_region, &|level| run_level(level, hunt_settings(BS_CELLS_PER_AXIS, HUNT_MAX_DEPTH)))
+        hunt(*c, c_region, &|level| {
+            run_level(level, hunt_settings(BS_CELLS_PER_AXIS, HUNT_MAX_DEPTH))
+        })
     });
     let [c_min, c_max] = plant.torque_range();
     let head = format!(
@@ -403,7 +433,11 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
     match search.accepted {
         Some((c, outcome)) => {
             let theta0 = (2.0 * c / (1.0 + k1 * k1)).sqrt() * (1.0 - 1e-12);
-            let margin = if outcome.worst.is_finite() { outcome.worst } else { -(k1.min(k2)) };
+            let margin = if outcome.worst.is_finite() {
+                outcome.worst
+            } else {
+                -(k1.min(k2))
+            };
             NonlinearCheck {
                 name: name.to_string(),
                 holds: c > 0.0,
@@ -412,7 +446,11 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
                     "{head} Certified: V2 = c1/2·z1² + e1²/2 + e2²/2 satisfies V̇2 ≤ {}·(e1² + e2²) ≤ 0 on all of Ω_c = {{V2 ≤ {}}} ({} of the level c_region = {} at which Ω_c leaves the declared ranges), proven with interval bounds on {} cells ({} proven, 0 undecided; {} run(s), {} cells in the whole search). V̇2 is only negative semidefinite in (z1, e1, e2): it vanishes on the z1 axis, so asymptotic stability follows by LaSalle (on e1 = e2 = 0, θ ≡ 0 forces θ̇ = c1·z1 = 0). Largest certified initial pitch at zero rate and zero integral: θ0 = {} rad = {:.3}°.{beyond_text}",
                     fmt_num(margin),
                     fmt_num(c),
-                    if c >= c_region { "all".to_string() } else { format!("{:.1} %", 100.0 * c / c_region) },
+                    if c >= c_region {
+                        "all".to_string()
+                    } else {
+                        format!("{:.1} %", 100.0 * c / c_region)
+                    },
                     fmt_num(c_region),
                     outcome.cells,
                     outcome.proven,
@@ -421,7 +459,11 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
                     fmt_num(theta0),
                     theta0.to_degrees(),
                 ),
-                certified_region: CertifiedRegion::SublevelSet { c, theta0_max: theta0, c_region },
+                certified_region: CertifiedRegion::SublevelSet {
+                    c,
+                    theta0_max: theta0,
+                    c_region,
+                },
                 cells_checked: outcome.cells,
                 counterexamples,
             }
@@ -430,8 +472,15 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
             name: name.to_string(),
             holds: false,
             margin: 0.0,
-            detail: format!("{head} No sublevel set of V2 is certified: every level tried down to c = {} fails.{beyond_text}", search.rejected.as_ref().map_or(0.0, |(c, _)| *c)),
-            certified_region: CertifiedRegion::SublevelSet { c: 0.0, theta0_max: 0.0, c_region },
+            detail: format!(
+                "{head} No sublevel set of V2 is certified: every level tried down to c = {} fails.{beyond_text}",
+                fmt_num(search.rejected.as_ref().map_or(0.0, |(c, _)| *c))
+            ),
+            certified_region: CertifiedRegion::SublevelSet {
+                c: 0.0,
+                theta0_max: 0.0,
+                c_region,
+            },
             cells_checked: search.rejected.as_ref().map_or(0, |(_, o)| o.cells),
             counterexamples,
         },
@@ -447,7 +496,10 @@ pub fn check_sliding_mode(spec: &Spec) -> Option<NonlinearCheck> {
     let gains = spec.controllers.sliding_mode.clone()?;
     Some(match PitchPlant::from_spec(spec) {
         Ok(plant) => check_sliding_mode_on(&plant, &gains),
-        Err(reason) => failed(SLIDING_MODE_CHECK, format!("Sliding-mode check not run: {reason}.")),
+        Err(reason) => failed(
+            SLIDING_MODE_CHECK,
+            format!("Sliding-mode check not run: {reason}."),
+        ),
     })
 }
 
@@ -455,8 +507,14 @@ pub fn check_sliding_mode(spec: &Spec) -> Option<NonlinearCheck> {
 pub fn check_sliding_mode_on(plant: &PitchPlant, gains: &SlidingMode) -> NonlinearCheck {
     let name = SLIDING_MODE_CHECK;
     let SlidingMode { tau, k, sat_limit } = *gains;
-    if !(tau.is_finite() && tau > 0.0 && k.is_finite() && sat_limit.is_finite() && sat_limit > 0.0) {
-        return failed(name, format!("Sliding-mode gains tau = {tau}, k = {k}, sat_limit = {sat_limit} are not usable (need tau > 0, sat_limit > 0)."));
+    if !(tau.is_finite() && tau > 0.0 && k.is_finite() && sat_limit.is_finite() && sat_limit > 0.0)
+    {
+        return failed(
+            name,
+            format!(
+                "Sliding-mode gains tau = {tau}, k = {k}, sat_limit = {sat_limit} are not usable (need tau > 0, sat_limit > 0)."
+            ),
+        );
     }
     let layer = sliding::layer_scale(plant, gains);
     let [t_lo, t_hi] = plant.theta_range();
@@ -469,32 +527,61 @@ pub fn check_sliding_mode_on(plant: &PitchPlant, gains: &SlidingMode) -> Nonline
     );
     if layer >= 1.0 {
         return NonlinearCheck {
-            certified_region: CertifiedRegion::Box { scale: 1.0, theta: [t_lo, t_hi], theta_dot: [r_lo, r_hi], layer_scale: layer },
-            ..failed(name, format!("{head} The whole declared box lies inside the boundary layer |S| ≤ {sat_limit}: the reaching condition is vacuous there, so nothing non-trivial is certified."))
+            certified_region: CertifiedRegion::Box {
+                scale: 1.0,
+                theta: [t_lo, t_hi],
+                theta_dot: [r_lo, r_hi],
+                layer_scale: layer,
+            },
+            ..failed(
+                name,
+                format!(
+                    "{head} The whole declared box lies inside the boundary layer |S| ≤ {sat_limit}: the reaching condition is vacuous there, so nothing non-trivial is certified."
+                ),
+            )
         };
     }
-    let problem = sliding::ReachingProblem { plant, gains: gains.clone() };
+    let problem = sliding::ReachingProblem {
+        plant,
+        gains: gains.clone(),
+    };
     let run_scale = |s: f64, settings: Settings| -> Outcome {
         let (theta, rate) = boxed(s);
         let domain = [
-            Interval { lo: theta[0], hi: theta[1] },
-            Interval { lo: rate[0], hi: rate[1] },
+            Interval {
+                lo: theta[0],
+                hi: theta[1],
+            },
+            Interval {
+                lo: rate[0],
+                hi: rate[1],
+            },
         ];
         search::run(&problem, domain, settings)
     };
-    let search = bisect_parameter(layer, 1.0, &|s| run_scale(s, certify_settings(SM_CELLS_PER_AXIS, SM_MAX_DEPTH)));
+    let search = bisect_parameter(layer, 1.0, &|s| {
+        run_scale(s, certify_settings(SM_CELLS_PER_AXIS, SM_MAX_DEPTH))
+    });
     let beyond = search.rejected.as_ref().map(|(s, _)| {
-        hunt(*s, 1.0, &|scale| run_scale(scale, hunt_settings(SM_CELLS_PER_AXIS, HUNT_MAX_DEPTH)))
+        hunt(*s, 1.0, &|scale| {
+            run_scale(scale, hunt_settings(SM_CELLS_PER_AXIS, HUNT_MAX_DEPTH))
+        })
     });
     let beyond_text = match &beyond {
         Some(hunted) => beyond_description("s", "S·Ṡ", search.rejected.as_ref(), hunted, 1.0),
         None => " The whole declared box is certified.".to_string(),
     };
-    let counterexamples = beyond.map(|(_, outcome)| outcome.counterexamples).unwrap_or_default();
+    let counterexamples = beyond
+        .map(|(_, outcome)| outcome.counterexamples)
+        .unwrap_or_default();
     match search.accepted {
         Some((s, outcome)) if s > layer => {
             let (theta, rate) = boxed(s);
-            let margin = if outcome.worst.is_finite() { outcome.worst } else { 0.0 };
+            let margin = if outcome.worst.is_finite() {
+                outcome.worst
+            } else {
+                0.0
+            };
             NonlinearCheck {
                 name: name.to_string(),
                 holds: true,
@@ -513,7 +600,12 @@ pub fn check_sliding_mode_on(plant: &PitchPlant, gains: &SlidingMode) -> Nonline
                     search.total_cells,
                     fmt_num(layer),
                 ),
-                certified_region: CertifiedRegion::Box { scale: s, theta, theta_dot: rate, layer_scale: layer },
+                certified_region: CertifiedRegion::Box {
+                    scale: s,
+                    theta,
+                    theta_dot: rate,
+                    layer_scale: layer,
+                },
                 cells_checked: outcome.cells,
                 counterexamples,
             }
@@ -526,7 +618,12 @@ pub fn check_sliding_mode_on(plant: &PitchPlant, gains: &SlidingMode) -> Nonline
                 "{head} No box reaching outside the boundary layer is certified (the condition is vacuous below s = {}).{beyond_text}",
                 fmt_num(layer)
             ),
-            certified_region: CertifiedRegion::Box { scale: layer, theta: boxed(layer).0, theta_dot: boxed(layer).1, layer_scale: layer },
+            certified_region: CertifiedRegion::Box {
+                scale: layer,
+                theta: boxed(layer).0,
+                theta_dot: boxed(layer).1,
+                layer_scale: layer,
+            },
             cells_checked: search.rejected.as_ref().map_or(0, |(_, o)| o.cells),
             counterexamples,
         },

@@ -20,7 +20,9 @@ fn spec_from(text: &str) -> Spec {
 
 fn weak_torque_spec() -> Spec {
     assert!(BUNDLED_SPEC_TEXT.contains(TORQUE_LINE));
-    spec_from(&BUNDLED_SPEC_TEXT.replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-0.05, 0.05]"#))
+    spec_from(
+        &BUNDLED_SPEC_TEXT.replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-0.05, 0.05]"#),
+    )
 }
 
 fn checks(spec: &Spec) -> (NonlinearCheck, NonlinearCheck) {
@@ -54,8 +56,10 @@ fn a_tiny_torque_limit_shrinks_the_backstepping_set_with_genuine_counterexamples
         check.detail
     );
     assert!(!check.counterexamples.is_empty(), "{}", check.detail);
-    let (Ok(plant), Some(gains)) = (PitchPlant::from_spec(&spec), spec.controllers.backstepping.clone())
-    else {
+    let (Ok(plant), Some(gains)) = (
+        PitchPlant::from_spec(&spec),
+        spec.controllers.backstepping.clone(),
+    ) else {
         panic!("plant and gains");
     };
     assert_eq!(plant.torque_range(), [-0.05, 0.05]);
@@ -65,9 +69,18 @@ fn a_tiny_torque_limit_shrinks_the_backstepping_set_with_genuine_counterexamples
         let Ok(point) = point else {
             panic!("re-evaluation failed: {point:?}");
         };
-        assert!(point.v2_dot >= 0.0 && (point.e1 != 0.0 || point.e2 != 0.0), "{point:?}");
-        assert!(point.v2 > c, "a counterexample inside the certified set: {point:?}");
-        assert!(point.torque.abs() == 0.05, "only saturation can break V̇2 < 0: {point:?}");
+        assert!(
+            point.v2_dot >= 0.0 && (point.e1 != 0.0 || point.e2 != 0.0),
+            "{point:?}"
+        );
+        assert!(
+            point.v2 > c,
+            "a counterexample inside the certified set: {point:?}"
+        );
+        assert!(
+            point.torque.abs() == 0.05,
+            "only saturation can break V̇2 < 0: {point:?}"
+        );
     }
 }
 
@@ -77,8 +90,10 @@ fn a_tiny_torque_limit_breaks_the_reaching_condition_with_genuine_counterexample
     let (_, check) = checks(&spec);
     assert!(!check.holds, "{}", check.detail);
     assert!(!check.counterexamples.is_empty(), "{}", check.detail);
-    let (Ok(plant), Some(gains)) = (PitchPlant::from_spec(&spec), spec.controllers.sliding_mode.clone())
-    else {
+    let (Ok(plant), Some(gains)) = (
+        PitchPlant::from_spec(&spec),
+        spec.controllers.sliding_mode.clone(),
+    ) else {
         panic!("plant and gains");
     };
     for counterexample in &check.counterexamples {
@@ -95,13 +110,15 @@ fn a_tiny_torque_limit_breaks_the_reaching_condition_with_genuine_counterexample
 }
 
 #[test]
-fn a_weak_reaching_gain_with_a_tight_limit_certifies_less_than_the_whole_box() {
-    // k small and a 1 N·m limit: the reaching law cannot hold the corners of the box.
-    let text = BUNDLED_SPEC_TEXT
-        .replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-1.0, 1.0]"#);
+fn a_one_newton_metre_limit_certifies_less_than_the_whole_box() {
+    // With a 1 N·m limit the reaching law cannot hold the corners of the box.
+    let text = BUNDLED_SPEC_TEXT.replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-1.0, 1.0]"#);
     let spec = spec_from(&text);
     let (_, check) = checks(&spec);
-    let CertifiedRegion::Box { scale, layer_scale, .. } = check.certified_region else {
+    let CertifiedRegion::Box {
+        scale, layer_scale, ..
+    } = check.certified_region
+    else {
         panic!("expected a box, got {:?}", check.certified_region);
     };
     assert!(scale < 1.0, "{}", check.detail);
@@ -110,7 +127,10 @@ fn a_weak_reaching_gain_with_a_tight_limit_certifies_less_than_the_whole_box() {
     for counterexample in &check.counterexamples {
         // Outside the certified box.
         let [theta, rate] = [0, 1].map(|i| counterexample.point[i].1);
-        assert!(theta.abs() > 0.6 * scale || rate.abs() > 6.0 * scale, "{counterexample:?}");
+        assert!(
+            theta.abs() > 0.6 * scale || rate.abs() > 6.0 * scale,
+            "{counterexample:?}"
+        );
         assert!(counterexample.value >= 0.0);
     }
 }
@@ -119,7 +139,7 @@ fn a_weak_reaching_gain_with_a_tight_limit_certifies_less_than_the_whole_box() {
 fn non_affine_dynamics_are_reported_not_certified() {
     let text = BUNDLED_SPEC_TEXT.replace(
         r#"theta_dot = "f1 + f2 + g1*C""#,
-        r#"theta_dot = "f1 + f2 + g1*C + 0.5*C^2""#,
+        r#"theta_dot = "f1 + f2 + g1*C*cos(0.1*C/(Mb*g*L))""#,
     );
     assert_ne!(text, BUNDLED_SPEC_TEXT);
     let spec = spec_from(&text);
@@ -135,8 +155,14 @@ fn non_affine_dynamics_are_reported_not_certified() {
 #[test]
 fn missing_controllers_give_none() {
     let text = BUNDLED_SPEC_TEXT
-        .replace("[controllers.backstepping]", "[controllers.unused_backstepping]")
-        .replace("[controllers.sliding_mode]", "[controllers.unused_sliding_mode]");
+        .replace(
+            "[controllers.backstepping]",
+            "[controllers.unused_backstepping]",
+        )
+        .replace(
+            "[controllers.sliding_mode]",
+            "[controllers.unused_sliding_mode]",
+        );
     match Spec::parse("test.toml", &text) {
         Ok(spec) => {
             assert!(check_backstepping(&spec).is_none());
@@ -149,10 +175,15 @@ fn missing_controllers_give_none() {
                     return text.to_string();
                 };
                 let rest = &text[start + header.len()..];
-                let end = rest.find("\n[").map_or(text.len(), |i| start + header.len() + i + 1);
+                let end = rest
+                    .find("\n[")
+                    .map_or(text.len(), |i| start + header.len() + i + 1);
                 format!("{}{}", &text[..start], &text[end..])
             };
-            let text = cut(&cut(BUNDLED_SPEC_TEXT, "[controllers.backstepping]"), "[controllers.sliding_mode]");
+            let text = cut(
+                &cut(BUNDLED_SPEC_TEXT, "[controllers.backstepping]"),
+                "[controllers.sliding_mode]",
+            );
             let spec = spec_from(&text);
             assert!(check_backstepping(&spec).is_none());
             assert!(check_sliding_mode(&spec).is_none());
@@ -171,5 +202,9 @@ fn with_torque_range_rejects_bad_limits() {
     };
     assert!(plant.with_torque_range(1.0, -1.0).is_none());
     assert!(plant.with_torque_range(f64::NAN, 1.0).is_none());
-    assert!(plant.with_torque_range(-2.0, 2.0).is_some_and(|p| p.torque_range() == [-2.0, 2.0]));
+    assert!(
+        plant
+            .with_torque_range(-2.0, 2.0)
+            .is_some_and(|p| p.torque_range() == [-2.0, 2.0])
+    );
 }

@@ -75,7 +75,11 @@ fn the_pitch_plant_matches_the_linearization() {
     let gain = b.plant.input_gain(0.0, 0.0).unwrap_or(f64::NAN);
     assert!((gain + 16.99083).abs() < 1e-4, "g(0) = {gain}");
     assert_eq!(b.plant.torque_range(), [-5.0, 5.0]);
-    assert!(b.plant.affinity().contains("symbolic"), "{}", b.plant.affinity());
+    assert!(
+        b.plant.affinity().contains("symbolic"),
+        "{}",
+        b.plant.affinity()
+    );
 }
 
 #[test]
@@ -92,16 +96,27 @@ fn backstepping_holds_on_a_non_trivial_sublevel_set() {
         panic!("expected a sublevel set, got {:?}", check.certified_region);
     };
     // The sublevel set reaching the declared |θ̇| ≤ 6 rad/s is c = 36/(2·300.1).
-    assert!((c_region - 36.0 / 600.2).abs() < 1e-9, "c_region = {c_region}");
+    assert!(
+        (c_region - 36.0 / 600.2).abs() < 1e-9,
+        "c_region = {c_region}"
+    );
     // Saturation makes V̇2 > 0 somewhere from about c = 0.053 on (the counterexamples).
     assert!(c > 0.045 && c < 0.0535, "c = {c}");
     let expected_theta0 = (2.0 * c / (1.0 + 17.0_f64 * 17.0)).sqrt();
     assert!((theta0_max - expected_theta0).abs() < 1e-9);
-    assert!(theta0_max.to_degrees() > 1.0, "θ0 = {}°", theta0_max.to_degrees());
+    assert!(
+        theta0_max.to_degrees() > 1.0,
+        "θ0 = {}°",
+        theta0_max.to_degrees()
+    );
     assert!(check.margin < 0.0, "margin {}", check.margin);
     assert!(check.cells_checked > 100);
     assert!(check.detail.contains("LaSalle"), "{}", check.detail);
-    assert!(check.detail.contains("negative semidefinite"), "{}", check.detail);
+    assert!(
+        check.detail.contains("negative semidefinite"),
+        "{}",
+        check.detail
+    );
 }
 
 #[test]
@@ -110,9 +125,17 @@ fn backstepping_counterexamples_beyond_the_certified_set_are_genuine() {
     let CertifiedRegion::SublevelSet { c, .. } = b.bs_check.certified_region else {
         panic!("expected a sublevel set");
     };
-    assert!(!b.bs_check.counterexamples.is_empty(), "{}", b.bs_check.detail);
+    assert!(
+        !b.bs_check.counterexamples.is_empty(),
+        "{}",
+        b.bs_check.detail
+    );
     for counterexample in &b.bs_check.counterexamples {
-        let names: Vec<&str> = counterexample.point.iter().map(|(n, _)| n.as_str()).collect();
+        let names: Vec<&str> = counterexample
+            .point
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect();
         assert_eq!(names, ["theta", "theta_dot", "z1"]);
         let [theta, rate, z1] = [0, 1, 2].map(|i| counterexample.point[i].1);
         let point = backstepping_point(&b.plant, &b.backstepping, theta, rate, z1, true);
@@ -146,7 +169,11 @@ fn backstepping_certificate_is_sound_at_random_points() {
         if !(1e-3..=1.0).contains(&norm) {
             continue;
         }
-        let radius = if i % 2 == 0 { rng.next() } else { 0.9 + 0.1 * rng.next() };
+        let radius = if i % 2 == 0 {
+            rng.next()
+        } else {
+            0.9 + 0.1 * rng.next()
+        };
         let scale = radius / norm;
         let e1 = (2.0 * c).sqrt() * u * scale;
         let e2 = (2.0 * c).sqrt() * v * scale;

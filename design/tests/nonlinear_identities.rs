@@ -3,22 +3,32 @@
 //! sliding mode, both computed from the generic derivative formulas on the spec's own
 //! expression of `θ̈` (not from the closed forms).
 
+use std::sync::OnceLock;
+
 use design::nonlinear::{PitchPlant, backstepping_point, sliding_point};
 use model_spec::Spec;
 use proptest::prelude::*;
 
-fn setup() -> Option<(
+type Setup = (
     PitchPlant,
     model_spec::spec::Backstepping,
     model_spec::spec::SlidingMode,
-)> {
-    let spec = Spec::bundled().ok()?;
-    let plant = PitchPlant::from_spec(&spec).ok()?;
-    Some((
-        plant,
-        spec.controllers.backstepping.clone()?,
-        spec.controllers.sliding_mode.clone()?,
-    ))
+);
+
+/// The bundled plant and gains, built once for all cases.
+fn setup() -> Option<&'static Setup> {
+    static SETUP: OnceLock<Option<Setup>> = OnceLock::new();
+    SETUP
+        .get_or_init(|| {
+            let spec = Spec::bundled().ok()?;
+            let plant = PitchPlant::from_spec(&spec).ok()?;
+            Some((
+                plant,
+                spec.controllers.backstepping.clone()?,
+                spec.controllers.sliding_mode.clone()?,
+            ))
+        })
+        .as_ref()
 }
 
 #[test]
@@ -38,7 +48,7 @@ proptest! {
         let Some((plant, gains, _)) = setup() else {
             return Err(TestCaseError::fail("setup failed"));
         };
-        let point = backstepping_point(&plant, &gains, theta, rate, z1, false)
+        let point = backstepping_point(plant, gains, theta, rate, z1, false)
             .map_err(TestCaseError::fail)?;
         let closed = -gains.k1 * point.e1 * point.e1 - gains.k2 * point.e2 * point.e2;
         // The generic formula cancels terms of size |c1·z1·e1|, |e2·θ̈|, ...
@@ -63,7 +73,7 @@ proptest! {
         let Some((plant, _, gains)) = setup() else {
             return Err(TestCaseError::fail("setup failed"));
         };
-        let point = sliding_point(&plant, &gains, theta, rate, false)
+        let point = sliding_point(plant, gains, theta, rate, false)
             .map_err(TestCaseError::fail)?;
         let sat = point.s.clamp(-gains.sat_limit, gains.sat_limit);
         let closed = -gains.k * sat;
@@ -84,10 +94,10 @@ proptest! {
             return Err(TestCaseError::fail("setup failed"));
         };
         let [lo, hi] = plant.torque_range();
-        let bs = backstepping_point(&plant, &gains, theta, rate, z1, true)
+        let bs = backstepping_point(plant, gains, theta, rate, z1, true)
             .map_err(TestCaseError::fail)?;
         prop_assert_eq!(bs.torque, bs.torque_demand.clamp(lo, hi));
-        let sm = sliding_point(&plant, &sliding, theta, rate, true)
+        let sm = sliding_point(plant, sliding, theta, rate, true)
             .map_err(TestCaseError::fail)?;
         prop_assert_eq!(sm.torque, sm.torque_demand.clamp(lo, hi));
         // θ̈ = f + g·C from the split agrees with the spec's expression.

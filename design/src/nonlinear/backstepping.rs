@@ -148,7 +148,9 @@ impl Problem<3> for SublevelProblem<'_> {
             Err(error) => return Verdict::Refine(Issue::Eval(error.to_string())),
         };
         if g.contains(0.0) || !g.is_finite() || !f.is_finite() {
-            return Verdict::Refine(Issue::Eval(format!("input gain {g} may vanish or f = {f} is unbounded")));
+            return Verdict::Refine(Issue::Eval(format!(
+                "input gain {g} may vanish or f = {f} is unbounded"
+            )));
         }
         // N with its coefficients enclosed exactly as reals.
         let a = k(1.0) + k(c1) - k(k1) * k(k1);
@@ -213,9 +215,27 @@ impl Problem<3> for SublevelProblem<'_> {
 
     fn point(&self, x: &[f64; 3]) -> PointVerdict {
         let [e1, e2, z1] = *x;
-        let Backstepping { k1, c1, .. } = self.gains;
+        let Backstepping { k1, k2, c1 } = self.gains;
         let theta = -e1;
         let rate = k1 * e1 + c1 * z1 - e2;
+        // Screen with the compiled f and g; confirm anything suspicious on the spec's tree.
+        if let Some((f, g)) = self.plant.drift_gain_fast(theta, rate) {
+            let (e1, e2) = (-theta, k1 * -theta + c1 * z1 - rate);
+            let v2 = c1 / 2.0 * z1 * z1 + e1 * e1 / 2.0 + e2 * e2 / 2.0;
+            if v2 > self.c * (1.0 + 1e-9) {
+                return PointVerdict::Irrelevant;
+            }
+            let [lo, hi] = self.plant.torque_range();
+            let demand = ((1.0 + c1 - k1 * k1) * e1 + (k1 + k2) * e2 - k1 * c1 * z1 - f) / g;
+            let accel = f + g * demand.max(lo).min(hi);
+            let v2_dot = c1 * z1 * e1 - e1 * rate + e2 * (-k1 * rate + c1 * e1 - accel);
+            let [t_lo, t_hi] = self.plant.theta_range();
+            let [r_lo, r_hi] = self.plant.rate_range();
+            let inside = (t_lo..=t_hi).contains(&theta) && (r_lo..=r_hi).contains(&rate);
+            if v2_dot.is_finite() && v2_dot < -1e-9 * (1.0 + v2) && (inside || !self.check_region) {
+                return PointVerdict::Fine;
+            }
+        }
         let point = match backstepping_point(self.plant, &self.gains, theta, rate, z1, true) {
             Ok(point) => point,
             Err(reason) => return PointVerdict::Error(reason),

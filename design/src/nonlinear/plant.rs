@@ -46,7 +46,10 @@ impl PitchPlant {
         let theta_index = spec
             .state_index("theta")
             .ok_or("the spec has no state 'theta' (pitch)")?;
-        let theta_state = spec.states.get(theta_index).ok_or("state index out of range")?;
+        let theta_state = spec
+            .states
+            .get(theta_index)
+            .ok_or("state index out of range")?;
         let rate = match spec.expand(&theta_state.derivative).simplify() {
             Expr::Var(name) if spec.state_index(&name).is_some() => name,
             other => {
@@ -56,18 +59,29 @@ impl PitchPlant {
             }
         };
         let rate_index = spec.state_index(&rate).ok_or("rate state missing")?;
-        let rate_state = spec.states.get(rate_index).ok_or("state index out of range")?;
+        let rate_state = spec
+            .states
+            .get(rate_index)
+            .ok_or("state index out of range")?;
         let input = spec
             .controllers
             .pole_placement
             .as_ref()
             .map(|p| p.subsystem.input.clone())
-            .or_else(|| spec.controllers.lqr.as_ref().map(|l| l.subsystem.input.clone()))
+            .or_else(|| {
+                spec.controllers
+                    .lqr
+                    .as_ref()
+                    .map(|l| l.subsystem.input.clone())
+            })
             .unwrap_or_else(|| "C".to_string());
         let input_index = spec
             .input_index(&input)
             .ok_or_else(|| format!("the spec has no input '{input}' (wheel torque)"))?;
-        let input_decl = spec.inputs.get(input_index).ok_or("input index out of range")?;
+        let input_decl = spec
+            .inputs
+            .get(input_index)
+            .ok_or("input index out of range")?;
 
         let theta_range = theta_state.range;
         let rate_range = rate_state.range;
@@ -78,22 +92,27 @@ impl PitchPlant {
             ("torque range", torque_range),
         ] {
             if !(range[0].is_finite() && range[1].is_finite() && range[0] < range[1]) {
-                return Err(format!("the {what} [{}, {}] is not a finite interval", range[0], range[1]));
+                return Err(format!(
+                    "the {what} [{}, {}] is not a finite interval",
+                    range[0], range[1]
+                ));
             }
         }
 
         let (theta_name, rate_name) = (theta_state.name.clone(), rate.clone());
-        let full = spec.expand(&rate_state.derivative).substitute(&|name: &str| {
-            if name == theta_name || name == rate_name || name == input {
-                None
-            } else if let Some(value) = spec.parameter(name) {
-                Some(Expr::Num(value))
-            } else if spec.state_index(name).is_some() || spec.input_index(name).is_some() {
-                Some(Expr::Num(0.0))
-            } else {
-                None
-            }
-        });
+        let full = spec
+            .expand(&rate_state.derivative)
+            .substitute(&|name: &str| {
+                if name == theta_name || name == rate_name || name == input {
+                    None
+                } else if let Some(value) = spec.parameter(name) {
+                    Some(Expr::Num(value))
+                } else if spec.state_index(name).is_some() || spec.input_index(name).is_some() {
+                    Some(Expr::Num(0.0))
+                } else {
+                    None
+                }
+            });
         let unknown: Vec<String> = full
             .free_variables()
             .into_iter()
@@ -107,24 +126,30 @@ impl PitchPlant {
             .derivative(&input)
             .map_err(|error| format!("the pitch dynamics are not affine in {input}: {error}"))?;
         let (gain, affinity) = if gain.depends_on(&input) {
-            let second = gain
-                .derivative(&input)
-                .map_err(|error| format!("the pitch dynamics are not affine in {input}: {error}"))?;
+            let second = gain.derivative(&input).map_err(|error| {
+                format!("the pitch dynamics are not affine in {input}: {error}")
+            })?;
             if second == Expr::Num(0.0) {
                 (
                     gain.substitute(&|name: &str| (name == input).then_some(Expr::Num(0.0))),
-                    format!("affine in {input}: the second derivative simplifies to 0, and a numerical check agrees"),
+                    format!(
+                        "affine in {input}: the second derivative simplifies to 0, and a numerical check agrees"
+                    ),
                 )
             } else {
                 (
                     gain.substitute(&|name: &str| (name == input).then_some(Expr::Num(0.0))),
-                    format!("affine in {input}: checked numerically on a grid only (the symbolic second derivative did not simplify to 0)"),
+                    format!(
+                        "affine in {input}: checked numerically on a grid only (the symbolic second derivative did not simplify to 0)"
+                    ),
                 )
             }
         } else {
             (
                 gain,
-                format!("affine in {input}: ∂F/∂{input} does not depend on {input} (symbolic), and a numerical check agrees"),
+                format!(
+                    "affine in {input}: ∂F/∂{input} does not depend on {input} (symbolic), and a numerical check agrees"
+                ),
             )
         };
         let tape = Tape::compile(&[&drift, &gain], &[theta_name.as_str(), rate_name.as_str()])?;
@@ -243,7 +268,12 @@ impl PitchPlant {
                 None
             }
         })
-        .map_err(|error| format!("evaluation at {}={theta}, {}={rate}: {error}", self.theta, self.rate))
+        .map_err(|error| {
+            format!(
+                "evaluation at {}={theta}, {}={rate}: {error}",
+                self.theta, self.rate
+            )
+        })
     }
 
     /// `θ̈ = F(θ, θ̇, C)` from the spec's expression (not from the split into f and g).
@@ -270,6 +300,17 @@ impl PitchPlant {
     ) -> Result<(Interval, Interval), EvalError> {
         self.tape.eval_interval(&[theta, rate], scratch)?;
         Ok((self.tape.output(0, scratch), self.tape.output(1, scratch)))
+    }
+
+    /// `(f, g)` at a point from the compiled tape (fast screening; `None` on any
+    /// evaluation problem).
+    pub(crate) fn drift_gain_fast(&self, theta: f64, rate: f64) -> Option<(f64, f64)> {
+        let mut scratch = Vec::with_capacity(self.tape.len());
+        self.tape.eval_f64(&[theta, rate], &mut scratch)?;
+        Some((
+            self.tape.output_f64(0, &scratch),
+            self.tape.output_f64(1, &scratch),
+        ))
     }
 
     /// The number of compiled instructions evaluating `f` and `g` together.

@@ -205,7 +205,8 @@ fn probe<const D: usize, P: Problem<D>>(
         PointVerdict::Leaves => {
             outcome.leaves += 1;
             if outcome.first_issue.is_none() {
-                outcome.first_issue = Some("a point of the set lies outside the declared region".into());
+                outcome.first_issue =
+                    Some("a point of the set lies outside the declared region".into());
             }
             true
         }
@@ -236,14 +237,20 @@ fn split_widest<const D: usize>(
     let mut best = 0;
     let mut best_ratio = f64::NEG_INFINITY;
     for (index, (axis, scale)) in cell.iter().zip(scales).enumerate() {
-        let ratio = if *scale > 0.0 { axis.width() / scale } else { 0.0 };
+        let ratio = if *scale > 0.0 {
+            axis.width() / scale
+        } else {
+            0.0
+        };
         if ratio > best_ratio {
             best_ratio = ratio;
             best = index;
         }
     }
     let (mut a, mut b) = (*cell, *cell);
-    if let (Some(axis), Some(slot_a), Some(slot_b)) = (cell.get(best), a.get_mut(best), b.get_mut(best)) {
+    if let (Some(axis), Some(slot_a), Some(slot_b)) =
+        (cell.get(best), a.get_mut(best), b.get_mut(best))
+    {
         let (lo, hi) = axis.bisect();
         *slot_a = lo;
         *slot_b = hi;
@@ -258,7 +265,11 @@ fn corners<const D: usize>(cell: &[Interval; D]) -> Vec<[f64; D]> {
         .map(|mask| {
             let mut point = [0.0; D];
             for (bit, (slot, axis)) in point.iter_mut().zip(cell).enumerate() {
-                *slot = if mask >> bit & 1 == 1 { axis.hi } else { axis.lo };
+                *slot = if mask >> bit & 1 == 1 {
+                    axis.hi
+                } else {
+                    axis.lo
+                };
             }
             point
         })

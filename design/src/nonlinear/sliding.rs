@@ -51,7 +51,9 @@ pub fn sliding_point(
     let f = plant.drift(theta, theta_dot)?;
     let g = plant.input_gain(theta, theta_dot)?;
     if g == 0.0 || tau == 0.0 {
-        return Err(format!("the law is undefined at theta = {theta} (g = {g}, tau = {tau})"));
+        return Err(format!(
+            "the law is undefined at theta = {theta} (g = {g}, tau = {tau})"
+        ));
     }
     let torque_demand = (-f + (k * sat + e_dot) / tau) / g;
     let [lo, hi] = plant.torque_range();
@@ -71,7 +73,10 @@ pub fn sliding_point(
         s_dot,
         s_s_dot: s * s_dot,
     };
-    if [s, torque_demand, s_dot, point.s_s_dot].iter().all(|v| v.is_finite()) {
+    if [s, torque_demand, s_dot, point.s_s_dot]
+        .iter()
+        .all(|v| v.is_finite())
+    {
         Ok(point)
     } else {
         Err(format!("non-finite closed-loop value at {point:?}"))
@@ -116,7 +121,9 @@ impl Problem<2> for ReachingProblem<'_> {
             Err(error) => return Verdict::Refine(Issue::Eval(error.to_string())),
         };
         if g.contains(0.0) || !g.is_finite() || !f.is_finite() {
-            return Verdict::Refine(Issue::Eval(format!("input gain {g} may vanish or f = {f} is unbounded")));
+            return Verdict::Refine(Issue::Eval(format!(
+                "input gain {g} may vanish or f = {f} is unbounded"
+            )));
         }
         let [c_min, c_max] = self.plant.torque_range();
         let mut worst = f64::NEG_INFINITY;
@@ -126,11 +133,15 @@ impl Problem<2> for ReachingProblem<'_> {
         ];
         for (part, sat) in parts {
             // An empty part, or only the layer's edge |S| = l (inside the layer).
-            let Some(part) = part.filter(|part| part.width() > 0.0 || part.lo.abs() > sat_limit) else {
+            let Some(part) = part.filter(|part| part.width() > 0.0 || part.lo.abs() > sat_limit)
+            else {
                 continue;
             };
             let reach = p(k) * p(sat);
-            let torque_demand = match (p(0.0) - f + (reach - rate).div(p(tau)).unwrap_or(Interval::ENTIRE)).div(g) {
+            let torque_demand = match (p(0.0) - f
+                + (reach - rate).div(p(tau)).unwrap_or(Interval::ENTIRE))
+            .div(g)
+            {
                 Ok(value) => value,
                 Err(error) => return Verdict::Refine(Issue::Eval(error.to_string())),
             };
@@ -177,6 +188,21 @@ impl Problem<2> for ReachingProblem<'_> {
 
     fn point(&self, x: &[f64; 2]) -> PointVerdict {
         let [theta, rate] = *x;
+        let SlidingMode { tau, k, sat_limit } = self.gains;
+        // Screen with the compiled f and g; confirm anything suspicious on the spec's tree.
+        let s = -tau * rate - theta;
+        if s.abs() <= sat_limit * (1.0 - 1e-9) {
+            return PointVerdict::Irrelevant;
+        }
+        if let Some((f, g)) = self.plant.drift_gain_fast(theta, rate) {
+            let [lo, hi] = self.plant.torque_range();
+            let demand = (-f + (k * s.max(-sat_limit).min(sat_limit) - rate) / tau) / g;
+            let s_dot = -tau * (f + g * demand.max(lo).min(hi)) - rate;
+            let product = s * s_dot;
+            if product.is_finite() && product < -1e-9 * (1.0 + s * s) {
+                return PointVerdict::Fine;
+            }
+        }
         let point = match sliding_point(self.plant, &self.gains, theta, rate, true) {
             Ok(point) => point,
             Err(reason) => return PointVerdict::Error(reason),

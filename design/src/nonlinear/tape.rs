@@ -17,6 +17,9 @@ use model_spec::interval::Interval;
 enum Op {
     /// A literal, as its bit pattern (so the instruction can be hashed).
     Const(u64),
+    /// A constant subexpression, folded once at compile time: the bit patterns of its
+    /// sound enclosure `[lo, hi]` and of its `f64` value.
+    Folded(u64, u64, u64),
     /// The variable with this index.
     Var(usize),
     Neg(usize),
@@ -56,6 +59,20 @@ impl Compiler<'_> {
     }
 
     fn compile(&mut self, expr: &Expr) -> Result<usize, String> {
+        if !matches!(expr, Expr::Num(_)) && expr.free_variables().is_empty() {
+            // Fold a constant subtree: its interval encloses the exact real value.
+            let none_i = |_: &str| -> Option<Interval> { None };
+            let none_f = |_: &str| -> Option<f64> { None };
+            if let (Ok(range), Ok(value)) = (expr.eval_interval(&none_i), expr.eval(&none_f))
+                && range.is_finite()
+            {
+                return Ok(self.push(Op::Folded(
+                    range.lo.to_bits(),
+                    range.hi.to_bits(),
+                    value.to_bits(),
+                )));
+            }
+        }
         let op = match expr {
             Expr::Num(value) => {
                 if !value.is_finite() {
@@ -75,7 +92,11 @@ impl Compiler<'_> {
             Expr::Pow(a, n) => Op::Pow(self.compile(a)?, *n),
             Expr::Call(func, args) => {
                 if args.len() != func.arity() {
-                    return Err(format!("{func} takes {} arguments, got {}", func.arity(), args.len()));
+                    return Err(format!(
+                        "{func} takes {} arguments, got {}",
+                        func.arity(),
+                        args.len()
+                    ));
                 }
                 match args.as_slice() {
                     [a] => Op::Call1(*func, self.compile(a)?),
@@ -125,13 +146,21 @@ impl Tape {
         scratch.clear();
         if variables.len() != self.variables {
             return Err(EvalError::UnknownVariable {
-                name: format!("(expected {} variables, got {})", self.variables, variables.len()),
+                name: format!(
+                    "(expected {} variables, got {})",
+                    self.variables,
+                    variables.len()
+                ),
             });
         }
         for op in &self.ops {
             let at = |slot: usize| scratch.get(slot).copied().unwrap_or(Interval::ENTIRE);
             let value = match *op {
                 Op::Const(bits) => Interval::point(f64::from_bits(bits)),
+                Op::Folded(lo, hi, _) => Interval {
+                    lo: f64::from_bits(lo),
+                    hi: f64::from_bits(hi),
+                },
                 Op::Var(index) => variables.get(index).copied().unwrap_or(Interval::ENTIRE),
                 Op::Neg(a) => -at(a),
                 Op::Add(a, b) => at(a) + at(b),
@@ -168,6 +197,85 @@ impl Tape {
             scratch.push(value);
         }
         Ok(())
+    }
+
+    /// Evaluates every output at the point `variables` in `f64` (the tree evaluator's
+    /// operations, without its error reporting); `None` on any non-finite intermediate,
+    /// division by zero or domain error. Used to screen points quickly; whatever it finds
+    /// is confirmed with [`Expr::eval`].
+    pub(crate) fn eval_f64(&self, variables: &[f64], scratch: &mut Vec<f64>) -> Option<()> {
+        scratch.clear();
+        if variables.len() != self.variables {
+            return None;
+        }
+        for op in &self.ops {
+            let at = |slot: usize| scratch.get(slot).copied().unwrap_or(f64::NAN);
+            let value = match *op {
+                Op::Const(bits) => f64::from_bits(bits),
+                Op::Folded(_, _, value) => f64::from_bits(value),
+                Op::Var(index) => variables.get(index).copied().unwrap_or(f64::NAN),
+                Op::Neg(a) => -at(a),
+                Op::Add(a, b) => at(a) + at(b),
+                Op::Sub(a, b) => at(a) - at(b),
+                Op::Mul(a, b) => at(a) * at(b),
+                Op::Div(a, b) => {
+                    let d = at(b);
+                    if d == 0.0 {
+                        return None;
+                    }
+                    at(a) / d
+                }
+                Op::Pow(a, n) => {
+                    let x = at(a);
+                    if n == 0 {
+                        1.0
+                    } else if n < 0 && x == 0.0 {
+                        return None;
+                    } else {
+                        x.powi(n)
+                    }
+                }
+                Op::Call1(func, a) => {
+                    let x = at(a);
+                    match func {
+                        Func::Sin => x.sin(),
+                        Func::Cos => x.cos(),
+                        Func::Tan => x.tan(),
+                        Func::Sqrt if x >= 0.0 => x.sqrt(),
+                        Func::Abs => x.abs(),
+                        _ => return None,
+                    }
+                }
+                Op::Call2(func, a, b) => {
+                    let (x, y) = (at(a), at(b));
+                    match func {
+                        Func::Atan2 => x.atan2(y),
+                        Func::Min => x.min(y),
+                        Func::Max => x.max(y),
+                        Func::Sat => x.max(-y).min(y),
+                        _ => return None,
+                    }
+                }
+                Op::Call3(func, a, b, c) => match func {
+                    Func::Clamp => at(a).max(at(b)).min(at(c)),
+                    _ => return None,
+                },
+            };
+            if !value.is_finite() {
+                return None;
+            }
+            scratch.push(value);
+        }
+        Some(())
+    }
+
+    /// Output `index` after [`Tape::eval_f64`] (NaN if out of range).
+    pub(crate) fn output_f64(&self, index: usize, scratch: &[f64]) -> f64 {
+        self.outputs
+            .get(index)
+            .and_then(|&slot| scratch.get(slot))
+            .copied()
+            .unwrap_or(f64::NAN)
     }
 
     /// Output `index` after [`Tape::eval_interval`] ([`Interval::ENTIRE`] if out of range).
