@@ -38,6 +38,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Generate a standalone no_std firmware crate for a spec.
+    Generate {
+        /// The spec (TOML). Defaults to the bundled spec.
+        spec: Option<PathBuf>,
+        /// The directory to write the crate into.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Run the verify suite (not built yet: issue 5).
     Verify {
         /// The spec (TOML). Defaults to the bundled spec.
@@ -50,6 +58,7 @@ fn main() -> ExitCode {
     let outcome = match cli.command {
         Command::Check { spec, json } => commands::check::run(spec.as_deref(), json),
         Command::Design { spec, json } => commands::design::run(spec.as_deref(), json),
+        Command::Generate { .. } => commands::Outcome::Failed, // PENDING-GENERATE
         Command::Verify { .. } => {
             eprintln!(
                 "twsbr verify: not built yet (issue 5). `twsbr check` and `twsbr design` are what works so far."

@@ -1,2 +1,70 @@
-//! The verify stage: fixed-point firmware against the floating-point reference in closed loop.
-//! Not built yet (issue 5).
+//! The verify stage: controllers in closed loop on the nonlinear plant.
+//!
+//! This is the first half of issue 5: the plant, the sensors, the floating-point reference
+//! controllers, the scenario runner and its metrics. The fixed-point firmware plugs in
+//! later as another [`Controller`]: it gets the same raw readings and answers the same
+//! wheel torques, and [`compare`] measures it against the float reference.
+//!
+//! - [`compile`]: spec expressions compiled once into a flat register program.
+//! - [`plant`]: the spec's dynamics by RK4 under a zero-order hold, actuator limits.
+//! - [`sensors`]: gyro, accelerometer and encoders as raw codes and counts.
+//! - [`controller`]: the [`Controller`] trait.
+//! - [`estimation`]: the float Kalman filter and encoder odometry.
+//! - [`float`]: the float reference controllers ([`FloatController`], [`ControllerKind`]).
+//! - [`runner`]: one scenario with one controller and one seed ([`run_scenario`]).
+//! - [`metrics`]: settling, overshoot, torque, saturation, pass/fail, run comparison.
+//! - [`report`]: controller × scenario matrices and the paper's claims.
+//!
+//! Nothing here panics on a validated spec: every failure is a [`VerifyError`] or a
+//! [`runner::Termination`] of the run.
+
+pub mod compile;
+pub mod controller;
+pub mod estimation;
+pub mod float;
+pub mod metrics;
+pub mod plant;
+pub mod report;
+pub mod runner;
+pub mod sensors;
+
+pub use controller::{Controller, StateEstimate, StepInfo};
+pub use float::{ControllerKind, FloatController};
+pub use metrics::{Comparison, Metrics, Verdict, compare, judge, metrics};
+pub use plant::{Plant, WheelTorques};
+pub use runner::{Run, RunOptions, Termination, TimeSeries, run_scenario};
+pub use sensors::{SensorModel, SensorOptions, SensorReadings};
+
+/// Why a verification step could not be made.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum VerifyError {
+    /// The spec lacks a state or input the robot's roles need.
+    #[error("the spec has no '{0}'")]
+    MissingRole(String),
+    /// The spec lacks a parameter the sensors or controllers need.
+    #[error("the spec has no parameter '{0}'")]
+    MissingParameter(String),
+    /// Expressions could not be compiled.
+    #[error("compiling the dynamics: {0}")]
+    Compile(#[from] compile::CompileError),
+    /// The plant could not be evaluated.
+    #[error("evaluating the dynamics: {0}")]
+    Evaluate(#[from] compile::ProgramError),
+    /// Vectors of the wrong length.
+    #[error("expected {expected_states} states and {expected_inputs} inputs")]
+    Dimension {
+        /// The plant's state count.
+        expected_states: usize,
+        /// The plant's input count.
+        expected_inputs: usize,
+    },
+    /// A sensor's configuration is unusable.
+    #[error("sensor: {0}")]
+    Sensor(String),
+    /// The design lacks a gain, or a gain is unusable.
+    #[error("design: {0}")]
+    Design(String),
+    /// A scenario is unusable.
+    #[error("scenario: {0}")]
+    Scenario(String),
+}

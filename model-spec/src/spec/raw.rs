@@ -8,6 +8,37 @@ use indexmap::IndexMap;
 use serde::Deserialize;
 use toml::Spanned;
 
+/// Exactly two numbers, `[a, b]`. serde's `[f64; 2]` ignores extra elements, so a range
+/// written with three numbers would pass unnoticed; this rejects it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Pair(pub [f64; 2]);
+
+impl<'de> Deserialize<'de> for Pair {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct PairVisitor;
+        impl<'de> serde::de::Visitor<'de> for PairVisitor {
+            type Value = Pair;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("an array of exactly two numbers")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Pair, A::Error> {
+                use serde::de::Error;
+                let first: f64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
+                let second: f64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(1, &self))?;
+                let mut count = 2;
+                while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+                    count += 1;
+                }
+                if count != 2 {
+                    return Err(A::Error::invalid_length(count, &self));
+                }
+                Ok(Pair([first, second]))
+            }
+        }
+        deserializer.deserialize_seq(PairVisitor)
+    }
+}
+
 /// `[robot]`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -35,7 +66,7 @@ pub(crate) struct RawParameter {
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSignal {
     pub unit: Spanned<String>,
-    pub range: Spanned<[f64; 2]>,
+    pub range: Spanned<Pair>,
     pub doc: Spanned<String>,
 }
 
@@ -98,7 +129,7 @@ pub(crate) struct RawActuators {
 pub(crate) struct RawPolePlacement {
     pub states: Spanned<Vec<Spanned<String>>>,
     pub input: Spanned<String>,
-    pub poles: Spanned<Vec<Spanned<[f64; 2]>>>,
+    pub poles: Spanned<Vec<Spanned<Pair>>>,
     #[serde(default)]
     pub published_gain: Option<Spanned<Vec<f64>>>,
 }

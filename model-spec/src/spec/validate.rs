@@ -369,8 +369,8 @@ impl Checker<'_, '_, '_> {
         signals
     }
 
-    fn check_range(&mut self, range: &Spanned<[f64; 2]>, path: &str) -> Option<[f64; 2]> {
-        let [min, max] = *range.get_ref();
+    fn check_range(&mut self, range: &Spanned<Pair>, path: &str) -> Option<[f64; 2]> {
+        let [min, max] = range.get_ref().0;
         if !min.is_finite() || !max.is_finite() {
             self.c.error(
                 range.span(),
@@ -1205,7 +1205,7 @@ impl Checker<'_, '_, '_> {
     /// Poles: finite, strictly in the left half plane, and closed under conjugation.
     fn check_poles(
         &mut self,
-        poles: &Spanned<Vec<Spanned<[f64; 2]>>>,
+        poles: &Spanned<Vec<Spanned<Pair>>>,
         path: &str,
     ) -> Option<Vec<Pole>> {
         let mut ok = true;
@@ -1213,8 +1213,8 @@ impl Checker<'_, '_, '_> {
             .get_ref()
             .iter()
             .map(|p| Pole {
-                re: p.get_ref()[0],
-                im: p.get_ref()[1],
+                re: p.get_ref().0[0],
+                im: p.get_ref().0[1],
             })
             .collect();
         if list.is_empty() {

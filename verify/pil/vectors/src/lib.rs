@@ -68,12 +68,17 @@ pub fn rust_source(seed: u64, count: usize) -> std::string::String {
     use core::fmt::Write;
     let mut s = std::string::String::new();
     writeln!(s, "/// Seed the vectors were generated from.").unwrap();
+    writeln!(s, "#[allow(dead_code)]").unwrap();
     writeln!(s, "pub const SEED: u64 = {seed:#x};").unwrap();
     writeln!(s, "/// Number of vectors.").unwrap();
     writeln!(s, "pub const COUNT: usize = {count};").unwrap();
     writeln!(s, "/// The vectors (in .rodata).").unwrap();
     writeln!(s, "#[unsafe(no_mangle)]").unwrap();
-    writeln!(s, "pub static PIL_VECTORS: [[i16; {VEC_WORDS}]; {count}] = [").unwrap();
+    writeln!(
+        s,
+        "pub static PIL_VECTORS: [[i16; {VEC_WORDS}]; {count}] = ["
+    )
+    .unwrap();
     for i in 0..count {
         let v = vector(seed, i);
         write!(s, "    [").unwrap();

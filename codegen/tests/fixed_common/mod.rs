@@ -1,0 +1,361 @@
+//! Shared support for the fixed-point compiler tests: the test programs, a seeded RNG, and
+//! the sweep that measures the interpreter against `Program::eval`.
+#![allow(dead_code)]
+
+use codegen::fixed::{CompileOptions, CompiledModule, compile};
+use codegen::program::{
+    Binding, InputKind, InputSignal, Output, Program, StateUpdate, StateVariable,
+};
+use model_spec::expr::Expr;
+use model_spec::interval::Interval;
+
+/// A deterministic SplitMix64 generator.
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator from a seed.
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[0, 1)`.
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in `[lo, hi]`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+
+    /// Uniform integer in `lo..=hi`.
+    pub fn integer(&mut self, lo: i64, hi: i64) -> i64 {
+        let span = (hi - lo + 1) as u64;
+        lo + (self.next_u64() % span) as i64
+    }
+}
+
+pub fn interval(lo: f64, hi: f64) -> Interval {
+    match Interval::new(lo, hi) {
+        Some(range) => range,
+        None => panic!("bad interval [{lo}, {hi}]"),
+    }
+}
+
+pub fn parse(text: &str) -> Expr {
+    match text.parse() {
+        Ok(expr) => expr,
+        Err(error) => panic!("`{text}`: {error}"),
+    }
+}
+
+pub fn quantity(name: &str, lo: f64, hi: f64) -> InputSignal {
+    InputSignal {
+        name: name.into(),
+        range: interval(lo, hi),
+        kind: InputKind::Quantity,
+        unit: "1".into(),
+        doc: format!("test input {name}"),
+    }
+}
+
+pub fn raw(name: &str, lo: f64, hi: f64, bits: u32, unsigned: bool) -> InputSignal {
+    InputSignal {
+        name: name.into(),
+        range: interval(lo, hi),
+        kind: InputKind::RawCode { bits, unsigned },
+        unit: "count".into(),
+        doc: format!("test raw code {name}"),
+    }
+}
+
+pub fn state(name: &str, lo: f64, hi: f64, initial: f64, bits: u32) -> StateVariable {
+    StateVariable {
+        name: name.into(),
+        range: interval(lo, hi),
+        initial,
+        bits,
+        unit: "1".into(),
+        doc: format!("test state {name}"),
+    }
+}
+
+pub fn binding(name: &str, text: &str) -> Binding {
+    Binding {
+        name: name.into(),
+        expr: parse(text),
+        unit: "1".into(),
+        doc: format!("test binding {name}"),
+    }
+}
+
+pub fn output(name: &str, text: &str) -> Output {
+    Output {
+        name: name.into(),
+        expr: parse(text),
+        unit: "1".into(),
+        doc: format!("test output {name}"),
+    }
+}
+
+pub fn update(state: &str, text: &str) -> StateUpdate {
+    StateUpdate {
+        state: state.into(),
+        expr: parse(text),
+    }
+}
+
+pub fn program(name: &str, inputs: Vec<InputSignal>, outputs: Vec<Output>) -> Program {
+    Program {
+        name: name.into(),
+        doc: format!("Test program {name}."),
+        origin: format!("tests.{name}"),
+        inputs,
+        states: Vec::new(),
+        bindings: Vec::new(),
+        outputs,
+        updates: Vec::new(),
+        splits: Vec::new(),
+    }
+}
+
+/// One test program and what is asserted about it.
+pub struct Case {
+    pub program: Program,
+    /// Linear (or piecewise linear) law: the bound must be within 4× of the observed error.
+    pub linear: bool,
+}
+
+/// The pole-placement-like 4-term linear feedback `u = −Σ kᵢxᵢ`.
+pub fn linear_feedback() -> Program {
+    program(
+        "linear_feedback",
+        vec![
+            quantity("theta", -0.6, 0.6),
+            quantity("theta_dot", -6.0, 6.0),
+            quantity("x", -5.0, 5.0),
+            quantity("x_dot", -2.0, 2.0),
+        ],
+        vec![output(
+            "u",
+            "-(-6.68 * theta + -0.747 * theta_dot + -0.304 * x + -0.426 * x_dot)",
+        )],
+    )
+}
+
+/// A PD law saturated to ±2.5.
+pub fn clamped_pd() -> Program {
+    program(
+        "clamped_pd",
+        vec![quantity("e", -1.0, 1.0), quantity("e_dot", -10.0, 10.0)],
+        vec![output("u", "clamp(12.5 * e + 0.8 * e_dot, -2.5, 2.5)")],
+    )
+}
+
+/// A PI law whose integrator is clamped to its range (anti-windup).
+pub fn integrator() -> Program {
+    let mut p = program(
+        "integrator",
+        vec![quantity("e", -0.5, 0.5)],
+        vec![output("u", "3 * e + 0.9 * i")],
+    );
+    p.states = vec![state("i", -1.0, 1.0, 0.0, 32)];
+    p.bindings = vec![binding("i_next", "i + 0.01 * e")];
+    p.updates = vec![update("i", "i_next")];
+    p
+}
+
+/// A product chain with tables: `sin θ · cos θ · θ̇²`.
+pub fn product_chain() -> Program {
+    let mut p = program(
+        "product_chain",
+        vec![quantity("theta", -0.6, 0.6), quantity("theta_dot", -6.0, 6.0)],
+        vec![output("y", "sin(theta) * cos(theta) * theta_dot^2")],
+    );
+    p.splits = vec![("theta".into(), 8)];
+    p
+}
+
+/// Cart-pole-like pitch acceleration: a quotient with a denominator bounded away from 0.
+pub fn division() -> Program {
+    let mut p = program(
+        "division",
+        vec![
+            quantity("theta", -0.6, 0.6),
+            quantity("theta_dot", -6.0, 6.0),
+            quantity("tau", -3.0, 3.0),
+        ],
+        vec![output(
+            "theta_ddot",
+            "(9.81 * sin(theta) - cos(theta) * (tau + 0.3 * theta_dot^2 * sin(theta))) / (0.75 * cos(theta)^2 * 0.3 - 1)",
+        )],
+    );
+    p.splits = vec![("theta".into(), 8)];
+    p
+}
+
+/// Accelerometer tilt: `atan2(ax, az)` over ±2 g.
+pub fn tilt() -> Program {
+    program(
+        "tilt",
+        vec![quantity("ax", -19.6, 19.6), quantity("az", -19.6, 19.6)],
+        vec![output("angle", "atan2(ax, az)")],
+    )
+}
+
+/// A 2-state Kalman-like angle/rate estimator with constant gains.
+pub fn kalman2() -> Program {
+    let mut p = program(
+        "kalman2",
+        vec![quantity("phi", -1.0, 1.0), quantity("omega", -8.0, 8.0)],
+        vec![output("theta", "theta_new"), output("rate", "rate_new")],
+    );
+    p.states = vec![
+        state("th", -1.0, 1.0, 0.0, 32),
+        state("w", -8.0, 8.0, 0.0, 32),
+    ];
+    p.bindings = vec![
+        binding("pred", "th + 0.01 * w"),
+        binding("innovation", "phi - pred"),
+        binding("theta_new", "pred + 0.6 * innovation"),
+        binding("rate_new", "w + 0.5 * (omega - w) + 5 * innovation"),
+    ];
+    p.updates = vec![update("th", "theta_new"), update("w", "rate_new")];
+    p
+}
+
+/// Every test program.
+pub fn cases() -> Vec<Case> {
+    vec![
+        Case { program: linear_feedback(), linear: true },
+        Case { program: clamped_pd(), linear: true },
+        Case { program: integrator(), linear: true },
+        Case { program: product_chain(), linear: false },
+        Case { program: division(), linear: false },
+        Case { program: tilt(), linear: false },
+        Case { program: kalman2(), linear: true },
+    ]
+}
+
+pub fn compiled(program: &Program) -> CompiledModule {
+    match compile(program, &CompileOptions::default()) {
+        Ok(module) => module,
+        Err(error) => panic!("{error}"),
+    }
+}
+
+/// Observed worst errors of one module over a sweep.
+#[derive(Debug, Default)]
+pub struct Observed {
+    /// Per output: worst |fixed − law(real inputs)|.
+    pub outputs: Vec<f64>,
+    /// Per output: worst |fixed − law(quantized inputs)|.
+    pub arithmetic: Vec<f64>,
+    /// Per state: worst one-step |next held − law's next|.
+    pub states: Vec<f64>,
+    /// Points evaluated.
+    pub points: usize,
+}
+
+/// One point: real inputs and raw states.
+fn evaluate_point(
+    module: &CompiledModule,
+    real_inputs: &[f64],
+    raw_states: &[i32],
+    observed: &mut Observed,
+) {
+    let program = module.program();
+    let raw_inputs: Vec<i32> = real_inputs
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| module.quantize_input(i, x))
+        .collect();
+    let quantized: Vec<f64> = raw_inputs
+        .iter()
+        .enumerate()
+        .map(|(i, &r)| module.input_to_real(i, r))
+        .collect();
+    let states: Vec<f64> = raw_states
+        .iter()
+        .enumerate()
+        .map(|(j, &r)| module.state_to_real(j, r))
+        .collect();
+    let mut next = raw_states.to_vec();
+    let outputs = module.run(&mut next, &raw_inputs);
+    let law = match program.eval(real_inputs, &states) {
+        Ok(law) => law,
+        Err(error) => panic!("{}: {error}", program.name),
+    };
+    let law_quantized = match program.eval(&quantized, &states) {
+        Ok(law) => law,
+        Err(error) => panic!("{}: {error}", program.name),
+    };
+    for (k, &raw) in outputs.iter().enumerate() {
+        let fixed = module.to_real(k, raw);
+        observed.outputs[k] = observed.outputs[k].max((fixed - law.outputs[k]).abs());
+        observed.arithmetic[k] =
+            observed.arithmetic[k].max((fixed - law_quantized.outputs[k]).abs());
+    }
+    for (j, &raw) in next.iter().enumerate() {
+        let held = module.state_to_real(j, raw);
+        observed.states[j] = observed.states[j].max((held - law.next_states[j]).abs());
+    }
+    observed.points += 1;
+}
+
+/// Every corner of the input × state box, then `samples` uniform random points.
+pub fn sweep(module: &CompiledModule, samples: usize, seed: u64) -> Observed {
+    let program = module.program();
+    let mut observed = Observed {
+        outputs: vec![0.0; program.outputs.len()],
+        arithmetic: vec![0.0; program.outputs.len()],
+        states: vec![0.0; program.states.len()],
+        points: 0,
+    };
+    let dims = program.inputs.len() + program.states.len();
+    for corner in 0..(1u64 << dims) {
+        let bit = |d: usize| corner >> d & 1 == 1;
+        let inputs: Vec<f64> = program
+            .inputs
+            .iter()
+            .enumerate()
+            .map(|(i, input)| if bit(i) { input.range.hi } else { input.range.lo })
+            .collect();
+        let states: Vec<i32> = module
+            .states()
+            .iter()
+            .enumerate()
+            .map(|(j, s)| if bit(program.inputs.len() + j) { s.raw_max } else { s.raw_min })
+            .collect();
+        evaluate_point(module, &inputs, &states, &mut observed);
+    }
+    let mut rng = Rng::new(seed);
+    for _ in 0..samples {
+        let inputs: Vec<f64> = program
+            .inputs
+            .iter()
+            .map(|input| match input.kind {
+                InputKind::Quantity => rng.uniform(input.range.lo, input.range.hi),
+                InputKind::RawCode { .. } => {
+                    rng.integer(input.range.lo.ceil() as i64, input.range.hi.floor() as i64) as f64
+                }
+            })
+            .collect();
+        let states: Vec<i32> = module
+            .states()
+            .iter()
+            .map(|s| rng.integer(i64::from(s.raw_min), i64::from(s.raw_max)) as i32)
+            .collect();
+        evaluate_point(module, &inputs, &states, &mut observed);
+    }
+    observed
+}

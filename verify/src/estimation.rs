@@ -1,0 +1,317 @@
+//! The float reference's state estimation from raw readings.
+//!
+//! - **Pitch.** The steady-state angle / gyro-bias Kalman filter of the design
+//!   ([`design::gains::KalmanDesign`]): predict `θ⁻ = θ̂ + Ts·(ω − b̂)`, `b⁻ = b̂`; correct with
+//!   the accelerometer angle `θ_acc = atan2(a_x, a_z)`, `θ̂ = θ⁻ + L_θ·(θ_acc − θ⁻)`,
+//!   `b̂ = b⁻ + L_b·(θ_acc − θ⁻)`. The first sample initializes `θ̂ = θ_acc`, `b̂ = 0`. The
+//!   pitch rate is `θ̇̂ = ω − b̂` with the current gyro sample.
+//! - **Accelerometer compensation** ([`Compensation::Model`], the default). An accelerometer
+//!   at the axle reads `θ_acc ≈ θ − ẍ/g`, and a balancing robot accelerates to recover: on
+//!   the bundled spec the linearized closed loop of pole placement with the plain filter
+//!   has a spectral radius of 1.006 (unstable), whatever the filter's tuning within reason.
+//!   So the base acceleration the model predicts from the torque commanded at the previous
+//!   sample, `ẍ̂ = F_ẋ(θ⁻, θ̇̂, x̂, ẋ̂, C_prev)` (the spec's `x_dot` equation), is added back
+//!   before the angle: `θ_acc = atan2(a_x + ẍ̂·cosθ⁻, a_z − ẍ̂·sinθ⁻)`, which restores the
+//!   pole-placement radius (0.995). At the first sample there is no prior: the angle that
+//!   reproduces itself, `θ = θ_acc(θ)`, is solved by the secant method from 0 and the plain
+//!   angle (a fixed-point iteration diverges: the map's slope is about `1 − A41/g ≈ 3`).
+//!   [`Compensation::Off`] is the plain filter.
+//! - **Position.** The encoders count the wheel angle relative to the body, so
+//!   `x̂ = R·(φ̄_rel + θ̂)` with `φ̄_rel` the mean of both wheels. The counters are unwrapped
+//!   by wrapping differences; the first reading is taken as absolute (sign-extended), which
+//!   matches counters that read zero upright at the origin.
+//! - **Yaw.** `δ̂ = R·(φ_R − φ_L)/D`.
+//! - **Velocities.** Backward differences over one sample, `ẋ̂ = (x̂_k − x̂_{k−1})/Ts` and
+//!   likewise `δ̇̂`; zero at the first sample. Unfiltered, as a firmware would first write it:
+//!   one encoder count is `R·2π/counts_per_rev` (0.22 mm on the bundled spec), i.e. 0.044 m/s
+//!   of velocity quantization at 200 Hz.
+
+use design::gains::KalmanDesign;
+use model_spec::Spec;
+
+use crate::VerifyError;
+use crate::compile::Program;
+use crate::controller::StateEstimate;
+use crate::plant::Layout;
+use crate::sensors::{Adc, EncoderGeometry, SensorReadings};
+
+/// How the accelerometer angle accounts for the base's acceleration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Compensation {
+    /// The plain `atan2(a_x, a_z)`.
+    Off,
+    /// The model's `ẍ` under the previous torque added back first.
+    #[default]
+    Model,
+}
+
+/// The spec's `ẍ` equation, compiled, for the compensation.
+#[derive(Clone, Debug)]
+pub struct AccelerationModel {
+    program: Program,
+    layout: Layout,
+    variables: Vec<f64>,
+}
+
+impl AccelerationModel {
+    /// Compiles the spec's `x_dot` equation with the nominal parameters.
+    pub fn new(spec: &Spec) -> Result<AccelerationModel, VerifyError> {
+        let layout = Layout::of(spec)?;
+        let names: Vec<&str> = spec
+            .states
+            .iter()
+            .map(|s| s.name.as_str())
+            .chain(spec.inputs.iter().map(|u| u.name.as_str()))
+            .collect();
+        let x_ddot = spec.expand(&spec.states[layout.x_dot].derivative);
+        let program = Program::compile(&[x_ddot], &names, &|name| spec.parameter(name))?;
+        Ok(AccelerationModel {
+            program,
+            layout,
+            variables: vec![0.0; names.len()],
+        })
+    }
+
+    /// `ẍ` at an estimate with the torques `(C, Cd)`, or `None` where it cannot be evaluated.
+    pub fn eval(&mut self, estimate: &StateEstimate, total: f64, difference: f64) -> Option<f64> {
+        let l = self.layout;
+        self.variables.iter_mut().for_each(|v| *v = 0.0);
+        self.variables[l.theta] = estimate.theta;
+        self.variables[l.theta_dot] = estimate.theta_dot;
+        self.variables[l.x] = estimate.x;
+        self.variables[l.x_dot] = estimate.x_dot;
+        if let Some(i) = l.delta {
+            self.variables[i] = estimate.delta;
+        }
+        if let Some(i) = l.delta_dot {
+            self.variables[i] = estimate.delta_dot;
+        }
+        self.variables[l.n_states + l.total] = total;
+        if let Some(i) = l.difference {
+            self.variables[l.n_states + i] = difference;
+        }
+        let mut out = [0.0];
+        self.program.eval(&self.variables, &mut out).ok()?;
+        Some(out[0])
+    }
+}
+
+/// The decoding constants the estimator needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorDecoding {
+    /// The gyro's ADC.
+    pub gyro: Adc,
+    /// The accelerometer's ADC.
+    pub accelerometer: Adc,
+    /// The encoders (with the nominal `R`, `D`).
+    pub encoders: EncoderGeometry,
+}
+
+/// The float estimator.
+#[derive(Clone, Debug)]
+pub struct Estimator {
+    decoding: SensorDecoding,
+    ts: f64,
+    gain: [f64; 2],
+    started: bool,
+    theta: f64,
+    bias: f64,
+    counts: [i64; 2],
+    raw: [u32; 2],
+    x: f64,
+    delta: f64,
+    last: StateEstimate,
+    compensation: Option<AccelerationModel>,
+}
+
+impl Estimator {
+    /// An estimator with the design's Kalman gain.
+    /// `compensation`: the model for [`Compensation::Model`], `None` for the plain filter.
+    pub fn new(
+        decoding: SensorDecoding,
+        kalman: &KalmanDesign,
+        ts: f64,
+        compensation: Option<AccelerationModel>,
+    ) -> Result<Estimator, VerifyError> {
+        let gain = match kalman.gain.as_slice() {
+            &[l_theta, l_bias] if l_theta.is_finite() && l_bias.is_finite() => [l_theta, l_bias],
+            other => {
+                return Err(VerifyError::Design(format!(
+                    "the Kalman gain must be two finite numbers [L_theta, L_bias], got {other:?}"
+                )));
+            }
+        };
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(VerifyError::Design(format!(
+                "the sample time must be positive, got {ts}"
+            )));
+        }
+        Ok(Estimator {
+            decoding,
+            ts,
+            gain,
+            started: false,
+            theta: 0.0,
+            bias: 0.0,
+            counts: [0; 2],
+            raw: [0; 2],
+            x: 0.0,
+            delta: 0.0,
+            last: StateEstimate::default(),
+            compensation,
+        })
+    }
+
+    /// Back to power-up.
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.theta = 0.0;
+        self.bias = 0.0;
+        self.counts = [0; 2];
+        self.raw = [0; 2];
+        self.x = 0.0;
+        self.delta = 0.0;
+        self.last = StateEstimate::default();
+    }
+
+    /// The last estimate.
+    pub fn last(&self) -> StateEstimate {
+        self.last
+    }
+
+    /// Whether the accelerometer is compensated.
+    pub fn compensation(&self) -> Compensation {
+        if self.compensation.is_some() {
+            Compensation::Model
+        } else {
+            Compensation::Off
+        }
+    }
+
+    /// The plain accelerometer angle of a sample, `atan2(a_x, a_z)`.
+    pub fn accelerometer_angle(&self, readings: &SensorReadings) -> f64 {
+        let ax = self.decoding.accelerometer.decode(readings.accel_x);
+        let az = self.decoding.accelerometer.decode(readings.accel_z);
+        (ax + 0.0).atan2(az)
+    }
+
+    /// The accelerometer angle with the base acceleration of the model at `around` (pitch,
+    /// the other states from the last estimate) added back; the plain angle without a model
+    /// or where the model fails.
+    fn compensated_angle(
+        &mut self,
+        readings: &SensorReadings,
+        around: &StateEstimate,
+        torques: (f64, f64),
+    ) -> f64 {
+        let plain = self.accelerometer_angle(readings);
+        let Some(model) = self.compensation.as_mut() else {
+            return plain;
+        };
+        let Some(x_ddot) = model.eval(around, torques.0, torques.1) else {
+            return plain;
+        };
+        let ax = self.decoding.accelerometer.decode(readings.accel_x);
+        let az = self.decoding.accelerometer.decode(readings.accel_z);
+        let (sin, cos) = around.theta.sin_cos();
+        let angle = (ax + x_ddot * cos + 0.0).atan2(az - x_ddot * sin);
+        if angle.is_finite() { angle } else { plain }
+    }
+
+    /// The first sample's angle: the root of `θ_acc(θ) − θ` by the secant method, or the
+    /// plain angle where it does not converge.
+    fn initial_angle(
+        &mut self,
+        readings: &SensorReadings,
+        around: &StateEstimate,
+        torques: (f64, f64),
+    ) -> f64 {
+        let plain = around.theta;
+        if self.compensation.is_none() {
+            return plain;
+        }
+        let residual = |theta: f64, this: &mut Estimator| {
+            let at = StateEstimate { theta, ..*around };
+            this.compensated_angle(readings, &at, torques) - theta
+        };
+        let (mut a, mut b) = (0.0, plain);
+        let (mut fa, mut fb) = (residual(a, self), residual(b, self));
+        for _ in 0..20 {
+            if fb.abs() < 1e-12 {
+                break;
+            }
+            let slope = fb - fa;
+            if slope == 0.0 || !slope.is_finite() {
+                break;
+            }
+            let next = b - fb * (b - a) / slope;
+            if !next.is_finite() || next.abs() > std::f64::consts::FRAC_PI_2 {
+                return plain;
+            }
+            (a, fa) = (b, fb);
+            b = next;
+            fb = residual(b, self);
+        }
+        if fb.abs() < 1e-6 { b } else { plain }
+    }
+
+    /// One sample in, the estimate out; `torques` is `(C, Cd)` as commanded at the previous
+    /// sample (zero at the first), for the compensation.
+    pub fn update(&mut self, readings: &SensorReadings, torques: (f64, f64)) -> StateEstimate {
+        let encoders = self.decoding.encoders;
+        let omega = self.decoding.gyro.decode(readings.gyro);
+        let raw = [readings.encoder_left, readings.encoder_right];
+        if self.started {
+            let prior = self.theta + self.ts * (omega - self.bias);
+            let around = StateEstimate {
+                theta: prior,
+                theta_dot: omega - self.bias,
+                ..self.last
+            };
+            let theta_acc = self.compensated_angle(readings, &around, torques);
+            let innovation = theta_acc - prior;
+            self.theta = prior + self.gain[0] * innovation;
+            self.bias += self.gain[1] * innovation;
+            for (count, (&new, old)) in self.counts.iter_mut().zip(raw.iter().zip(self.raw)) {
+                *count += encoders.difference(new, old);
+            }
+        } else {
+            let plain = self.accelerometer_angle(readings);
+            let mut around = StateEstimate {
+                theta: plain,
+                theta_dot: omega,
+                ..StateEstimate::default()
+            };
+            around.theta = self.initial_angle(readings, &around, torques);
+            self.theta = around.theta;
+            self.bias = 0.0;
+            // Sign-extend the first reading: a small count read from a wrapped register.
+            self.counts = raw.map(|value| encoders.difference(value, 0));
+        }
+        self.raw = raw;
+        let per_count = encoders.radians_per_count();
+        let phi_left = self.counts[0] as f64 * per_count;
+        let phi_right = self.counts[1] as f64 * per_count;
+        let x = encoders.wheel_radius * ((phi_left + phi_right) / 2.0 + self.theta);
+        let delta = encoders.wheel_radius * (phi_right - phi_left) / encoders.track;
+        let (x_dot, delta_dot) = if self.started {
+            ((x - self.x) / self.ts, (delta - self.delta) / self.ts)
+        } else {
+            (0.0, 0.0)
+        };
+        self.started = true;
+        self.x = x;
+        self.delta = delta;
+        self.last = StateEstimate {
+            theta: self.theta,
+            theta_dot: omega - self.bias,
+            x,
+            x_dot,
+            delta,
+            delta_dot,
+            gyro_bias: self.bias,
+        };
+        self.last
+    }
+}
