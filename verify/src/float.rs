@@ -1,9 +1,10 @@
 //! The floating-point reference controllers, written from the design and the paper's laws.
 //!
 //! Each is one [`FloatController`] of a [`ControllerKind`]: the same estimator
-//! ([`crate::estimation`]), operation handling, position PD, yaw PD and torque split around
-//! one pitch law. Nothing here reads codegen's IR: the reference must be able to catch its
-//! bugs.
+//! ([`crate::estimation`]: Kalman filter with the design's gain, accelerometer compensated
+//! for the base's acceleration by default, encoder odometry), operation handling, position
+//! PD, yaw PD and torque split around one pitch law. Nothing here reads codegen's IR: the
+//! reference must be able to catch its bugs.
 //!
 //! # Signs
 //! The spec's conventions throughout: θ > 0 leans toward +x, C > 0 drives the wheels
@@ -127,9 +128,7 @@ impl PitchModel {
             .derivative(&spec.inputs[layout.total].name)
             .map_err(|error| VerifyError::Design(format!("d(theta_ddot)/dC: {error}")))?;
         let zero_inputs = |expr: &Expr| {
-            expr.substitute(&|name: &str| {
-                spec.input_index(name).map(|_| Expr::Num(0.0))
-            })
+            expr.substitute(&|name: &str| spec.input_index(name).map(|_| Expr::Num(0.0)))
         };
         let names: Vec<&str> = spec.states.iter().map(|s| s.name.as_str()).collect();
         let program = Program::compile(
@@ -231,7 +230,9 @@ fn finite(values: &[f64], what: &str) -> Result<(), VerifyError> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(VerifyError::Design(format!("{what} has a non-finite gain: {values:?}")))
+        Err(VerifyError::Design(format!(
+            "{what} has a non-finite gain: {values:?}"
+        )))
     }
 }
 
@@ -270,88 +271,85 @@ impl FloatController {
                 ))),
             }
         };
-        let law = match kind {
-            ControllerKind::PolePlacement => {
-                let design = design
-                    .controllers
-                    .pole_placement
-                    .as_ref()
-                    .ok_or_else(|| missing("pole-placement gain"))?;
-                if design.states != spec.balance_subsystem().states {
-                    return Err(VerifyError::Design(
-                        "the pole-placement gain is not on [theta, theta_dot, x, x_dot]".into(),
-                    ));
+        let law =
+            match kind {
+                ControllerKind::PolePlacement => {
+                    let design = design
+                        .controllers
+                        .pole_placement
+                        .as_ref()
+                        .ok_or_else(|| missing("pole-placement gain"))?;
+                    if design.states != spec.balance_subsystem().states {
+                        return Err(VerifyError::Design(
+                            "the pole-placement gain is not on [theta, theta_dot, x, x_dot]".into(),
+                        ));
+                    }
+                    full_state(&design.k, "the pole-placement gain")?
                 }
-                full_state(&design.k, "the pole-placement gain")?
-            }
-            ControllerKind::Lqr => {
-                let design = design
-                    .controllers
-                    .lqr
-                    .as_ref()
-                    .ok_or_else(|| missing("LQR gain"))?;
-                if design.states != spec.balance_subsystem().states {
-                    return Err(VerifyError::Design(
-                        "the LQR gain is not on [theta, theta_dot, x, x_dot]".into(),
-                    ));
+                ControllerKind::Lqr => {
+                    let design = design
+                        .controllers
+                        .lqr
+                        .as_ref()
+                        .ok_or_else(|| missing("LQR gain"))?;
+                    if design.states != spec.balance_subsystem().states {
+                        return Err(VerifyError::Design(
+                            "the LQR gain is not on [theta, theta_dot, x, x_dot]".into(),
+                        ));
+                    }
+                    full_state(&design.k_discrete, "the LQR gain")?
                 }
-                full_state(&design.k_discrete, "the LQR gain")?
-            }
-            ControllerKind::Pid => {
-                let design = design
-                    .controllers
-                    .pid
-                    .as_ref()
-                    .ok_or_else(|| missing("PID loop"))?;
-                match design.k.as_slice() {
-                    &[k_theta, k_rate, _, _, k_integral] => {
-                        finite(&design.k, "the PID loop")?;
-                        PitchLaw::Pid {
-                            kp: -k_theta,
-                            kd: -k_rate,
-                            ki: k_integral,
+                ControllerKind::Pid => {
+                    let design = design
+                        .controllers
+                        .pid
+                        .as_ref()
+                        .ok_or_else(|| missing("PID loop"))?;
+                    match design.k.as_slice() {
+                        &[k_theta, k_rate, _, _, k_integral] => {
+                            finite(&design.k, "the PID loop")?;
+                            PitchLaw::Pid {
+                                kp: -k_theta,
+                                kd: -k_rate,
+                                ki: k_integral,
+                            }
+                        }
+                        other => {
+                            return Err(VerifyError::Design(format!(
+                                "the PID loop must have 5 gains, got {}",
+                                other.len()
+                            )));
                         }
                     }
-                    other => {
-                        return Err(VerifyError::Design(format!(
-                            "the PID loop must have 5 gains, got {}",
-                            other.len()
-                        )));
+                }
+                ControllerKind::Backstepping => {
+                    let gains = spec.controllers.backstepping.as_ref().ok_or_else(|| {
+                        VerifyError::Design("the spec has no backstepping".into())
+                    })?;
+                    finite(&[gains.k1, gains.k2, gains.c1], "backstepping")?;
+                    PitchLaw::Backstepping {
+                        k1: gains.k1,
+                        k2: gains.k2,
+                        c1: gains.c1,
+                        model: Box::new(PitchModel::new(spec, layout)?),
                     }
                 }
-            }
-            ControllerKind::Backstepping => {
-                let gains = spec
-                    .controllers
-                    .backstepping
-                    .as_ref()
-                    .ok_or_else(|| VerifyError::Design("the spec has no backstepping".into()))?;
-                finite(&[gains.k1, gains.k2, gains.c1], "backstepping")?;
-                PitchLaw::Backstepping {
-                    k1: gains.k1,
-                    k2: gains.k2,
-                    c1: gains.c1,
-                    model: Box::new(PitchModel::new(spec, layout)?),
+                ControllerKind::SlidingMode => {
+                    let gains = spec.controllers.sliding_mode.as_ref().ok_or_else(|| {
+                        VerifyError::Design("the spec has no sliding mode".into())
+                    })?;
+                    finite(&[gains.tau, gains.k, gains.sat_limit], "sliding mode")?;
+                    if gains.tau == 0.0 {
+                        return Err(VerifyError::Design("sliding mode needs tau != 0".into()));
+                    }
+                    PitchLaw::SlidingMode {
+                        tau: gains.tau,
+                        k: gains.k,
+                        sat_limit: gains.sat_limit.abs(),
+                        model: Box::new(PitchModel::new(spec, layout)?),
+                    }
                 }
-            }
-            ControllerKind::SlidingMode => {
-                let gains = spec
-                    .controllers
-                    .sliding_mode
-                    .as_ref()
-                    .ok_or_else(|| VerifyError::Design("the spec has no sliding mode".into()))?;
-                finite(&[gains.tau, gains.k, gains.sat_limit], "sliding mode")?;
-                if gains.tau == 0.0 {
-                    return Err(VerifyError::Design("sliding mode needs tau != 0".into()));
-                }
-                PitchLaw::SlidingMode {
-                    tau: gains.tau,
-                    k: gains.k,
-                    sat_limit: gains.sat_limit.abs(),
-                    model: Box::new(PitchModel::new(spec, layout)?),
-                }
-            }
-        };
+            };
         let position = match &spec.controllers.position {
             Some(position) => {
                 let clamp = design
@@ -568,7 +566,7 @@ impl FloatController {
                 let e_dot = -estimate.theta_dot;
                 let s = *tau * e_dot + e;
                 let law = model.eval(estimate).map_or(f64::NAN, |(f, g1)| {
-                    (-f + (*k * s.clamp(-*sat_limit, *sat_limit) + e_dot) / *tau) / g1
+                    (-f + (*k * s.max(-*sat_limit).min(*sat_limit) + e_dot) / *tau) / g1
                 });
                 (combined(law, c_x, combine), c_x, clamped)
             }
@@ -590,9 +588,9 @@ impl FloatController {
     }
 }
 
-/// `(sat(value, limit), clamped?)`.
+/// `(sat(value, limit), clamped?)` (never panics: NaN limits pass the value through).
 fn clamp_flag(value: f64, limit: f64) -> (f64, bool) {
-    let clamped = value.clamp(-limit, limit);
+    let clamped = value.max(-limit).min(limit);
     (clamped, clamped != value)
 }
 

@@ -12,11 +12,17 @@
 //! - [`estimation`]: the float Kalman filter and encoder odometry.
 //! - [`float`]: the float reference controllers ([`FloatController`], [`ControllerKind`]).
 //! - [`runner`]: one scenario with one controller and one seed ([`run_scenario`]).
-//! - [`metrics`]: settling, overshoot, torque, saturation, pass/fail, run comparison.
+//! - [`metrics`](mod@metrics): settling, overshoot, torque, saturation, pass/fail, run comparison.
 //! - [`report`]: controller × scenario matrices and the paper's claims.
 //!
-//! Nothing here panics on a validated spec: every failure is a [`VerifyError`] or a
-//! [`runner::Termination`] of the run.
+//! Nothing here panics: every failure is a [`VerifyError`] or a [`runner::Termination`] of
+//! the run.
+//!
+//! One deviation from the paper's filter, by necessity: the float reference compensates the
+//! accelerometer for the base's acceleration predicted from the previous torque
+//! ([`estimation::Compensation`]). The plain `atan2(a_x, a_z)` of an accelerometer that
+//! sees ẍ makes the sampled closed loop unstable on the bundled spec; the firmware must do
+//! the same to be comparable.
 
 pub mod compile;
 pub mod controller;
@@ -29,6 +35,7 @@ pub mod runner;
 pub mod sensors;
 
 pub use controller::{Controller, StateEstimate, StepInfo};
+pub use estimation::Compensation;
 pub use float::{ControllerKind, FloatController};
 pub use metrics::{Comparison, Metrics, Verdict, compare, judge, metrics};
 pub use plant::{Plant, WheelTorques};

@@ -93,18 +93,31 @@ fn settling(t: &[f64], inside: impl Fn(usize) -> bool) -> Option<f64> {
 pub fn metrics(run: &Run, scenario: &Scenario, x_index: usize) -> Metrics {
     let s = &run.series;
     let completed = run.termination == Termination::Completed;
-    let theta_ref: Vec<f64> = s
-        .t
+    // The samples every series has (they are all one length when the runner wrote them).
+    let n = [
+        s.t.len(),
+        s.theta.len(),
+        s.x.len(),
+        s.cl.len(),
+        s.cr.len(),
+        s.saturated.len(),
+    ]
+    .into_iter()
+    .min()
+    .unwrap_or(0);
+    let t = &s.t[..n];
+    let theta = &s.theta[..n];
+    let xs = &s.x[..n];
+    let theta_ref: Vec<f64> = t
         .iter()
         .map(|&t| pitch_reference(&command_at(scenario, t)))
         .collect();
-    let error = |i: usize| s.theta[i] - theta_ref[i];
-    let n = s.len();
+    let error = |i: usize| theta[i] - theta_ref[i];
     let band = scenario.pass.settle_band;
-    let max_abs_theta = s.theta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let max_abs_theta = theta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let pitch_peak_error = (0..n).fold(0.0f64, |m, i| m.max(error(i).abs()));
     let pitch_settling_time = if completed {
-        settling(&s.t, |i| error(i).abs() <= band)
+        settling(t, |i| error(i).abs() <= band)
     } else {
         None
     };
@@ -119,18 +132,18 @@ pub fn metrics(run: &Run, scenario: &Scenario, x_index: usize) -> Metrics {
     let position_reference = final_position_reference(scenario, x_index);
     let position_band = scenario.pass.final_position_error.unwrap_or(0.05);
     let (position_settling_time, position_overshoot, final_position_error) =
-        match (position_reference, s.x.first(), s.x.last()) {
+        match (position_reference, xs.first(), xs.last()) {
             (Some(reference), Some(&start), Some(&end)) => {
                 let direction = (reference - start).signum();
                 let overshoot = (reference - start).abs() > position_band;
                 (
                     if completed {
-                        settling(&s.t, |i| (s.x[i] - reference).abs() <= position_band)
+                        settling(t, |i| (xs[i] - reference).abs() <= position_band)
                     } else {
                         None
                     },
                     overshoot.then(|| {
-                        s.x.iter()
+                        xs.iter()
                             .fold(0.0f64, |m, &x| m.max(direction * (x - reference)))
                     }),
                     completed.then_some((end - reference).abs()),
@@ -138,18 +151,18 @@ pub fn metrics(run: &Run, scenario: &Scenario, x_index: usize) -> Metrics {
             }
             _ => (None, None, None),
         };
-    let peak_wheel_torque = s
-        .cl
-        .iter()
-        .chain(&s.cr)
-        .fold(0.0f64, |m, v| m.max(v.abs()));
-    let peak_total_torque = s
-        .cl
-        .iter()
-        .zip(&s.cr)
-        .fold(0.0f64, |m, (l, r)| m.max((l + r).abs()));
+    let peak_wheel_torque = s.cl.iter().chain(&s.cr).fold(0.0f64, |m, v| m.max(v.abs()));
+    let peak_total_torque =
+        s.cl.iter()
+            .zip(&s.cr)
+            .fold(0.0f64, |m, (l, r)| m.max((l + r).abs()));
     // The last sample's torque is not applied: count the intervals only.
-    let saturated_samples = s.saturated.iter().take(n.saturating_sub(1)).filter(|&&b| b).count();
+    let saturated_samples = s
+        .saturated
+        .iter()
+        .take(n.saturating_sub(1))
+        .filter(|&&b| b)
+        .count();
     Metrics {
         completed,
         max_abs_theta,

@@ -38,11 +38,12 @@ impl WheelTorques {
         self.right - self.left
     }
 
-    /// Each wheel clipped to `±limit` (a non-finite torque becomes zero).
+    /// Each wheel clipped to `±|limit|` (a non-finite torque becomes zero).
     pub fn limited(&self, limit: f64) -> WheelTorques {
+        let limit = limit.abs();
         let clip = |torque: f64| {
             if torque.is_finite() {
-                torque.clamp(-limit, limit)
+                torque.max(-limit).min(limit)
             } else {
                 0.0
             }
@@ -110,9 +111,7 @@ pub struct Plant {
     dynamics: Program,
     torque_limit: f64,
     input_range: Vec<[f64; 2]>,
-    variables: Vec<f64>,
     k: [Vec<f64>; 4],
-    probe: Vec<f64>,
 }
 
 impl Plant {
@@ -141,9 +140,7 @@ impl Plant {
             dynamics,
             torque_limit: spec.actuators.wheel.torque_limit,
             input_range: spec.inputs.iter().map(|u| u.range).collect(),
-            variables: vec![0.0; n + layout.n_inputs],
             k: [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]],
-            probe: vec![0.0; n],
         })
     }
 
@@ -193,6 +190,16 @@ impl Plant {
         }
     }
 
+    fn check(&self, state: &[f64], input: &[f64]) -> Result<(), VerifyError> {
+        if state.len() != self.layout.n_states || input.len() != self.layout.n_inputs {
+            return Err(VerifyError::Dimension {
+                expected_states: self.layout.n_states,
+                expected_inputs: self.layout.n_inputs,
+            });
+        }
+        Ok(())
+    }
+
     /// The state derivative `f(x, u)` into `out`.
     pub fn derivative(
         &mut self,
@@ -200,16 +207,12 @@ impl Plant {
         input: &[f64],
         out: &mut [f64],
     ) -> Result<(), VerifyError> {
+        self.check(state, input)?;
         let n = self.layout.n_states;
-        if state.len() != n || input.len() != self.layout.n_inputs || out.len() != n {
-            return Err(VerifyError::Dimension {
-                expected_states: n,
-                expected_inputs: self.layout.n_inputs,
-            });
-        }
-        self.variables[..n].copy_from_slice(state);
-        self.variables[n..].copy_from_slice(input);
-        self.dynamics.eval(&self.variables, out)?;
+        let variables = self.dynamics.variables_mut();
+        variables[..n].copy_from_slice(state);
+        variables[n..].copy_from_slice(input);
+        self.dynamics.run(out)?;
         Ok(())
     }
 
@@ -220,38 +223,48 @@ impl Plant {
         input: &[f64],
         h: f64,
     ) -> Result<(), VerifyError> {
-        let mut k = std::mem::take(&mut self.k);
-        let mut probe = std::mem::take(&mut self.probe);
-        let result = self.rk4_into(state, input, h, &mut k, &mut probe);
-        self.k = k;
-        self.probe = probe;
-        result
-    }
-
-    fn rk4_into(
-        &mut self,
-        state: &mut [f64],
-        input: &[f64],
-        h: f64,
-        k: &mut [Vec<f64>; 4],
-        probe: &mut [f64],
-    ) -> Result<(), VerifyError> {
-        let [k1, k2, k3, k4] = k;
-        self.derivative(state, input, k1)?;
-        for ((p, x), d) in probe.iter_mut().zip(state.iter()).zip(k1.iter()) {
-            *p = x + 0.5 * h * d;
+        self.check(state, input)?;
+        let n = self.layout.n_states;
+        let program = &mut self.dynamics;
+        let [k1, k2, k3, k4] = &mut self.k;
+        let variables = program.variables_mut();
+        variables[n..].copy_from_slice(input);
+        variables[..n].copy_from_slice(state);
+        program.run(k1)?;
+        for ((v, x), d) in program
+            .variables_mut()
+            .iter_mut()
+            .zip(state.iter())
+            .zip(k1.iter())
+        {
+            *v = x + 0.5 * h * d;
         }
-        self.derivative(probe, input, k2)?;
-        for ((p, x), d) in probe.iter_mut().zip(state.iter()).zip(k2.iter()) {
-            *p = x + 0.5 * h * d;
+        program.run(k2)?;
+        for ((v, x), d) in program
+            .variables_mut()
+            .iter_mut()
+            .zip(state.iter())
+            .zip(k2.iter())
+        {
+            *v = x + 0.5 * h * d;
         }
-        self.derivative(probe, input, k3)?;
-        for ((p, x), d) in probe.iter_mut().zip(state.iter()).zip(k3.iter()) {
-            *p = x + h * d;
+        program.run(k3)?;
+        for ((v, x), d) in program
+            .variables_mut()
+            .iter_mut()
+            .zip(state.iter())
+            .zip(k3.iter())
+        {
+            *v = x + h * d;
         }
-        self.derivative(probe, input, k4)?;
-        for (i, x) in state.iter_mut().enumerate() {
-            *x += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        program.run(k4)?;
+        for (((x, a), (b, c)), d) in state
+            .iter_mut()
+            .zip(k1.iter())
+            .zip(k2.iter().zip(k3.iter()))
+            .zip(k4.iter())
+        {
+            *x += h / 6.0 * (a + 2.0 * b + 2.0 * c + d);
         }
         Ok(())
     }

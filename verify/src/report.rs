@@ -47,7 +47,11 @@ impl ControllerSetup {
     }
 
     /// Builds the controller.
-    pub fn build(&self, spec: &Spec, design: &DesignReport) -> Result<FloatController, VerifyError> {
+    pub fn build(
+        &self,
+        spec: &Spec,
+        design: &DesignReport,
+    ) -> Result<FloatController, VerifyError> {
         let controller =
             FloatController::with_compensation(self.kind, spec, design, self.compensation)?;
         Ok(match self.combine {
@@ -149,8 +153,10 @@ pub fn markdown_table(entries: &[Result<Entry, VerifyError>]) -> String {
                     degrees(m.pitch_overshoot),
                     m.max_abs_theta.to_degrees(),
                     seconds(m.position_settling_time),
-                    m.position_overshoot.map_or("—".into(), |v| format!("{v:.3}")),
-                    m.final_position_error.map_or("—".into(), |v| format!("{v:.4}")),
+                    m.position_overshoot
+                        .map_or("—".into(), |v| format!("{v:.3}")),
+                    m.final_position_error
+                        .map_or("—".into(), |v| format!("{v:.4}")),
                     m.peak_total_torque,
                     m.peak_wheel_torque,
                     m.saturation_time,
@@ -277,7 +283,16 @@ pub fn paper_claims(
     let tilt = |name: &str| -> Result<Vec<Summary>, VerifyError> {
         let mut summaries = ControllerKind::PAPER
             .iter()
-            .map(|&kind| summarize(spec, design, ControllerSetup::nominal(kind), name, seeds, options))
+            .map(|&kind| {
+                summarize(
+                    spec,
+                    design,
+                    ControllerSetup::nominal(kind),
+                    name,
+                    seeds,
+                    options,
+                )
+            })
             .collect::<Result<Vec<_>, _>>()?;
         summaries.sort_by(|a, b| {
             let key = |s: &Summary| s.median_settling_time.unwrap_or(f64::INFINITY);
@@ -307,12 +322,13 @@ pub fn paper_claims(
     let goto_3m = [PositionCombine::Additive, PositionCombine::Printed]
         .iter()
         .flat_map(|&combine| {
-            [ControllerKind::Backstepping, ControllerKind::SlidingMode]
-                .map(|kind| ControllerSetup {
+            [ControllerKind::Backstepping, ControllerKind::SlidingMode].map(|kind| {
+                ControllerSetup {
                     kind,
                     combine: Some(combine),
                     compensation: Compensation::default(),
-                })
+                }
+            })
         })
         .map(|setup| summarize(spec, design, setup, "goto_3m", seeds, options))
         .collect::<Result<Vec<_>, _>>()?;

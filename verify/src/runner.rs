@@ -131,6 +131,12 @@ pub struct Run {
     pub series: TimeSeries,
 }
 
+/// The most samples a run records (2·10⁶: 1.4 h at 200 Hz, about 250 MB of series).
+pub const MAX_SAMPLES: f64 = 2e6;
+
+/// State or input changes of a disturbance: (index, amount).
+type Changes = Vec<(usize, f64)>;
+
 /// The operation in force at `t` (balance before the first command).
 pub fn command_at(scenario: &Scenario, t: f64) -> Operation {
     scenario
@@ -168,7 +174,9 @@ pub fn run_with_sensors(
     let layout = *plant.layout();
     let ts = spec.target.sample_time;
     if !(ts.is_finite() && ts > 0.0) {
-        return Err(VerifyError::Scenario(format!("sample time {ts} is not positive")));
+        return Err(VerifyError::Scenario(format!(
+            "sample time {ts} is not positive"
+        )));
     }
     if scenario.initial_state.len() != layout.n_states {
         return Err(VerifyError::Scenario(format!(
@@ -178,8 +186,7 @@ pub fn run_with_sensors(
             layout.n_states
         )));
     }
-    if !(scenario.duration.is_finite() && scenario.duration >= 0.0)
-        || scenario.duration / ts > 1e8
+    if !(scenario.duration.is_finite() && scenario.duration >= 0.0) || scenario.duration / ts > 1e8
     {
         return Err(VerifyError::Scenario(format!(
             "scenario '{}' has an unusable duration {}",
@@ -191,13 +198,14 @@ pub fn run_with_sensors(
     let h = ts / substeps as f64;
     let gyro_index = spec
         .state_index(&spec.sensors.gyro.measures)
+        .filter(|&i| i < layout.n_states)
         .unwrap_or(layout.theta_dot);
 
     let mut state = scenario.initial_state.clone();
     let mut input = vec![0.0; layout.n_inputs];
     let mut disturbed = input.clone();
     let mut derivative = vec![0.0; layout.n_states];
-    let mut kicks: Vec<(f64, &Vec<(usize, f64)>)> = scenario
+    let mut kicks: Vec<(f64, &Changes)> = scenario
         .disturbances
         .iter()
         .filter_map(|d| match &d.kind {
@@ -207,13 +215,11 @@ pub fn run_with_sensors(
         .collect();
     kicks.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut next_kick = 0;
-    let offsets: Vec<(f64, f64, &Vec<(usize, f64)>)> = scenario
+    let offsets: Vec<(f64, f64, &Changes)> = scenario
         .disturbances
         .iter()
         .filter_map(|d| match &d.kind {
-            DisturbanceKind::Input { offsets, duration } => {
-                Some((d.at, d.at + duration, offsets))
-            }
+            DisturbanceKind::Input { offsets, duration } => Some((d.at, d.at + duration, offsets)),
             DisturbanceKind::Kick(_) => None,
         })
         .collect();
@@ -261,7 +267,15 @@ pub fn run_with_sensors(
         let torques = controller.step(&readings, &command);
         let applied = torques.limited(limit);
         plant.fill_input(applied, &mut input);
-        record(&mut series, t, &state, &layout, applied, limit, &*controller);
+        record(
+            &mut series,
+            t,
+            &state,
+            &layout,
+            applied,
+            limit,
+            &*controller,
+        );
         if k == samples {
             break;
         }

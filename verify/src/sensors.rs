@@ -59,7 +59,7 @@ pub struct Adc {
 impl Adc {
     /// A channel, checked: `bits` in 1..=31 and a positive, finite full scale.
     pub fn new(bits: u32, full_scale: f64) -> Result<Adc, VerifyError> {
-        if !(1..=31).contains(&bits) || !(full_scale.is_finite() && full_scale > 0.0) {
+        if !((1..=31).contains(&bits) && full_scale.is_finite() && full_scale > 0.0) {
             return Err(VerifyError::Sensor(format!(
                 "an ADC needs 1..=31 bits and a positive full scale, got {bits} bits, ±{full_scale}"
             )));
@@ -124,13 +124,16 @@ impl EncoderGeometry {
         parameter: &dyn Fn(&str) -> Option<f64>,
     ) -> Result<EncoderGeometry, VerifyError> {
         let encoders = &spec.sensors.encoders;
-        let wheel_radius = parameter("R").ok_or_else(|| VerifyError::MissingParameter("R".into()))?;
+        let wheel_radius =
+            parameter("R").ok_or_else(|| VerifyError::MissingParameter("R".into()))?;
         let track = parameter("D").ok_or_else(|| VerifyError::MissingParameter("D".into()))?;
-        if encoders.counts_per_rev == 0
-            || !(1..=32).contains(&encoders.counter_bits)
-            || !(wheel_radius > 0.0 && wheel_radius.is_finite())
-            || !(track > 0.0 && track.is_finite())
-        {
+        let usable = encoders.counts_per_rev > 0
+            && (1..=32).contains(&encoders.counter_bits)
+            && wheel_radius > 0.0
+            && wheel_radius.is_finite()
+            && track > 0.0
+            && track.is_finite();
+        if !usable {
             return Err(VerifyError::Sensor(format!(
                 "encoders need counts_per_rev > 0, 1..=32 counter bits, R > 0 and D > 0; got {} counts, {} bits, R = {wheel_radius}, D = {track}",
                 encoders.counts_per_rev, encoders.counter_bits
@@ -318,7 +321,13 @@ impl SensorModel {
             accel_x: draw(sensors.accelerometer.bias),
             accel_z: draw(sensors.accelerometer.bias),
         };
-        let noise = |std: f64| if options.noise && std.is_finite() { std.max(0.0) } else { 0.0 };
+        let noise = |std: f64| {
+            if options.noise && std.is_finite() {
+                std.max(0.0)
+            } else {
+                0.0
+            }
+        };
         Ok(SensorModel {
             gyro,
             accelerometer,
