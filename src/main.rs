@@ -58,7 +58,7 @@ fn main() -> ExitCode {
     let outcome = match cli.command {
         Command::Check { spec, json } => commands::check::run(spec.as_deref(), json),
         Command::Design { spec, json } => commands::design::run(spec.as_deref(), json),
-        Command::Generate { .. } => commands::Outcome::Failed, // PENDING-GENERATE
+        Command::Generate { spec, out } => commands::generate::run(spec.as_deref(), &out),
         Command::Verify { .. } => {
             eprintln!(
                 "twsbr verify: not built yet (issue 5). `twsbr check` and `twsbr design` are what works so far."

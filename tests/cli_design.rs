@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn twsbr(arguments: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_twsbr")).args(arguments).output() {
+    match Command::new(env!("CARGO_BIN_EXE_twsbr"))
+        .args(arguments)
+        .output()
+    {
         Ok(output) => output,
         Err(error) => panic!("cannot run twsbr: {error}"),
     }
@@ -38,7 +41,12 @@ fn expectations(path: &Path) -> Vec<String> {
 fn the_bundled_spec_designs_completely_and_exits_0() {
     let output = twsbr(&["design"]);
     let stdout = String::from_utf8_lossy(&output.stdout);
-    assert_eq!(output.status.code(), Some(0), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&output.stderr));
+    assert_eq!(
+        output.status.code(),
+        Some(0),
+        "stdout:\n{stdout}\nstderr:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     assert!(stdout.contains("design complete: every certificate holds"));
     assert!(!stdout.contains("FAILS"));
 }
@@ -66,15 +74,28 @@ fn the_json_report_has_the_documented_keys() {
     ] {
         assert!(report.pointer(pointer).is_some(), "missing {pointer}");
     }
-    let a = report.pointer("/linearization/A").and_then(|a| a.as_array()).map_or(0, Vec::len);
+    let a = report
+        .pointer("/linearization/A")
+        .and_then(|a| a.as_array())
+        .map_or(0, Vec::len);
     assert_eq!(a, 6, "A is row-major, one row per state");
-    let poles = report.pointer("/controllers/pole_placement/closed_loop_poles/0").and_then(|p| p.as_array()).map_or(0, Vec::len);
+    let poles = report
+        .pointer("/controllers/pole_placement/closed_loop_poles/0")
+        .and_then(|p| p.as_array())
+        .map_or(0, Vec::len);
     assert_eq!(poles, 2, "poles are [re, im] pairs");
-    let certificates = report.pointer("/certificates").and_then(|c| c.as_array()).cloned().unwrap_or_default();
+    let certificates = report
+        .pointer("/certificates")
+        .and_then(|c| c.as_array())
+        .cloned()
+        .unwrap_or_default();
     assert!(!certificates.is_empty());
     for certificate in certificates {
         for key in ["name", "holds", "margin", "detail"] {
-            assert!(certificate.get(key).is_some(), "certificate without {key}: {certificate}");
+            assert!(
+                certificate.get(key).is_some(),
+                "certificate without {key}: {certificate}"
+            );
         }
     }
 }
@@ -82,18 +103,33 @@ fn the_json_report_has_the_documented_keys() {
 #[test]
 fn specs_that_cannot_be_designed_report_why_and_exit_1() {
     let paths = fixtures();
-    assert!(paths.len() >= 3, "expected the design failure fixtures, found {}", paths.len());
+    assert!(
+        paths.len() >= 3,
+        "expected the design failure fixtures, found {}",
+        paths.len()
+    );
     for path in paths {
         let expected = expectations(&path);
-        assert!(!expected.is_empty(), "{} has no `# expect:` line", path.display());
+        assert!(
+            !expected.is_empty(),
+            "{} has no `# expect:` line",
+            path.display()
+        );
         let shown = path.display().to_string();
         let output = twsbr(&["design", &shown]);
         let stdout = String::from_utf8_lossy(&output.stdout);
         let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(1), "{shown}: stdout:\n{stdout}\nstderr:\n{stderr}");
+        assert_eq!(
+            output.status.code(),
+            Some(1),
+            "{shown}: stdout:\n{stdout}\nstderr:\n{stderr}"
+        );
         assert!(!stderr.contains("panicked"), "{shown} panicked:\n{stderr}");
         for line in expected {
-            assert!(stdout.contains(&line), "{shown}: the report lacks `{line}`:\n{stdout}");
+            assert!(
+                stdout.contains(&line),
+                "{shown}: the report lacks `{line}`:\n{stdout}"
+            );
         }
     }
 }

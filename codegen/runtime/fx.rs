@@ -253,11 +253,8 @@ pub fn atan2(y: i16, x: i16, table: &[i16], shift: u32, half_pi: i32, pi: i32) -
     };
     // small <= large <= 32768: the shifted numerator is at most 2^30 and the ratio at
     // most 2^15.
-    let ratio = if large == 0 {
-        0
-    } else {
-        ((small << 15) + large / 2) / large
-    };
+    // A zero `large` means y = x = 0, whose angle is 0.
+    let ratio = ((small << 15) + large / 2).checked_div(large).unwrap_or(0);
     let mut angle = interpolate(table, ratio as i32, shift);
     if abs_y > abs_x {
         angle = half_pi.saturating_sub(angle);

@@ -60,11 +60,19 @@ impl Module<'_> {
     }
 
     fn input_format(&self, name: &str) -> Option<Format> {
-        self.compiled.inputs().iter().find(|i| i.name == name).map(|i| i.format)
+        self.compiled
+            .inputs()
+            .iter()
+            .find(|i| i.name == name)
+            .map(|i| i.format)
     }
 
     fn output_format(&self, name: &str) -> Option<Format> {
-        self.compiled.outputs().iter().find(|o| o.name == name).map(|o| o.format)
+        self.compiled
+            .outputs()
+            .iter()
+            .find(|o| o.name == name)
+            .map(|o| o.format)
     }
 }
 
@@ -93,7 +101,10 @@ struct Law {
 
 impl<'a> Emitter<'a> {
     fn new(spec: &'a Spec, modules: &'a [CompiledModule]) -> Result<Self, String> {
-        Ok(Emitter { spec, modules: modules.iter().map(|compiled| Module { compiled }).collect() })
+        Ok(Emitter {
+            spec,
+            modules: modules.iter().map(|compiled| Module { compiled }).collect(),
+        })
     }
 
     fn module(&self, name: &str) -> Result<&Module<'a>, String> {
@@ -117,14 +128,34 @@ impl<'a> Emitter<'a> {
 
     fn laws(&self) -> Vec<Law> {
         [
-            ("PolePlacement", "pole_placement", "Full-state feedback by pole placement (controllers.pole_placement)."),
-            ("Pid", "pid", "PID multi-loop: pitch PID inside the position PD (controllers.pid)."),
-            ("Backstepping", "backstepping", "PD-backstepping inside the position PD (controllers.backstepping)."),
-            ("SlidingMode", "sliding_mode", "PD-sliding mode inside the position PD (controllers.sliding_mode)."),
+            (
+                "PolePlacement",
+                "pole_placement",
+                "Full-state feedback by pole placement (controllers.pole_placement).",
+            ),
+            (
+                "Pid",
+                "pid",
+                "PID multi-loop: pitch PID inside the position PD (controllers.pid).",
+            ),
+            (
+                "Backstepping",
+                "backstepping",
+                "PD-backstepping inside the position PD (controllers.backstepping).",
+            ),
+            (
+                "SlidingMode",
+                "sliding_mode",
+                "PD-sliding mode inside the position PD (controllers.sliding_mode).",
+            ),
         ]
         .into_iter()
         .filter(|(_, module, _)| self.module(module).is_ok())
-        .map(|(variant, module, doc)| Law { variant: ident(variant), module: module.into(), doc })
+        .map(|(variant, module, doc)| Law {
+            variant: ident(variant),
+            module: module.into(),
+            doc,
+        })
         .collect()
     }
 
@@ -153,19 +184,58 @@ impl<'a> Emitter<'a> {
         let wheel_format = self.output("torque_split", "left")?;
         let odometry_theta = self.input("odometry", "theta")?;
         let wheel_counts = self.input("odometry", "wheel_left")?;
-        let wheel_limit = i16::try_from(self.module("odometry")?.compiled.inputs().iter().find(|i| i.name == "wheel_left").map_or(0, |i| i.raw_max)).unwrap_or(i16::MAX);
+        let wheel_limit = i16::try_from(
+            self.module("odometry")?
+                .compiled
+                .inputs()
+                .iter()
+                .find(|i| i.name == "wheel_left")
+                .map_or(0, |i| i.raw_max),
+        )
+        .unwrap_or(i16::MAX);
         // Commands are given in the formats of the values they set.
         let lean_format = self.input(&first_law.module, "theta_ref")?;
-        let rate_ref_format = if has_yaw { self.input("yaw", "rate_ref")? } else { delta_dot_format };
+        let rate_ref_format = if has_yaw {
+            self.input("yaw", "rate_ref")?
+        } else {
+            delta_dot_format
+        };
         let position_frac = x_format.frac;
         let lean_frac = lean_format.frac;
         let rate_frac = rate_ref_format.frac;
         let torque_frac = wheel_format.frac;
-        let lean_limit = lean_format.quantize(crate::firmware::THETA_REF_LIMIT).clamp(1, i64::from(i16::MAX));
+        let lean_limit = lean_format
+            .quantize(crate::firmware::THETA_REF_LIMIT)
+            .clamp(1, i64::from(i16::MAX));
         let lean_limit = i16::try_from(lean_limit).unwrap_or(i16::MAX);
-        let rate_limit = i16::try_from(rate_ref_format.quantize(crate::firmware::YAW_RATE_LIMIT).clamp(1, i64::from(i16::MAX))).unwrap_or(i16::MAX);
+        let rate_limit = i16::try_from(
+            rate_ref_format
+                .quantize(crate::firmware::YAW_RATE_LIMIT)
+                .clamp(1, i64::from(i16::MAX)),
+        )
+        .unwrap_or(i16::MAX);
 
-        let total = convert(quote! { fx::add32(pitch_torque, position_torque) }, x_format_wide(total_format), total_format);
+        let total = convert(
+            quote! { fx::add32(pitch_torque, position_torque) },
+            x_format_wide(total_format),
+            total_format,
+        );
+        let torque_prev = convert(
+            quote! { self.torque_prev },
+            total_format,
+            self.input("kalman", "torque_prev")?,
+        );
+        let init_format = self.output("kalman_init", "theta")?;
+        let kalman_theta = self
+            .module("kalman")?
+            .compiled
+            .states()
+            .iter()
+            .find(|state| state.name == "theta")
+            .ok_or_else(|| "`kalman` has no state `theta`".to_string())?;
+        let kalman_theta_field = ident(&kalman_theta.field);
+        let initial_theta = convert(quote! { initial.theta }, init_format, kalman_theta.format);
+        let total_type = ident(total_format.rust_type());
         let theta = quote! { estimate.theta };
         let theta_for_odometry = convert(theta.clone(), theta_format, odometry_theta);
 
@@ -174,15 +244,39 @@ impl<'a> Emitter<'a> {
         for law in &laws {
             let module = ident(&law.module);
             let variant = &law.variant;
-            let t = convert(theta.clone(), theta_format, self.input(&law.module, "theta")?);
-            let r = convert(quote! { estimate.theta_dot }, rate_format, self.input(&law.module, "theta_dot")?);
-            let reference = convert(quote! { theta_ref }, lean_format, self.input(&law.module, "theta_ref")?);
+            let t = convert(
+                theta.clone(),
+                theta_format,
+                self.input(&law.module, "theta")?,
+            );
+            let r = convert(
+                quote! { estimate.theta_dot },
+                rate_format,
+                self.input(&law.module, "theta_dot")?,
+            );
+            let reference = convert(
+                quote! { theta_ref },
+                lean_format,
+                self.input(&law.module, "theta_ref")?,
+            );
             let state_field = ident(&law.module);
             let torque_format = self.output(&law.module, "torque")?;
-            let torque = convert(quote! { out.torque }, torque_format, x_format_wide(total_format));
+            let torque = convert(
+                quote! { out.torque },
+                torque_format,
+                x_format_wide(total_format),
+            );
             let call = if law.module == "pole_placement" {
-                let xe = convert(quote! { x_error }, x_format_wide(x_format), self.input("pole_placement", "x_error")?);
-                let xd = convert(quote! { x_dot }, x_dot_format, self.input("pole_placement", "x_dot")?);
+                let xe = convert(
+                    quote! { x_error },
+                    x_format_wide(x_format),
+                    self.input("pole_placement", "x_error")?,
+                );
+                let xd = convert(
+                    quote! { x_dot },
+                    x_dot_format,
+                    self.input("pole_placement", "x_dot")?,
+                );
                 quote! {
                     let out = #module::step(&mut self.#state_field, &#module::Inputs {
                         theta: #t, theta_dot: #r, theta_ref: #reference, x_error: #xe, x_dot: #xd,
@@ -201,10 +295,22 @@ impl<'a> Emitter<'a> {
         }
 
         let position_torque = if has_position && additive {
-            let xe = convert(quote! { x_error }, x_format_wide(x_format), self.input("position", "x_error")?);
-            let xd = convert(quote! { x_dot }, x_dot_format, self.input("position", "x_dot")?);
+            let xe = convert(
+                quote! { x_error },
+                x_format_wide(x_format),
+                self.input("position", "x_error")?,
+            );
+            let xd = convert(
+                quote! { x_dot },
+                x_dot_format,
+                self.input("position", "x_dot")?,
+            );
             let out_format = self.output("position", "torque")?;
-            let torque = convert(quote! { out.torque }, out_format, x_format_wide(total_format));
+            let torque = convert(
+                quote! { out.torque },
+                out_format,
+                x_format_wide(total_format),
+            );
             quote! {
                 if uses_position_pd {
                     let out = position::step(&mut self.position, &position::Inputs { x_error: #xe, x_dot: #xd });
@@ -220,15 +326,29 @@ impl<'a> Emitter<'a> {
 
         let yaw_torque = if has_yaw {
             let error_format = self.input("yaw", "delta_error")?;
-            let delta_error = convert(quote! { delta_error }, x_format_wide(delta_format), error_format);
-            let rate = convert(quote! { rate_ref }, rate_ref_format, self.input("yaw", "rate_ref")?);
-            let measured = convert(quote! { delta_dot }, delta_dot_format, self.input("yaw", "delta_dot")?);
+            let delta_error = convert(
+                quote! { delta_error },
+                x_format_wide(delta_format),
+                error_format,
+            );
+            let rate = convert(
+                quote! { rate_ref },
+                rate_ref_format,
+                self.input("yaw", "rate_ref")?,
+            );
+            let measured = convert(
+                quote! { delta_dot },
+                delta_dot_format,
+                self.input("yaw", "delta_dot")?,
+            );
             let out_format = self.output("yaw", "torque")?;
             let torque = convert(quote! { out.torque }, out_format, difference_format);
             quote! {
-                let delta_error = fx::sub32(i32::from(self.delta_ref), i32::from(delta));
-                let out = yaw::step(&mut self.yaw, &yaw::Inputs { delta_error: #delta_error, rate_ref: #rate, delta_dot: #measured });
-                #torque
+                {
+                    let delta_error = fx::sub32(i32::from(self.delta_ref), i32::from(delta));
+                    let out = yaw::step(&mut self.yaw, &yaw::Inputs { delta_error: #delta_error, rate_ref: #rate, delta_dot: #measured });
+                    #torque
+                }
             }
         } else {
             quote! { { let _ = (delta, delta_dot, rate_ref); 0 } }
@@ -239,7 +359,10 @@ impl<'a> Emitter<'a> {
             .iter()
             .map(|m| {
                 let name = m.name();
-                let text = format!("State of the `{name}` module ({} bytes).", m.compiled.ram_bytes());
+                let text = format!(
+                    "State of the `{name}` module ({} bytes).",
+                    m.compiled.ram_bytes()
+                );
                 quote! { #[doc = #text] #name: #name::State, }
             })
             .collect();
@@ -276,13 +399,31 @@ impl<'a> Emitter<'a> {
              law, the position PD (combined {}), `yaw` and `torque_split`. Commands are the \
              robot's operations (section II of the paper). Values pass between modules through \
              `fx` shifts with round-to-nearest and saturation.",
-            if additive { "additively, C = C_X + C_T" } else { "as printed in the paper, which cancels it" }
+            if additive {
+                "additively, C = C_X + C_T"
+            } else {
+                "as printed in the paper, which cancels it"
+            }
         );
-        let position_doc = format!("Position format: `value = raw / 2^{position_frac}` m ({}).", x_format);
-        let lean_doc = format!("Lean format: `value = raw / 2^{lean_frac}` rad ({lean_format}); commands are clamped to ±{} rad.", crate::firmware::THETA_REF_LIMIT);
-        let rate_doc = format!("Yaw-rate format: `value = raw / 2^{rate_frac}` rad/s ({rate_ref_format}); commands are clamped to ±{} rad/s.", crate::firmware::YAW_RATE_LIMIT);
-        let torque_doc = format!("Wheel-torque format: `value = raw / 2^{torque_frac}` N·m ({wheel_format}), within ±{} N·m (actuators.wheel.torque_limit).", self.spec.actuators.wheel.torque_limit);
-        let wheel_limit_doc = format!("The accumulated wheel counts saturate at ±{wheel_limit} (odometry's declared range).");
+        let position_doc = format!(
+            "Position format: `value = raw / 2^{position_frac}` m ({}).",
+            x_format
+        );
+        let lean_doc = format!(
+            "Lean format: `value = raw / 2^{lean_frac}` rad ({lean_format}); commands are clamped to ±{} rad.",
+            crate::firmware::THETA_REF_LIMIT
+        );
+        let rate_doc = format!(
+            "Yaw-rate format: `value = raw / 2^{rate_frac}` rad/s ({rate_ref_format}); commands are clamped to ±{} rad/s.",
+            crate::firmware::YAW_RATE_LIMIT
+        );
+        let torque_doc = format!(
+            "Wheel-torque format: `value = raw / 2^{torque_frac}` N·m ({wheel_format}), within ±{} N·m (actuators.wheel.torque_limit).",
+            self.spec.actuators.wheel.torque_limit
+        );
+        let wheel_limit_doc = format!(
+            "The accumulated wheel counts saturate at ±{wheel_limit} (odometry's declared range)."
+        );
         let x_frac_doc = format!("The x format's fraction bits ({x_frac}).");
         let _ = x_frac_doc;
 
@@ -380,6 +521,9 @@ impl<'a> Emitter<'a> {
                     last_left: u16,
                     /// Previous right encoder counter.
                     last_right: u16,
+                    /// The total torque commanded at the previous sample (torque_split's input
+                    /// format), for the accelerometer compensation.
+                    torque_prev: #total_type,
                     /// Accumulated left-wheel counts.
                     wheel_left: i16,
                     /// Accumulated right-wheel counts.
@@ -404,6 +548,7 @@ impl<'a> Emitter<'a> {
                             started: false,
                             last_left: 0,
                             last_right: 0,
+                            torque_prev: 0,
                             wheel_left: 0,
                             wheel_right: 0,
                             x_ref: 0,
@@ -436,8 +581,18 @@ impl<'a> Emitter<'a> {
                     pub fn step(&mut self, readings: &SensorReadings) -> WheelTorques {
                         // Encoder front end: wrapping counters to saturating accumulated counts.
                         if !self.started {
+                            // The counters read zero upright at the origin: the first reading
+                            // is the wheel angle itself (sign-extended), not a baseline.
                             self.last_left = readings.encoder_left;
                             self.last_right = readings.encoder_right;
+                            self.wheel_left = fx::clamp16(readings.encoder_left as i16, -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
+                            self.wheel_right = fx::clamp16(readings.encoder_right as i16, -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
+                            // The filter starts from the accelerometer angle at rest.
+                            let initial = kalman_init::step(&mut self.kalman_init, &kalman_init::Inputs {
+                                accel_x_code: readings.accel_x,
+                                accel_z_code: readings.accel_z,
+                            });
+                            self.kalman.#kalman_theta_field = #initial_theta;
                             self.started = true;
                         }
                         let step_left = readings.encoder_left.wrapping_sub(self.last_left) as i16;
@@ -451,6 +606,7 @@ impl<'a> Emitter<'a> {
                             gyro_code: readings.gyro,
                             accel_x_code: readings.accel_x,
                             accel_z_code: readings.accel_z,
+                            torque_prev: #torque_prev,
                         });
                         let motion = odometry::step(&mut self.odometry, &odometry::Inputs {
                             wheel_left: self.wheel_left,
@@ -485,6 +641,7 @@ impl<'a> Emitter<'a> {
                         };
                         let position_torque: i32 = #position_torque;
                         let total = #total;
+                        self.torque_prev = total;
                         let difference = #yaw_torque;
                         let wheels = torque_split::step(&mut self.torque_split, &torque_split::Inputs { total, difference });
                         WheelTorques { left: wheels.left, right: wheels.right }

@@ -5,8 +5,11 @@
 //! Conventions, shared with the spec header:
 //! - u = −K·x; with e = ref − measured, torque = −(gain · e).
 //! - θ > 0 leans toward +x; C > 0 accelerates the wheels toward +x.
-//! - The accelerometer reads specific force on the body axes: at rest a_x = −g·sinθ,
-//!   a_z = g·cosθ, so θ_acc = atan2(−a_x, a_z).
+//! - The accelerometer reads specific force on the body axes, signed as the paper's
+//!   atan2(a_x, a_z) = θ needs: a_x = g·sinθ − ẍ·cosθ, a_z = g·cosθ + ẍ·sinθ. The filter adds
+//!   back the base acceleration ẍ̂ the spec's `x_dot` equation predicts at (θ⁻, θ̇̂, C_prev)
+//!   before it takes the angle: with the plain angle the closed loop is unstable (the robot
+//!   accelerates to recover, which the accelerometer reads as the opposite lean).
 //! - The encoders count the wheel angle relative to the body: x = R·(φ_rel + θ),
 //!   δ = R·(φ_R − φ_L)/D.
 //! - The position loop's torque C_X is added to the pitch torque C_T by the `Balancer`
@@ -20,11 +23,22 @@ use model_spec::Spec;
 use model_spec::expr::{Expr, parse};
 use model_spec::interval::Interval;
 
-use crate::program::{Binding, InputKind, InputSignal, Output, Program, StateUpdate, StateVariable};
+use crate::program::{
+    Binding, InputKind, InputSignal, Output, Program, StateUpdate, StateVariable,
+};
 
 /// The largest lean the forward/backward commands may ask, rad. The `Balancer` clamps
 /// commands to it; it bounds the range analysis of every pitch law.
 pub const THETA_REF_LIMIT: f64 = 0.1;
+
+/// The floor on the compensated up-axis acceleration before the accelerometer angle is
+/// taken, m/s² (0.2 g). Upright within the declared pitch range it is never reached (a_z
+/// is about g·cosθ); it keeps atan2 away from its singular point, so that the angle and its
+/// error bound stay finite for every ADC code, including sensor faults and free fall.
+pub const ACCEL_Z_FLOOR: f64 = 1.96;
+
+/// Chord steps of the first-sample pitch estimate (see `kalman_init`).
+pub const INIT_CHORD_STEPS: usize = 6;
 
 /// The largest yaw-rate command, rad/s (the spec's `delta_dot` range bounds it too).
 pub const YAW_RATE_LIMIT: f64 = 2.0;
@@ -63,7 +77,7 @@ pub struct Firmware {
 /// Writes every module of the firmware for a spec and its design.
 pub fn firmware(spec: &Spec, design: &DesignReport) -> Result<Firmware, FirmwareError> {
     let writer = Writer { spec, design };
-    let mut programs = vec![writer.kalman()?, writer.odometry()];
+    let mut programs = vec![writer.kalman_init()?, writer.kalman()?, writer.odometry()];
     if spec.controllers.pole_placement.is_some() {
         programs.push(writer.pole_placement()?);
     }
@@ -110,15 +124,31 @@ fn symmetric(limit: f64) -> Interval {
 }
 
 fn quantity(name: &str, range: Interval, unit: &str, doc: &str) -> InputSignal {
-    InputSignal { name: name.into(), range, kind: InputKind::Quantity, unit: unit.into(), doc: doc.into() }
+    InputSignal {
+        name: name.into(),
+        range,
+        kind: InputKind::Quantity,
+        unit: unit.into(),
+        doc: doc.into(),
+    }
 }
 
 fn binding(name: &str, text: &str, unit: &str, doc: &str) -> Binding {
-    Binding { name: name.into(), expr: expr(text), unit: unit.into(), doc: doc.into() }
+    Binding {
+        name: name.into(),
+        expr: expr(text),
+        unit: unit.into(),
+        doc: doc.into(),
+    }
 }
 
 fn output(name: &str, text: &str, unit: &str, doc: &str) -> Output {
-    Output { name: name.into(), expr: expr(text), unit: unit.into(), doc: doc.into() }
+    Output {
+        name: name.into(),
+        expr: expr(text),
+        unit: unit.into(),
+        doc: doc.into(),
+    }
 }
 
 impl Writer<'_> {
@@ -143,9 +173,24 @@ impl Writer<'_> {
     /// The pitch inputs every pitch law takes: θ, θ̇ and θ_ref.
     fn pitch_inputs(&self, origin: &str) -> Vec<InputSignal> {
         vec![
-            quantity("theta", self.state_range("theta"), "rad", &format!("estimated pitch angle (Kalman filter), for {origin}")),
-            quantity("theta_dot", self.state_range("theta_dot"), "rad/s", "estimated pitch rate (gyro minus estimated bias)"),
-            quantity("theta_ref", symmetric(THETA_REF_LIMIT), "rad", "pitch reference: 0 to balance, +-lean to move forward or backward"),
+            quantity(
+                "theta",
+                self.state_range("theta"),
+                "rad",
+                &format!("estimated pitch angle (Kalman filter), for {origin}"),
+            ),
+            quantity(
+                "theta_dot",
+                self.state_range("theta_dot"),
+                "rad/s",
+                "estimated pitch rate (gyro minus estimated bias)",
+            ),
+            quantity(
+                "theta_ref",
+                symmetric(THETA_REF_LIMIT),
+                "rad",
+                "pitch reference: 0 to balance, +-lean to move forward or backward",
+            ),
         ]
     }
 
@@ -157,7 +202,10 @@ impl Writer<'_> {
 
     /// f(θ, θ̇) = θ̈|_{C=0} and g(θ) = ∂θ̈/∂C from the spec's dynamics, nominal parameters.
     fn affine_pitch_dynamics(&self, part: &str) -> Result<(Expr, Expr), FirmwareError> {
-        let dynamics_error = |reason: String| FirmwareError::Dynamics { part: part.into(), reason };
+        let dynamics_error = |reason: String| FirmwareError::Dynamics {
+            part: part.into(),
+            reason,
+        };
         let index = self
             .spec
             .state_index("theta_dot")
@@ -168,7 +216,10 @@ impl Writer<'_> {
             .derivative("C")
             .map_err(|error| dynamics_error(format!("d(theta_ddot)/dC: {error}")))?
             .simplify();
-        let curvature = g.derivative("C").map_err(|error| dynamics_error(error.to_string()))?.simplify();
+        let curvature = g
+            .derivative("C")
+            .map_err(|error| dynamics_error(error.to_string()))?
+            .simplify();
         if curvature != Expr::Num(0.0) {
             return Err(dynamics_error(format!(
                 "theta_ddot is not affine in C (d2/dC2 = {curvature}); the laws divide by g = d(theta_ddot)/dC"
@@ -193,13 +244,71 @@ impl Writer<'_> {
         Ok((f, g))
     }
 
+    /// The spec's `x_dot` equation with θ, θ̇ and C replaced by the given expressions,
+    /// nominal parameters: the base acceleration the accelerometer compensation adds back.
+    fn base_acceleration(
+        &self,
+        theta: Expr,
+        rate: Expr,
+        torque: Expr,
+    ) -> Result<Expr, FirmwareError> {
+        let error = |reason: String| FirmwareError::Dynamics {
+            part: "kalman".into(),
+            reason,
+        };
+        let index = self
+            .spec
+            .state_index("x_dot")
+            .ok_or_else(|| error("the spec has no `x_dot` state".into()))?;
+        let expanded = self.spec.expand(&self.spec.states[index].derivative);
+        let numeric = expanded.substitute(&|name: &str| self.spec.parameter(name).map(Expr::Num));
+        let stray: Vec<String> = numeric
+            .free_variables()
+            .into_iter()
+            .filter(|v| !matches!(v.as_str(), "theta" | "theta_dot" | "C"))
+            .collect();
+        if !stray.is_empty() {
+            return Err(error(format!(
+                "the accelerometer compensation evaluates x_ddot from theta, theta_dot and C only, but it depends on {}",
+                stray.join(", ")
+            )));
+        }
+        Ok(numeric
+            .substitute(&|name: &str| match name {
+                "theta" => Some(theta.clone()),
+                "theta_dot" => Some(rate.clone()),
+                "C" => Some(torque.clone()),
+                _ => None,
+            })
+            .simplify())
+    }
+
+    /// The chord slope of the first-sample angle iteration: the derivative of
+    /// θ ↦ θ_acc(θ) − θ at upright, 1 − A41/g (A41 = ∂ẍ/∂θ at upright).
+    fn init_chord_slope(&self) -> f64 {
+        let a41 = self
+            .design
+            .linearization
+            .a
+            .get(self.spec.state_index("x_dot").unwrap_or(0))
+            .and_then(|row| row.get(self.spec.state_index("theta").unwrap_or(0)))
+            .copied()
+            .unwrap_or(0.0);
+        let g = self.spec.parameter("g").unwrap_or(9.80665);
+        1.0 - a41 / g
+    }
+
     // ---- estimation --------------------------------------------------------------------
 
     fn kalman(&self) -> Result<Program, FirmwareError> {
-        let kalman = self.design.kalman.as_ref().ok_or_else(|| FirmwareError::Design {
-            part: "kalman".into(),
-            reason: "the design has no Kalman gain".into(),
-        })?;
+        let kalman = self
+            .design
+            .kalman
+            .as_ref()
+            .ok_or_else(|| FirmwareError::Design {
+                part: "kalman".into(),
+                reason: "the design has no Kalman gain".into(),
+            })?;
         let (l_theta, l_bias) = match kalman.gain.as_slice() {
             [l_theta, l_bias] => (*l_theta, *l_bias),
             _ => {
@@ -218,19 +327,23 @@ impl Writer<'_> {
         let code = |name: &str, bits: u32, doc: &str| InputSignal {
             name: name.into(),
             range: interval(0.0, f64::from((1u32 << bits) - 1)),
-            kind: InputKind::RawCode { bits: 16, unsigned: true },
+            kind: InputKind::RawCode {
+                bits: 16,
+                unsigned: true,
+            },
             unit: "LSB".into(),
             doc: doc.into(),
         };
         let bias_limit = 2.0 * sensors.gyro.bias.max(0.01);
         Ok(Program {
             name: "kalman".into(),
-            doc: "Steady-state angle / gyro-bias Kalman filter: predict with the bias-corrected gyro, correct with the accelerometer angle atan2(-a_x, a_z).".into(),
+            doc: "Steady-state angle / gyro-bias Kalman filter: predict with the bias-corrected gyro, correct with the accelerometer angle atan2(a_x, a_z) after adding back the base acceleration the model predicts from the previous torque.".into(),
             origin: "estimator, sensors.gyro, sensors.accelerometer".into(),
             inputs: vec![
                 code("gyro_code", sensors.gyro.adc_bits, "gyro ADC code, offset binary (sensors.gyro)"),
                 code("accel_x_code", sensors.accelerometer.adc_bits, "accelerometer forward-axis ADC code (sensors.accelerometer)"),
                 code("accel_z_code", sensors.accelerometer.adc_bits, "accelerometer up-axis ADC code (sensors.accelerometer)"),
+                quantity("torque_prev", self.input_range("C"), "N*m", "total torque C commanded at the previous sample, for the accelerometer compensation"),
             ],
             states: vec![
                 StateVariable {
@@ -254,9 +367,15 @@ impl Writer<'_> {
                 binding("omega", &format!("(gyro_code - {gyro_mid:?})*{gyro_scale:?}"), "rad/s", "gyro rate from its ADC code"),
                 binding("accel_x", &format!("(accel_x_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "forward-axis specific force"),
                 binding("accel_z", &format!("(accel_z_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "up-axis specific force"),
-                binding("theta_acc", "atan2(-accel_x, accel_z)", "rad", "accelerometer pitch angle"),
                 binding("rate", "omega - bias", "rad/s", "bias-corrected pitch rate"),
                 binding("theta_pred", &format!("theta + {ts:?}*rate"), "rad", "predicted pitch, θ⁻ = θ̂ + Ts·(ω − b̂)"),
+                Binding {
+                    name: "x_ddot".into(),
+                    expr: self.base_acceleration(Expr::var("theta_pred"), Expr::var("rate"), Expr::var("torque_prev"))?,
+                    unit: "m/s^2".into(),
+                    doc: "base acceleration predicted by dynamics.x_dot at (θ⁻, θ̇̂, C_prev)".into(),
+                },
+                binding("theta_acc", &format!("atan2(accel_x + x_ddot*cos(theta_pred), max(accel_z - x_ddot*sin(theta_pred), {ACCEL_Z_FLOOR:?}))"), "rad", "accelerometer pitch angle with the predicted base acceleration added back (a_z floored at ACCEL_Z_FLOOR)"),
                 binding("innovation", "theta_acc - theta_pred", "rad", "accelerometer angle minus prediction"),
                 binding("theta_new", &format!("theta_pred + {l_theta:?}*innovation"), "rad", "corrected pitch, θ̂⁺ = θ⁻ + L_θ·ν (kalman.gain[0])"),
                 binding("bias_new", &format!("bias + {l_bias:?}*innovation"), "rad/s", "corrected bias, b̂⁺ = b̂ + L_b·ν (kalman.gain[1])"),
@@ -273,6 +392,92 @@ impl Writer<'_> {
         })
     }
 
+    /// The first sample's pitch: the angle that reproduces itself through the compensated
+    /// accelerometer reading at rest, θ = θ_acc(θ) with θ̇ = 0 and C = 0, by a fixed number
+    /// of chord steps from 0 (a plain fixed-point iteration diverges: the map's slope is
+    /// about 1 − A41/g ≈ −2 at upright).
+    fn kalman_init(&self) -> Result<Program, FirmwareError> {
+        let sensors = &self.spec.sensors;
+        let accel_mid = f64::from(1u32 << (sensors.accelerometer.adc_bits - 1));
+        let accel_scale = sensors.accelerometer.full_scale / accel_mid;
+        let slope = self.init_chord_slope();
+        let range = self.state_range("theta");
+        let code = |name: &str, doc: &str| InputSignal {
+            name: name.into(),
+            range: interval(0.0, f64::from((1u32 << sensors.accelerometer.adc_bits) - 1)),
+            kind: InputKind::RawCode {
+                bits: 16,
+                unsigned: true,
+            },
+            unit: "LSB".into(),
+            doc: doc.into(),
+        };
+        let mut bindings = vec![
+            binding(
+                "accel_x",
+                &format!("(accel_x_code - {accel_mid:?})*{accel_scale:?}"),
+                "m/s^2",
+                "forward-axis specific force",
+            ),
+            binding(
+                "accel_z",
+                &format!("(accel_z_code - {accel_mid:?})*{accel_scale:?}"),
+                "m/s^2",
+                "up-axis specific force",
+            ),
+            binding("theta_0", "0", "rad", "the chord iteration starts upright"),
+        ];
+        for step in 0..INIT_CHORD_STEPS {
+            let current = format!("theta_{step}");
+            let acceleration =
+                self.base_acceleration(Expr::var(&current), Expr::num(0.0), Expr::num(0.0))?;
+            bindings.push(Binding {
+                name: format!("x_ddot_{step}"),
+                expr: acceleration,
+                unit: "m/s^2".into(),
+                doc: format!("base acceleration at rest at θ_{step}"),
+            });
+            bindings.push(binding(
+                &format!("theta_acc_{step}"),
+                &format!("atan2(accel_x + x_ddot_{step}*cos({current}), max(accel_z - x_ddot_{step}*sin({current}), {ACCEL_Z_FLOOR:?}))"),
+                "rad",
+                &format!("compensated accelerometer angle at θ_{step}"),
+            ));
+            bindings.push(binding(
+                &format!("theta_{}", step + 1),
+                &format!(
+                    "clamp({current} + (theta_acc_{step} - {current})*{:?}, {:?}, {:?})",
+                    1.0 / slope,
+                    range.lo,
+                    range.hi
+                ),
+                "rad",
+                &format!("chord step {}", step + 1),
+            ));
+        }
+        Ok(Program {
+            name: "kalman_init".into(),
+            doc: format!(
+                "The Kalman filter's first pitch estimate, from the accelerometer at rest: {INIT_CHORD_STEPS} chord steps θ ← θ + (θ_acc(θ) − θ)/(1 − A41/g) from 0."
+            ),
+            origin: "estimator, sensors.accelerometer, dynamics.x_dot".into(),
+            inputs: vec![
+                code("accel_x_code", "accelerometer forward-axis ADC code"),
+                code("accel_z_code", "accelerometer up-axis ADC code"),
+            ],
+            states: Vec::new(),
+            bindings,
+            outputs: vec![output(
+                "theta",
+                &format!("theta_{INIT_CHORD_STEPS}"),
+                "rad",
+                "initial pitch estimate",
+            )],
+            updates: Vec::new(),
+            splits: Vec::new(),
+        })
+    }
+
     fn odometry(&self) -> Program {
         let r = self.spec.parameter("R").unwrap_or(0.0);
         let d = self.spec.parameter("D").unwrap_or(1.0);
@@ -283,13 +488,17 @@ impl Writer<'_> {
         let delta_range = self.state_range("delta");
         // Relative wheel angle at the edges of the declared x and θ ranges, plus the yaw
         // difference: the accumulated counts the front end saturates to.
-        let wheel_limit = ((x_range.mag() / r + self.state_range("theta").mag()) + delta_range.mag() * d / (2.0 * r))
+        let wheel_limit = ((x_range.mag() / r + self.state_range("theta").mag())
+            + delta_range.mag() * d / (2.0 * r))
             / radians_per_count;
         let wheel_limit = wheel_limit.ceil().min(32767.0);
         let wheel = |name: &str, doc: &str| InputSignal {
             name: name.into(),
             range: symmetric(wheel_limit),
-            kind: InputKind::RawCode { bits: 16, unsigned: false },
+            kind: InputKind::RawCode {
+                bits: 16,
+                unsigned: false,
+            },
             unit: "count".into(),
             doc: doc.into(),
         };
@@ -332,22 +541,41 @@ impl Writer<'_> {
     // ---- pitch laws --------------------------------------------------------------------
 
     fn pole_placement(&self) -> Result<Program, FirmwareError> {
-        let design = self.design.controllers.pole_placement.as_ref().ok_or_else(|| FirmwareError::Design {
-            part: "pole_placement".into(),
-            reason: "the design has no pole-placement gain (see the design report's failures)".into(),
-        })?;
+        let design = self
+            .design
+            .controllers
+            .pole_placement
+            .as_ref()
+            .ok_or_else(|| FirmwareError::Design {
+                part: "pole_placement".into(),
+                reason: "the design has no pole-placement gain (see the design report's failures)"
+                    .into(),
+            })?;
         let [k0, k1, k2, k3] = match design.k.as_slice() {
             [a, b, c, d] => [*a, *b, *c, *d],
             _ => {
                 return Err(FirmwareError::Design {
                     part: "pole_placement".into(),
-                    reason: format!("expected a gain on [theta, theta_dot, x, x_dot], got {} entries", design.k.len()),
+                    reason: format!(
+                        "expected a gain on [theta, theta_dot, x, x_dot], got {} entries",
+                        design.k.len()
+                    ),
                 });
             }
         };
         let mut inputs = self.pitch_inputs("controllers.pole_placement");
-        inputs.push(quantity("x_error", symmetric(2.0 * self.state_range("x").mag()), "m", "x − x_ref; 0 while the position loop is off"));
-        inputs.push(quantity("x_dot", self.state_range("x_dot"), "m/s", "velocity; 0 while the position loop is off"));
+        inputs.push(quantity(
+            "x_error",
+            symmetric(2.0 * self.state_range("x").mag()),
+            "m",
+            "x − x_ref; 0 while the position loop is off",
+        ));
+        inputs.push(quantity(
+            "x_dot",
+            self.state_range("x_dot"),
+            "m/s",
+            "velocity; 0 while the position loop is off",
+        ));
         Ok(Program {
             name: "pole_placement".into(),
             doc: "Full-state feedback C = −K·[θ − θ_ref, θ̇, x − x_ref, ẋ], K from Ackermann's formula for the requested poles, clamped to the torque limits.".into(),
@@ -374,7 +602,9 @@ impl Writer<'_> {
             .controllers
             .position
             .as_ref()
-            .map_or((0.0, 0.0, 0.0), |p| (p.kp, p.kd, p.clamp_torque(&self.spec.actuators)));
+            .map_or((0.0, 0.0, 0.0), |p| {
+                (p.kp, p.kd, p.clamp_torque(&self.spec.actuators))
+            });
         Program {
             name: "position".into(),
             doc: "Position PD C_X = −(kp·(x_ref − x) + kd·(0 − ẋ)), clamped to ±clamp_pct of the rated torque (the paper's \"wrong-way\" signs).".into(),
@@ -397,11 +627,24 @@ impl Writer<'_> {
     }
 
     fn pid(&self) -> Program {
-        let pid = self.spec.controllers.pid.clone().unwrap_or(model_spec::spec::Pid { kp: 0.0, ki: 0.0, kd: 0.0 });
+        let pid = self
+            .spec
+            .controllers
+            .pid
+            .clone()
+            .unwrap_or(model_spec::spec::Pid {
+                kp: 0.0,
+                ki: 0.0,
+                kd: 0.0,
+            });
         let ts = self.ts();
         // Anti-windup: the integral may hold at most the torque range through ki.
         let torque = self.input_range("C").mag();
-        let integral_limit = if pid.ki > 0.0 { (torque / pid.ki).min(2.0) } else { 1.0 };
+        let integral_limit = if pid.ki > 0.0 {
+            (torque / pid.ki).min(2.0)
+        } else {
+            1.0
+        };
         Program {
             name: "pid".into(),
             doc: "Pitch PID of the multi-loop controller: C_T = −(kp·e + ki·z + kd·ė) with e = θ_ref − θ, ė = −θ̇ (derivative on the measured rate), z⁺ = z + Ts·e, clamped (anti-windup).".into(),
@@ -428,7 +671,16 @@ impl Writer<'_> {
     }
 
     fn backstepping(&self) -> Result<Program, FirmwareError> {
-        let gains = self.spec.controllers.backstepping.clone().unwrap_or(model_spec::spec::Backstepping { k1: 1.0, k2: 1.0, c1: 0.0 });
+        let gains =
+            self.spec
+                .controllers
+                .backstepping
+                .clone()
+                .unwrap_or(model_spec::spec::Backstepping {
+                    k1: 1.0,
+                    k2: 1.0,
+                    c1: 0.0,
+                });
         let (f, g) = self.affine_pitch_dynamics("backstepping")?;
         let (k1, k2, c1) = (gains.k1, gains.k2, gains.c1);
         let ts = self.ts();
@@ -469,7 +721,16 @@ impl Writer<'_> {
     }
 
     fn sliding_mode(&self) -> Result<Program, FirmwareError> {
-        let gains = self.spec.controllers.sliding_mode.clone().unwrap_or(model_spec::spec::SlidingMode { tau: 1.0, k: 1.0, sat_limit: 1.0 });
+        let gains =
+            self.spec
+                .controllers
+                .sliding_mode
+                .clone()
+                .unwrap_or(model_spec::spec::SlidingMode {
+                    tau: 1.0,
+                    k: 1.0,
+                    sat_limit: 1.0,
+                });
         let (f, g) = self.affine_pitch_dynamics("sliding_mode")?;
         Ok(Program {
             name: "sliding_mode".into(),
@@ -502,7 +763,12 @@ impl Writer<'_> {
     // ---- yaw and torque split ----------------------------------------------------------
 
     fn yaw(&self) -> Program {
-        let (kp, kd) = self.spec.controllers.yaw.as_ref().map_or((0.0, 0.0), |y| (y.kp, y.kd));
+        let (kp, kd) = self
+            .spec
+            .controllers
+            .yaw
+            .as_ref()
+            .map_or((0.0, 0.0), |y| (y.kp, y.kd));
         let rate_range = self.state_range("delta_dot");
         let cd = self.input_range("Cd");
         Program {
@@ -510,15 +776,28 @@ impl Writer<'_> {
             doc: "Yaw PD: Cd = kp·(δ_ref − δ) + kd·(δ̇_ref − δ̇), clamped to the range of Cd.".into(),
             origin: "controllers.yaw".into(),
             inputs: vec![
-                quantity("delta_error", symmetric(YAW_ERROR_LIMIT), "rad", "δ_ref − δ (the Balancer holds it within ±1 rad)"),
-                quantity("rate_ref", symmetric(YAW_RATE_LIMIT), "rad/s", "yaw-rate reference: ± for turning, 0 otherwise"),
+                quantity(
+                    "delta_error",
+                    symmetric(YAW_ERROR_LIMIT),
+                    "rad",
+                    "δ_ref − δ (the Balancer holds it within ±1 rad)",
+                ),
+                quantity(
+                    "rate_ref",
+                    symmetric(YAW_RATE_LIMIT),
+                    "rad/s",
+                    "yaw-rate reference: ± for turning, 0 otherwise",
+                ),
                 quantity("delta_dot", rate_range, "rad/s", "yaw rate"),
             ],
             states: Vec::new(),
             bindings: Vec::new(),
             outputs: vec![output(
                 "torque",
-                &format!("clamp({kp:?}*delta_error + {kd:?}*(rate_ref - delta_dot), {:?}, {:?})", cd.lo, cd.hi),
+                &format!(
+                    "clamp({kp:?}*delta_error + {kd:?}*(rate_ref - delta_dot), {:?}, {:?})",
+                    cd.lo, cd.hi
+                ),
                 "N*m",
                 "difference of the wheel torques Cd = CR − CL",
             )],

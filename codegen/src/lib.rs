@@ -3,8 +3,12 @@
 //! - [`program`]: a firmware module as a real-valued step function (let-bindings of
 //!   expressions over inputs and persistent states).
 //! - [`firmware`]: every part of the firmware written as a program from the spec and design.
+//! - [`balancer`]: the top-level `Balancer` that wires the modules.
+//! - [`generate`]: the whole pipeline, and the standalone crate `twsbr generate` writes.
 //! - [`fixed`]: the fixed-point compiler: formats, range and error analysis, lowering to
 //!   16/32-bit integer operations, and emission as Rust tokens.
+pub mod balancer;
 pub mod firmware;
 pub mod fixed;
+pub mod generate;
 pub mod program;

@@ -150,7 +150,12 @@ impl Program {
             .iter()
             .map(|i| i.name.as_str())
             .zip(inputs.iter().copied())
-            .chain(self.states.iter().map(|s| s.name.as_str()).zip(states.iter().copied()))
+            .chain(
+                self.states
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .zip(states.iter().copied()),
+            )
             .collect();
         for binding in &self.bindings {
             let value = binding
@@ -173,7 +178,10 @@ impl Program {
         let mut next_states = states.to_vec();
         for update in &self.updates {
             let Some(index) = self.states.iter().position(|s| s.name == update.state) else {
-                return Err(format!("{}: update of unknown state {}", self.name, update.state));
+                return Err(format!(
+                    "{}: update of unknown state {}",
+                    self.name, update.state
+                ));
             };
             let value = update
                 .expr
@@ -182,10 +190,17 @@ impl Program {
             let range = self.states[index].range;
             next_states[index] = value.clamp(range.lo, range.hi);
         }
-        Ok(Evaluation { outputs, next_states })
+        Ok(Evaluation {
+            outputs,
+            next_states,
+        })
     }
 }
 
 fn lookup(values: &[(&str, f64)], name: &str) -> Option<f64> {
-    values.iter().rev().find(|(n, _)| *n == name).map(|(_, v)| *v)
+    values
+        .iter()
+        .rev()
+        .find(|(n, _)| *n == name)
+        .map(|(_, v)| *v)
 }

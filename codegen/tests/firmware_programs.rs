@@ -30,7 +30,9 @@ fn program<'a>(programs: &'a [Program], name: &str) -> &'a Program {
 
 /// The bundled spec's pitch dynamics θ̈(θ, θ̇, C), evaluated directly from the spec.
 fn theta_ddot(spec: &Spec, theta: f64, theta_dot: f64, torque: f64) -> f64 {
-    let Some(index) = spec.state_index("theta_dot") else { panic!("no theta_dot") };
+    let Some(index) = spec.state_index("theta_dot") else {
+        panic!("no theta_dot")
+    };
     let expanded = spec.expand(&spec.states[index].derivative);
     let env = |name: &str| match name {
         "theta" => Some(theta),
@@ -49,6 +51,7 @@ fn every_module_of_the_bundled_spec_is_written_and_evaluates_at_its_centre() {
     let programs = programs();
     let names: Vec<&str> = programs.iter().map(|p| p.name.as_str()).collect();
     for expected in [
+        "kalman_init",
         "kalman",
         "odometry",
         "pole_placement",
@@ -59,7 +62,10 @@ fn every_module_of_the_bundled_spec_is_written_and_evaluates_at_its_centre() {
         "yaw",
         "torque_split",
     ] {
-        assert!(names.contains(&expected), "missing module {expected}: {names:?}");
+        assert!(
+            names.contains(&expected),
+            "missing module {expected}: {names:?}"
+        );
     }
     for program in &programs {
         let inputs: Vec<f64> = program.inputs.iter().map(|i| i.range.mid()).collect();
@@ -77,21 +83,28 @@ fn backstepping_and_sliding_mode_impose_the_designed_closed_loop_where_unsaturat
     let programs = programs();
     let backstepping = program(&programs, "backstepping");
     let sliding = program(&programs, "sliding_mode");
-    let Some(bs) = spec.controllers.backstepping.clone() else { panic!("no backstepping") };
-    let Some(sm) = spec.controllers.sliding_mode.clone() else { panic!("no sliding mode") };
+    let Some(bs) = spec.controllers.backstepping.clone() else {
+        panic!("no backstepping")
+    };
+    let Some(sm) = spec.controllers.sliding_mode.clone() else {
+        panic!("no sliding mode")
+    };
     let mut checked = 0;
     for i in 0..21 {
         for j in 0..21 {
             let theta = -0.3 + 0.03 * f64::from(i);
             let theta_dot = -1.0 + 0.1 * f64::from(j);
             let z1 = 0.01;
-            let Ok(out) = backstepping.eval(&[theta, theta_dot, 0.0], &[z1]) else { panic!("eval") };
+            let Ok(out) = backstepping.eval(&[theta, theta_dot, 0.0], &[z1]) else {
+                panic!("eval")
+            };
             let torque = out.outputs[0];
             if torque.abs() < 4.99 {
                 // θ̈ must equal (1 + c1 − k1²)·e1 + (k1 + k2)·e2 − k1·c1·z1, the law's design.
                 let e1 = -theta;
                 let e2 = bs.k1 * e1 + bs.c1 * z1 - theta_dot;
-                let wanted = (1.0 + bs.c1 - bs.k1 * bs.k1) * e1 + (bs.k1 + bs.k2) * e2 - bs.k1 * bs.c1 * z1;
+                let wanted =
+                    (1.0 + bs.c1 - bs.k1 * bs.k1) * e1 + (bs.k1 + bs.k2) * e2 - bs.k1 * bs.c1 * z1;
                 let got = theta_ddot(&spec, theta, theta_dot, torque);
                 assert!(
                     (got - wanted).abs() < 1e-9 * wanted.abs().max(1.0),
@@ -99,7 +112,9 @@ fn backstepping_and_sliding_mode_impose_the_designed_closed_loop_where_unsaturat
                 );
                 checked += 1;
             }
-            let Ok(out) = sliding.eval(&[theta, theta_dot, 0.0], &[]) else { panic!("eval") };
+            let Ok(out) = sliding.eval(&[theta, theta_dot, 0.0], &[]) else {
+                panic!("eval")
+            };
             let torque = out.outputs[0];
             if torque.abs() < 4.99 {
                 // dS/dt = τ·ë + ė with ë = −θ̈, ė = −θ̇ must equal −K·sat(S).
@@ -117,21 +132,71 @@ fn backstepping_and_sliding_mode_impose_the_designed_closed_loop_where_unsaturat
     assert!(checked > 100, "only {checked} unsaturated points checked");
 }
 
+/// What the accelerometer of the free robot reads at pitch θ, at rest (θ̇ = 0) with no
+/// torque: the base then accelerates by the spec's ẍ = f3(θ), and a_x = g·sinθ − ẍ·cosθ,
+/// a_z = g·cosθ + ẍ·sinθ. Returned as the ADC codes of the bundled accelerometer.
+fn accelerometer_codes(spec: &Spec, theta: f64) -> [f64; 2] {
+    let Some(index) = spec.state_index("x_dot") else {
+        panic!("no x_dot")
+    };
+    let expanded = spec.expand(&spec.states[index].derivative);
+    let env = |name: &str| match name {
+        "theta" => Some(theta),
+        "theta_dot" | "C" => Some(0.0),
+        _ => spec.parameter(name).or(Some(0.0)),
+    };
+    let Ok(x_ddot) = expanded.eval(&env) else {
+        panic!("x_dot dynamics")
+    };
+    let g = 9.8;
+    let (ax, az) = (
+        g * theta.sin() - x_ddot * theta.cos(),
+        g * theta.cos() + x_ddot * theta.sin(),
+    );
+    let code = |a: f64| (a / 19.6 * 512.0 + 512.0).round();
+    [code(ax), code(az)]
+}
+
 #[test]
-fn the_kalman_filter_at_rest_converges_to_the_true_angle() {
+fn the_first_sample_estimate_solves_the_compensated_reading_at_rest() {
+    let spec = bundled();
+    let programs = programs();
+    let init = program(&programs, "kalman_init");
+    for degrees in [-20.0f64, -5.0, 0.0, 5.0, 20.0] {
+        let theta = degrees.to_radians();
+        let [ax, az] = accelerometer_codes(&spec, theta);
+        let Ok(out) = init.eval(&[ax, az], &[]) else {
+            panic!("eval")
+        };
+        // The ADC codes quantize the reading to 0.038 m/s²; allow what that moves the angle.
+        assert!(
+            (out.outputs[0] - theta).abs() < 0.01,
+            "θ_init = {} for θ = {theta}",
+            out.outputs[0]
+        );
+    }
+}
+
+#[test]
+fn the_kalman_filter_tracks_the_compensated_angle_of_the_free_robot() {
+    let spec = bundled();
     let programs = programs();
     let kalman = program(&programs, "kalman");
-    // At rest tilted by 0.1 rad: a_x = −g·sin θ, a_z = g·cos θ, and the gyro reads 0.
-    let full_scale = 19.6;
-    let code = |a: f64| (a / full_scale * 512.0 + 512.0).round();
-    let inputs = [512.0, code(-9.8 * 0.1f64.sin()), code(9.8 * 0.1f64.cos())];
-    let mut states = vec![0.0, 0.0];
-    let mut theta = 0.0;
-    for _ in 0..2000 {
-        let Ok(out) = kalman.eval(&inputs, &states) else { panic!("eval") };
-        theta = out.outputs[0];
+    let theta = 0.1f64;
+    let [ax, az] = accelerometer_codes(&spec, theta);
+    // Gyro at rest (code 512), previous torque 0, filter started at the true angle.
+    let mut states = vec![theta, 0.0];
+    let mut estimate = 0.0;
+    for _ in 0..400 {
+        let Ok(out) = kalman.eval(&[512.0, ax, az, 0.0], &states) else {
+            panic!("eval")
+        };
+        estimate = out.outputs[0];
+        // Hold the robot's true state still (θ̇ = 0): only the estimate evolves.
         states = out.next_states;
     }
-    // The codes quantize the accelerations to 0.038 m/s², about 0.004 rad of angle.
-    assert!((theta - 0.1).abs() < 0.01, "θ̂ = {theta} after 10 s at rest");
+    assert!(
+        (estimate - theta).abs() < 0.01,
+        "θ̂ = {estimate} for θ = {theta}"
+    );
 }

@@ -7,19 +7,31 @@
 mod fixed_common;
 
 use codegen::fixed::{CompiledModule, StateErrorBound};
-use fixed_common::{Rng, cases, compiled, kalman2, linear_feedback, sweep};
+use fixed_common::{Rng, cases, compiled, deviation, kalman2, linear_feedback, sweep};
 
 const SAMPLES: usize = 100_000;
 
 fn ratio(bound: f64, observed: f64) -> f64 {
-    if observed > 0.0 { bound / observed } else { f64::INFINITY }
+    if observed > 0.0 {
+        bound / observed
+    } else {
+        f64::INFINITY
+    }
 }
 
 #[test]
 fn every_program_stays_within_its_bounds() {
     println!(
         "{:<16} {:<12} {:<14} {:>10} {:>10} {:>6} {:>10} {:>10} {:>6}",
-        "program", "value", "format", "bound", "observed", "ratio", "arith bnd", "arith obs", "ratio"
+        "program",
+        "value",
+        "format",
+        "bound",
+        "observed",
+        "ratio",
+        "arith bnd",
+        "arith obs",
+        "ratio"
     );
     for (seed, case) in cases().into_iter().enumerate() {
         let module = compiled(&case.program);
@@ -40,7 +52,12 @@ fn every_program_stays_within_its_bounds() {
                 arith_seen,
                 ratio(arith_bound, arith_seen)
             );
-            assert!(seen <= bound, "{}.{}: observed {seen:e} > bound {bound:e}", module.program().name, info.name);
+            assert!(
+                seen <= bound,
+                "{}.{}: observed {seen:e} > bound {bound:e}",
+                module.program().name,
+                info.name
+            );
             assert!(
                 arith_seen <= arith_bound,
                 "{}.{}: arithmetic {arith_seen:e} > bound {arith_bound:e}",
@@ -57,7 +74,9 @@ fn every_program_stays_within_its_bounds() {
             }
         }
         for (j, info) in module.states().iter().enumerate() {
-            let Some(bound) = info.update_error else { continue };
+            let Some(bound) = info.update_error else {
+                continue;
+            };
             let seen = observed.states[j];
             println!(
                 "{:<16} {:<12} {:<14} {:>10.3e} {:>10.3e} {:>6.2}",
@@ -68,9 +87,19 @@ fn every_program_stays_within_its_bounds() {
                 seen,
                 ratio(bound, seen)
             );
-            assert!(seen <= bound, "{}.{}': observed {seen:e} > bound {bound:e}", module.program().name, info.name);
+            assert!(
+                seen <= bound,
+                "{}.{}': observed {seen:e} > bound {bound:e}",
+                module.program().name,
+                info.name
+            );
             if case.linear {
-                assert!(bound <= 4.0 * seen, "{}.{}': bound {bound:e} vs observed {seen:e}", module.program().name, info.name);
+                assert!(
+                    bound <= 4.0 * seen,
+                    "{}.{}': bound {bound:e} vs observed {seen:e}",
+                    module.program().name,
+                    info.name
+                );
             }
         }
     }
@@ -108,18 +137,23 @@ fn trajectory(module: &CompiledModule, steps: usize, seed: u64) -> (Vec<f64>, Ve
             .iter()
             .map(|i| rng.uniform(i.range.lo, i.range.hi))
             .collect();
-        let raw: Vec<i32> = inputs.iter().enumerate().map(|(i, &x)| module.quantize_input(i, x)).collect();
+        let raw: Vec<i32> = inputs
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| module.quantize_input(i, x))
+            .collect();
         let outputs = module.run(&mut held, &raw);
         let law = match program.eval(&inputs, &real) {
             Ok(law) => law,
             Err(error) => panic!("{error}"),
         };
         for (k, &o) in outputs.iter().enumerate() {
-            worst_outputs[k] = worst_outputs[k].max((module.to_real(k, o) - law.outputs[k]).abs());
+            worst_outputs[k] =
+                worst_outputs[k].max(deviation(module.to_real(k, o), law.outputs[k]));
         }
         real = law.next_states;
         for (j, &h) in held.iter().enumerate() {
-            worst_states[j] = worst_states[j].max((module.state_to_real(j, h) - real[j]).abs());
+            worst_states[j] = worst_states[j].max(deviation(module.state_to_real(j, h), real[j]));
         }
     }
     (worst_outputs, worst_states)
@@ -133,14 +167,24 @@ fn kalman_trajectories_stay_within_the_invariant_bounds() {
         let StateErrorBound::Invariant(bound) = info.trajectory else {
             panic!("{}: no invariant bound", info.name);
         };
-        println!("state {}: invariant {bound:.3e}, observed {:.3e}, ratio {:.2}", info.name, states[j], ratio(bound, states[j]));
+        println!(
+            "state {}: invariant {bound:.3e}, observed {:.3e}, ratio {:.2}",
+            info.name,
+            states[j],
+            ratio(bound, states[j])
+        );
         assert!(states[j] <= bound);
     }
     for (k, info) in module.outputs().iter().enumerate() {
         let Some(bound) = info.steady_error_bound else {
             panic!("{}: no trajectory bound", info.name);
         };
-        println!("output {}: trajectory bound {bound:.3e}, observed {:.3e}, ratio {:.2}", info.name, outputs[k], ratio(bound, outputs[k]));
+        println!(
+            "output {}: trajectory bound {bound:.3e}, observed {:.3e}, ratio {:.2}",
+            info.name,
+            outputs[k],
+            ratio(bound, outputs[k])
+        );
         assert!(outputs[k] <= bound);
     }
 }
@@ -177,7 +221,12 @@ fn extreme_raw_inputs_and_states_never_overflow() {
             .iter()
             .map(|i| extremes(i.format.bits, !i.format.signed))
             .collect();
-        axes.extend(module.states().iter().map(|s| extremes(s.format.bits, false)));
+        axes.extend(
+            module
+                .states()
+                .iter()
+                .map(|s| extremes(s.format.bits, false)),
+        );
         let total: usize = axes.iter().map(Vec::len).product();
         let inputs = module.inputs().len();
         for mut index in 0..total {
@@ -204,7 +253,10 @@ fn extreme_raw_inputs_and_states_never_overflow() {
                 );
             }
             for (j, (&raw, info)) in states.iter().zip(module.states()).enumerate() {
-                assert!(raw >= info.raw_min && raw <= info.raw_max, "state {j} left its range");
+                assert!(
+                    raw >= info.raw_min && raw <= info.raw_max,
+                    "state {j} left its range"
+                );
             }
         }
     }

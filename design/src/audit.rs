@@ -40,7 +40,11 @@ pub struct AuditEntry {
 /// Audits the published pole-placement gain, if the spec gives one.
 pub fn audit_pole_placement(plant: &LinearPlant, controller: &PolePlacement) -> Option<AuditEntry> {
     let published = controller.published_gain.as_ref()?;
-    let requested: Vec<Complex<f64>> = controller.poles.iter().map(|p| Complex::new(p.re, p.im)).collect();
+    let requested: Vec<Complex<f64>> = controller
+        .poles
+        .iter()
+        .map(|p| Complex::new(p.re, p.im))
+        .collect();
     let k = DMatrix::from_row_slice(1, published.len(), published);
     let achieved = match eigenvalues(&(&plant.a - &plant.b * &k)) {
         Ok(poles) => poles,
@@ -60,7 +64,10 @@ pub fn audit_pole_placement(plant: &LinearPlant, controller: &PolePlacement) -> 
     let error = match_poles(&achieved, &requested);
     let stable = achieved.iter().all(|p| p.re < 0.0);
     let flagged = error > AUDIT_POLE_TOLERANCE;
-    let listed: Vec<String> = achieved.iter().map(|p| format!("{:.4}{:+.4}i", p.re, p.im)).collect();
+    let listed: Vec<String> = achieved
+        .iter()
+        .map(|p| format!("{:.4}{:+.4}i", p.re, p.im))
+        .collect();
     let detail = if flagged {
         format!(
             "the published gain does NOT place the requested poles: it achieves [{}] (worst miss {error:.3}); the closed loop is {}",

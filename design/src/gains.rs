@@ -109,8 +109,13 @@ pub fn design_lqr(
     let q = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(q_diagonal));
     let r = DMatrix::from_element(1, 1, r);
     let continuous = linalg::care(&plant.a, &plant.b, &q, &r).map_err(DesignError::Linalg)?;
-    let sampled = linalg::dare(&discrete.ad, &discrete.bd, &(&q * discrete.ts), &(&r * discrete.ts))
-        .map_err(DesignError::Linalg)?;
+    let sampled = linalg::dare(
+        &discrete.ad,
+        &discrete.bd,
+        &(&q * discrete.ts),
+        &(&r * discrete.ts),
+    )
+    .map_err(DesignError::Linalg)?;
     Ok(LqrDesign {
         states: plant.state_names.clone(),
         k: continuous.gain.iter().copied().collect(),
@@ -180,10 +185,20 @@ pub fn pid_loop(spec: &Spec, balance: &DiscretePlant) -> Option<DiscreteLoop> {
     let mut b = DMatrix::zeros(n + 1, 1);
     b.view_mut((0, 0), (n, 1)).copy_from(&balance.bd);
     // u = kp·θ + kd·θ̇ + kpx·x + kdx·ẋ − ki·z, so −K = [kp, kd, kpx, kdx, −ki].
-    let k = DMatrix::from_row_slice(1, n + 1, &[-pid.kp, -pid.kd, -position.kp, -position.kd, pid.ki]);
+    let k = DMatrix::from_row_slice(
+        1,
+        n + 1,
+        &[-pid.kp, -pid.kd, -position.kp, -position.kd, pid.ki],
+    );
     let mut state_names: Vec<String> = spec.balance_subsystem().states;
     state_names.push("z_theta".into());
-    Some(DiscreteLoop { name: "pid".into(), a, b, k, state_names })
+    Some(DiscreteLoop {
+        name: "pid".into(),
+        a,
+        b,
+        k,
+        state_names,
+    })
 }
 
 /// Closed-loop figures of the PID loop.
@@ -226,7 +241,10 @@ pub fn design_yaw(spec: &Spec, plant: &LinearPlant) -> Option<Result<YawDesign, 
     let k = DMatrix::from_row_slice(1, 2, &[yaw.kp, yaw.kd]);
     Some(
         eigenvalues(&(&block.a - &block.b * &k))
-            .map(|poles| YawDesign { k: vec![yaw.kp, yaw.kd], closed_loop_poles: pole_pairs(&poles) })
+            .map(|poles| YawDesign {
+                k: vec![yaw.kp, yaw.kd],
+                closed_loop_poles: pole_pairs(&poles),
+            })
             .map_err(DesignError::Linalg),
     )
 }
@@ -261,7 +279,16 @@ pub fn design_kalman(spec: &Spec) -> Result<KalmanDesign, DesignError> {
     let ts = spec.target.sample_time;
     let a = DMatrix::from_row_slice(2, 2, &[1.0, -ts, 0.0, 1.0]);
     let c = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
-    let q = DMatrix::from_row_slice(2, 2, &[spec.estimator.q_angle * ts, 0.0, 0.0, spec.estimator.q_bias * ts]);
+    let q = DMatrix::from_row_slice(
+        2,
+        2,
+        &[
+            spec.estimator.q_angle * ts,
+            0.0,
+            0.0,
+            spec.estimator.q_bias * ts,
+        ],
+    );
     let r = DMatrix::from_element(1, 1, spec.estimator.r_angle);
     let kalman = kalman_steady(&a, &c, &q, &r).map_err(DesignError::Linalg)?;
     Ok(KalmanDesign {

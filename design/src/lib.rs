@@ -218,10 +218,9 @@ pub fn design(spec: &Spec) -> DesignReport {
         Ok(balance_discrete) => {
             if let Some(controller) = &spec.controllers.pole_placement {
                 let subsystem = plant.subsystem(&controller.subsystem);
-                match subsystem
-                    .discretize(ts)
-                    .and_then(|d| design_pole_placement(&subsystem, &d, controller).map(|design| (d, design)))
-                {
+                match subsystem.discretize(ts).and_then(|d| {
+                    design_pole_placement(&subsystem, &d, controller).map(|design| (d, design))
+                }) {
                     Ok((sub_discrete, design)) => {
                         if design.discrete_spectral_radius >= 1.0 {
                             fail(
@@ -233,10 +232,23 @@ pub fn design(spec: &Spec) -> DesignReport {
                             );
                         }
                         let control_loop = pole_placement_loop(&sub_discrete, &design);
-                        certificates.push(loop_certificate("pole_placement.decay", &control_loop, &options).certificate);
-                        let formats: Vec<GainFormat> = design.k.iter().map(|k| GainFormat::finest_for(*k, 16)).collect();
                         certificates.push(
-                            quantized_certificate("pole_placement.decay.quantized_i16", &control_loop, &formats, &options).0,
+                            loop_certificate("pole_placement.decay", &control_loop, &options)
+                                .certificate,
+                        );
+                        let formats: Vec<GainFormat> = design
+                            .k
+                            .iter()
+                            .map(|k| GainFormat::finest_for(*k, 16))
+                            .collect();
+                        certificates.push(
+                            quantized_certificate(
+                                "pole_placement.decay.quantized_i16",
+                                &control_loop,
+                                &formats,
+                                &options,
+                            )
+                            .0,
                         );
                         let pitch_index = design.states.iter().position(|s| s == "theta");
                         let input = &spec.inputs[controller.subsystem.input_index];
@@ -245,7 +257,11 @@ pub fn design(spec: &Spec) -> DesignReport {
                             .subsystem
                             .state_indices
                             .iter()
-                            .map(|&i| spec.states[i].range[0].abs().min(spec.states[i].range[1].abs()))
+                            .map(|&i| {
+                                spec.states[i].range[0]
+                                    .abs()
+                                    .min(spec.states[i].range[1].abs())
+                            })
                             .collect();
                         match pitch_index {
                             Some(pitch_index) => certificates.push(saturation_certificate(
@@ -264,7 +280,12 @@ pub fn design(spec: &Spec) -> DesignReport {
                             )),
                         }
                         if controller.subsystem.states == spec.balance_subsystem().states {
-                            certificates.push(robust_certificate(spec, "pole_placement.robust", &control_loop.k, &options));
+                            certificates.push(robust_certificate(
+                                spec,
+                                "pole_placement.robust",
+                                &control_loop.k,
+                                &options,
+                            ));
                         }
                         controllers.pole_placement = Some(design);
                     }
@@ -274,7 +295,10 @@ pub fn design(spec: &Spec) -> DesignReport {
             }
             if let Some(lqr) = &spec.controllers.lqr {
                 let subsystem = plant.subsystem(&lqr.subsystem);
-                match subsystem.discretize(ts).and_then(|d| design_lqr(&subsystem, &d, &lqr.q, lqr.r)) {
+                match subsystem
+                    .discretize(ts)
+                    .and_then(|d| design_lqr(&subsystem, &d, &lqr.q, lqr.r))
+                {
                     Ok(design) => controllers.lqr = Some(design),
                     Err(error) => fail("lqr", error.to_string()),
                 }
@@ -309,10 +333,13 @@ pub fn design(spec: &Spec) -> DesignReport {
         }
     };
 
-    let nonlinear: Vec<NonlinearCheck> = [nonlinear::check_backstepping(spec), nonlinear::check_sliding_mode(spec)]
-        .into_iter()
-        .flatten()
-        .collect();
+    let nonlinear: Vec<NonlinearCheck> = [
+        nonlinear::check_backstepping(spec),
+        nonlinear::check_sliding_mode(spec),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     certificates.extend(nonlinear.iter().map(nonlinear_certificate));
 
     DesignReport {

@@ -43,7 +43,10 @@ pub fn rows(matrix: &DMatrix<f64>) -> Vec<Vec<f64>> {
 /// A matrix from row-major rows (all rows must have `cols` entries).
 pub fn from_rows(rows: &[Vec<f64>], cols: usize) -> DMatrix<f64> {
     DMatrix::from_fn(rows.len(), cols, |i, j| {
-        rows.get(i).and_then(|row| row.get(j)).copied().unwrap_or(0.0)
+        rows.get(i)
+            .and_then(|row| row.get(j))
+            .copied()
+            .unwrap_or(0.0)
     })
 }
 

@@ -8,7 +8,13 @@ use crate::gains::PolePair;
 fn poles(list: &[PolePair]) -> String {
     let items: Vec<String> = list
         .iter()
-        .map(|[re, im]| if *im == 0.0 { format!("{re:.4}") } else { format!("{re:.4}{im:+.4}i") })
+        .map(|[re, im]| {
+            if *im == 0.0 {
+                format!("{re:.4}")
+            } else {
+                format!("{re:.4}{im:+.4}i")
+            }
+        })
         .collect();
     format!("[{}]", items.join(", "))
 }
@@ -34,25 +40,63 @@ pub fn render_text(report: &DesignReport) -> String {
             c.states.join(", ")
         );
     }
-    let _ = writeln!(out, "\ndiscretization: zero-order hold, Ts = {} s", report.discrete.ts);
+    let _ = writeln!(
+        out,
+        "\ndiscretization: zero-order hold, Ts = {} s",
+        report.discrete.ts
+    );
     let controllers = &report.controllers;
     let _ = writeln!(out, "\ngains (u = -K x):");
     if let Some(pp) = &controllers.pole_placement {
         let _ = writeln!(out, "  pole placement  K = {}", vector(&pp.k));
         let _ = writeln!(out, "    requested     {}", poles(&pp.requested_poles));
-        let _ = writeln!(out, "    achieved      {}  (max error {:.2e})", poles(&pp.closed_loop_poles), pp.max_pole_error);
-        let _ = writeln!(out, "    sampled loop  spectral radius {:.6}", pp.discrete_spectral_radius);
+        let _ = writeln!(
+            out,
+            "    achieved      {}  (max error {:.2e})",
+            poles(&pp.closed_loop_poles),
+            pp.max_pole_error
+        );
+        let _ = writeln!(
+            out,
+            "    sampled loop  spectral radius {:.6}",
+            pp.discrete_spectral_radius
+        );
     }
     if let Some(lqr) = &controllers.lqr {
-        let _ = writeln!(out, "  LQR             K = {}  poles {}  (CARE residual {:.1e})", vector(&lqr.k), poles(&lqr.closed_loop_poles), lqr.care_residual);
-        let _ = writeln!(out, "    discrete      K = {}  (DARE residual {:.1e})", vector(&lqr.k_discrete), lqr.dare_residual);
+        let _ = writeln!(
+            out,
+            "  LQR             K = {}  poles {}  (CARE residual {:.1e})",
+            vector(&lqr.k),
+            poles(&lqr.closed_loop_poles),
+            lqr.care_residual
+        );
+        let _ = writeln!(
+            out,
+            "    discrete      K = {}  (DARE residual {:.1e})",
+            vector(&lqr.k_discrete),
+            lqr.dare_residual
+        );
     }
     if let Some(pid) = &controllers.pid {
-        let _ = writeln!(out, "  PID multi-loop  K = {} on [{}]", vector(&pid.k), pid.states.join(", "));
-        let _ = writeln!(out, "    poles (ln z / Ts) {}", poles(&pid.closed_loop_poles));
+        let _ = writeln!(
+            out,
+            "  PID multi-loop  K = {} on [{}]",
+            vector(&pid.k),
+            pid.states.join(", ")
+        );
+        let _ = writeln!(
+            out,
+            "    poles (ln z / Ts) {}",
+            poles(&pid.closed_loop_poles)
+        );
     }
     if let Some(yaw) = &controllers.yaw {
-        let _ = writeln!(out, "  yaw PD          K = {}  poles {}", vector(&yaw.k), poles(&yaw.closed_loop_poles));
+        let _ = writeln!(
+            out,
+            "  yaw PD          K = {}  poles {}",
+            vector(&yaw.k),
+            poles(&yaw.closed_loop_poles)
+        );
     }
     if let Some(clamp) = controllers.position_clamp_torque {
         let _ = writeln!(out, "  position PD     clamp |C_X| <= {clamp:.4} N*m");
@@ -76,7 +120,12 @@ pub fn render_text(report: &DesignReport) -> String {
         let _ = writeln!(out, "\naudit of published gains:");
         for entry in &report.audit {
             let flag = if entry.flagged { "FLAGGED" } else { "ok" };
-            let _ = writeln!(out, "  [{flag}] {} K = {}", entry.name, vector(&entry.published_gain));
+            let _ = writeln!(
+                out,
+                "  [{flag}] {} K = {}",
+                entry.name,
+                vector(&entry.published_gain)
+            );
             let _ = writeln!(out, "           {}", entry.detail);
         }
     }

@@ -1,2 +1,11 @@
-//! Firmware modules generated from `model-spec/robots/asac2011.toml`. Not built yet (issue 4).
+//! The controller firmware of the bundled robot, generated at build time.
+//!
+//! `cargo build` runs the whole twsbr pipeline on `model-spec/robots/asac2011.toml` through
+//! the `firmware!` proc-macro: validation, design and certificates, fixed-point compilation.
+//! Editing the spec rebuilds this crate (the macro includes the spec with `include_bytes!`).
+//! A readable copy of the same code is committed in `generated/asac2011/`; the test
+//! `committed_copy` fails when it is stale and names the command that refreshes it.
 #![no_std]
+#![forbid(unsafe_code)]
+
+codegen_macro::firmware!("../model-spec/robots/asac2011.toml");

@@ -143,8 +143,7 @@ impl<'s> Collector<'s> {
     }
 
     pub(crate) fn finish(mut self) -> Diagnostics {
-        self.items
-            .sort_by_key(|a| (a.line, a.column));
+        self.items.sort_by_key(|a| (a.line, a.column));
         self.items.dedup();
         Diagnostics { items: self.items }
     }

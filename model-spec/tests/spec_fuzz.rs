@@ -384,6 +384,7 @@ fn mutated_specs_never_panic() {
             .collect()
     });
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+    eprintln!("spec fuzz: {total} mutated specs validated over {runners} runner(s), none panicked");
 }
 
 #[test]

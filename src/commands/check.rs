@@ -62,11 +62,22 @@ pub fn summary_json(spec: &Spec, linearization: &Linearization) -> serde_json::V
 /// The summary as text, for a person.
 pub fn summary_text(spec: &Spec, linearization: &Linearization) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "spec {}: {} — {}", spec.source.path, spec.robot.name, spec.robot.doc);
+    let _ = writeln!(
+        out,
+        "spec {}: {} — {}",
+        spec.source.path, spec.robot.name, spec.robot.doc
+    );
     let _ = writeln!(out, "\nparameters ({}):", spec.parameters.len());
     for (name, p) in &spec.parameters {
-        let spread = p.uncertainty.map(|u| format!(" ± {u:.4}")).unwrap_or_default();
-        let _ = writeln!(out, "  {name:<12} = {:<10}{spread:<12} {:<8} {}", p.value, p.unit, p.doc);
+        let spread = p
+            .uncertainty
+            .map(|u| format!(" ± {u:.4}"))
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "  {name:<12} = {:<10}{spread:<12} {:<8} {}",
+            p.value, p.unit, p.doc
+        );
     }
     let _ = writeln!(out, "\nstates ({}):", spec.states.len());
     for s in &spec.states {
@@ -78,7 +89,11 @@ pub fn summary_text(spec: &Spec, linearization: &Linearization) -> String {
     }
     let _ = writeln!(out, "\ninputs ({}):", spec.inputs.len());
     for u in &spec.inputs {
-        let _ = writeln!(out, "  {:<12} [{}, {}] {:<6}  {}", u.name, u.range[0], u.range[1], u.unit, u.doc);
+        let _ = writeln!(
+            out,
+            "  {:<12} [{}, {}] {:<6}  {}",
+            u.name, u.range[0], u.range[1], u.unit, u.doc
+        );
     }
     let c = &spec.controllers;
     let declared: Vec<&str> = [
@@ -102,11 +117,27 @@ pub fn summary_text(spec: &Spec, linearization: &Linearization) -> String {
         spec.target.sample_time,
         spec.target.bus_clock_hz / 1e6
     );
-    let _ = writeln!(out, "scenarios: {}", spec.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(
+        out,
+        "scenarios: {}",
+        spec.scenarios
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let states: Vec<&str> = spec.states.iter().map(|s| s.name.as_str()).collect();
     let inputs: Vec<&str> = spec.inputs.iter().map(|u| u.name.as_str()).collect();
-    let _ = writeln!(out, "\nlinearization at the upright equilibrium, dx/dt = A x + B u");
-    let _ = writeln!(out, "  x = [{}], u = [{}]", states.join(", "), inputs.join(", "));
+    let _ = writeln!(
+        out,
+        "\nlinearization at the upright equilibrium, dx/dt = A x + B u"
+    );
+    let _ = writeln!(
+        out,
+        "  x = [{}], u = [{}]",
+        states.join(", "),
+        inputs.join(", ")
+    );
     let _ = writeln!(out, "A =");
     write_matrix(&mut out, &linearization.a);
     let _ = writeln!(out, "B =");

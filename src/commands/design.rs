@@ -27,5 +27,9 @@ pub fn run(path: Option<&Path>, as_json: bool) -> Outcome {
     } else {
         print!("{}", design::report::render_text(&report));
     }
-    if report.complete() { Outcome::Success } else { Outcome::Failed }
+    if report.complete() {
+        Outcome::Success
+    } else {
+        Outcome::Failed
+    }
 }

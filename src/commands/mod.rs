@@ -2,6 +2,7 @@
 
 pub mod check;
 pub mod design;
+pub mod generate;
 
 use std::path::Path;
 use std::process::ExitCode;

@@ -143,15 +143,27 @@ impl Emitter<'_> {
                 let info = &self.module.inputs()[index];
                 let field = ident(&info.field);
                 let prefix = upper(&info.field);
-                let (lo, hi) = (ident(&format!("{prefix}_MIN")), ident(&format!("{prefix}_MAX")));
+                let (lo, hi) = (
+                    ident(&format!("{prefix}_MIN")),
+                    ident(&format!("{prefix}_MAX")),
+                );
                 match self.module.program().inputs[index].kind {
-                    InputKind::Quantity | InputKind::RawCode { bits: 16, unsigned: false } => {
+                    InputKind::Quantity
+                    | InputKind::RawCode {
+                        bits: 16,
+                        unsigned: false,
+                    } => {
                         quote! { fx::clamp16(inputs.#field, #lo, #hi) }
                     }
-                    InputKind::RawCode { bits: 16, unsigned: true } => {
+                    InputKind::RawCode {
+                        bits: 16,
+                        unsigned: true,
+                    } => {
                         quote! { i32::from(fx::clamp_u16(inputs.#field, #lo, #hi)) }
                     }
-                    InputKind::RawCode { unsigned: false, .. } => {
+                    InputKind::RawCode {
+                        unsigned: false, ..
+                    } => {
                         quote! { fx::clamp32(inputs.#field, #lo, #hi) }
                     }
                     InputKind::RawCode { unsigned: true, .. } => {
@@ -163,7 +175,10 @@ impl Emitter<'_> {
                 let info = &self.module.states()[index];
                 let field = ident(&info.field);
                 let prefix = upper(&info.field);
-                let (lo, hi) = (ident(&format!("{prefix}_MIN")), ident(&format!("{prefix}_MAX")));
+                let (lo, hi) = (
+                    ident(&format!("{prefix}_MIN")),
+                    ident(&format!("{prefix}_MAX")),
+                );
                 if wide {
                     quote! { fx::clamp32(state.#field, #lo, #hi) }
                 } else {
@@ -280,7 +295,11 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
             uses[operand] += 1;
         }
     }
-    for &v in lowered.outputs.iter().chain(lowered.next_states.iter().flatten()) {
+    for &v in lowered
+        .outputs
+        .iter()
+        .chain(lowered.next_states.iter().flatten())
+    {
         uses[v] += 1;
     }
 
@@ -294,7 +313,10 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
     for info in module.inputs() {
         let prefix = upper(&info.field);
         let frac = ident(&format!("{prefix}_FRAC"));
-        let (lo, hi) = (ident(&format!("{prefix}_MIN")), ident(&format!("{prefix}_MAX")));
+        let (lo, hi) = (
+            ident(&format!("{prefix}_MIN")),
+            ident(&format!("{prefix}_MAX")),
+        );
         let t = ty(info.format);
         let frac_value = int(i64::from(info.format.frac));
         let frac_doc = docs(&[format!(
@@ -323,12 +345,19 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
             #lo_doc pub const #lo: #t = #lo_value;
             #hi_doc pub const #hi: #t = #hi_value;
         });
-        const_names.extend([format!("{prefix}_FRAC"), format!("{prefix}_MIN"), format!("{prefix}_MAX")]);
+        const_names.extend([
+            format!("{prefix}_FRAC"),
+            format!("{prefix}_MIN"),
+            format!("{prefix}_MAX"),
+        ]);
     }
     for info in module.states() {
         let prefix = upper(&info.field);
         let frac = ident(&format!("{prefix}_FRAC"));
-        let (lo, hi) = (ident(&format!("{prefix}_MIN")), ident(&format!("{prefix}_MAX")));
+        let (lo, hi) = (
+            ident(&format!("{prefix}_MIN")),
+            ident(&format!("{prefix}_MAX")),
+        );
         let t = ty(info.format);
         let frac_value = int(i64::from(info.format.frac));
         let frac_doc = docs(&[format!(
@@ -357,7 +386,11 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
             #lo_doc pub const #lo: #t = #lo_value;
             #hi_doc pub const #hi: #t = #hi_value;
         });
-        const_names.extend([format!("{prefix}_FRAC"), format!("{prefix}_MIN"), format!("{prefix}_MAX")]);
+        const_names.extend([
+            format!("{prefix}_FRAC"),
+            format!("{prefix}_MIN"),
+            format!("{prefix}_MAX"),
+        ]);
     }
     for info in module.outputs() {
         let prefix = upper(&info.field);
@@ -392,7 +425,9 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
 
     // Coefficient constants.
     for (id, value) in lowered.values.iter().enumerate() {
-        let Op::Const { raw } = value.op else { continue };
+        let Op::Const { raw } = value.op else {
+            continue;
+        };
         if names[id].is_some() {
             continue;
         }
@@ -542,8 +577,8 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
         uses,
     };
     let mut statements = Vec::new();
-    for id in 0..count {
-        let Some(name) = &let_names[id] else { continue };
+    for (id, name) in let_names.iter().enumerate() {
+        let Some(name) = name else { continue };
         if emitter.uses[id] == 0 {
             continue;
         }
@@ -559,11 +594,15 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
         let expr = emitter.expr(next);
         statements.push(quote! { state.#field = #expr; });
     }
-    let output_fields = module.outputs().iter().zip(&lowered.outputs).map(|(info, &v)| {
-        let field = ident(&info.field);
-        let expr = emitter.expr(v);
-        quote! { #field: #expr }
-    });
+    let output_fields = module
+        .outputs()
+        .iter()
+        .zip(&lowered.outputs)
+        .map(|(info, &v)| {
+            let field = ident(&info.field);
+            let expr = emitter.expr(v);
+            quote! { #field: #expr }
+        });
     statements.push(quote! { Outputs { #(#output_fields),* } });
 
     // Structs.
@@ -672,14 +711,21 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
     } else {
         quote! { state }
     };
-    let inputs_used = lowered.values.iter().any(|v| matches!(v.op, Op::Input { .. }));
+    let inputs_used = lowered
+        .values
+        .iter()
+        .any(|v| matches!(v.op, Op::Input { .. }));
     let inputs_param = if inputs_used {
         quote! { inputs }
     } else {
         quote! { _inputs }
     };
     let uses_fx = !lowered.values.is_empty();
-    let runtime = if uses_fx { runtime } else { quote! {} };
+    let runtime = if uses_fx {
+        runtime
+    } else {
+        quote! {}
+    };
     quote! {
         #module_doc
         pub mod #name {
@@ -748,10 +794,16 @@ fn module_doc_lines(module: &CompiledModule) -> Vec<String> {
     );
     lines.push(String::new());
     for binding in &program.bindings {
-        lines.push(format!("- `{} = {}` [{}]", binding.name, binding.expr, binding.unit));
+        lines.push(format!(
+            "- `{} = {}` [{}]",
+            binding.name, binding.expr, binding.unit
+        ));
     }
     for output in &program.outputs {
-        lines.push(format!("- output `{} = {}` [{}]", output.name, output.expr, output.unit));
+        lines.push(format!(
+            "- output `{} = {}` [{}]",
+            output.name, output.expr, output.unit
+        ));
     }
     for update in &program.updates {
         let range = program
@@ -776,7 +828,9 @@ fn module_doc_lines(module: &CompiledModule) -> Vec<String> {
         module.pieces()
     ));
     lines.push(String::new());
-    lines.push("| output | format | proven range | one step | arithmetic | trajectory |".to_string());
+    lines.push(
+        "| output | format | proven range | one step | arithmetic | trajectory |".to_string(),
+    );
     lines.push("|---|---|---|---|---|---|".to_string());
     for info in module.outputs() {
         lines.push(format!(

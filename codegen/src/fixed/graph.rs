@@ -207,10 +207,16 @@ impl Graph {
         }
         for update in &program.updates {
             let Some(index) = program.states.iter().position(|s| s.name == update.state) else {
-                return Err(invalid(format!("update of unknown state '{}'", update.state)));
+                return Err(invalid(format!(
+                    "update of unknown state '{}'",
+                    update.state
+                )));
             };
             if graph.updates[index].is_some() {
-                return Err(invalid(format!("state '{}' is updated twice", update.state)));
+                return Err(invalid(format!(
+                    "state '{}' is updated twice",
+                    update.state
+                )));
             }
             let item = format!("{}'", update.state);
             let value = graph.expr(program, &item, &update.expr, &env)?;
@@ -263,7 +269,7 @@ impl Graph {
 
     fn exact_const(&self, id: NodeId) -> Option<f64> {
         match self.as_const(id) {
-            Some((value, radius)) if radius == 0.0 => Some(value),
+            Some((value, 0.0)) => Some(value),
             _ => None,
         }
     }
@@ -417,12 +423,14 @@ impl Graph {
     ) -> Result<NodeId, CompileError> {
         let children = node.children();
         if !children.is_empty() && children.iter().all(|&c| self.as_const(c).is_some()) {
-            let value = self.fold(&node).map_err(|reason| CompileError::Unsupported {
-                program: program.name.clone(),
-                item: item.to_string(),
-                expr: origin.expr.clone(),
-                reason,
-            })?;
+            let value = self
+                .fold(&node)
+                .map_err(|reason| CompileError::Unsupported {
+                    program: program.name.clone(),
+                    item: item.to_string(),
+                    expr: origin.expr.clone(),
+                    reason,
+                })?;
             if !value.is_finite() {
                 return Err(CompileError::RangeTooWide {
                     program: program.name.clone(),
@@ -437,7 +445,9 @@ impl Graph {
             return Ok(self.constant(mid, radius, origin));
         }
         let node = match node {
-            Node::Mul(a, b) if self.exact_const(a) == Some(0.0) || self.exact_const(b) == Some(0.0) => {
+            Node::Mul(a, b)
+                if self.exact_const(a) == Some(0.0) || self.exact_const(b) == Some(0.0) =>
+            {
                 return Ok(self.constant(0.0, 0.0, origin));
             }
             Node::Mul(a, b) if self.exact_const(a) == Some(1.0) => return Ok(b),

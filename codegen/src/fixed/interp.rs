@@ -41,15 +41,18 @@ pub(crate) fn run(
                     .get(index)
                     .map_or(InputKind::Quantity, |i| i.kind.clone());
                 match kind {
-                    InputKind::Quantity | InputKind::RawCode { bits: 16, unsigned: false } => {
-                        i32::from(fx::clamp16(as16(raw), lo as i16, hi as i16))
-                    }
-                    InputKind::RawCode { bits: 16, unsigned: true } => {
-                        i32::from(fx::clamp_u16(as_u16(raw), lo as u16, hi as u16))
-                    }
-                    InputKind::RawCode { unsigned: false, .. } => {
-                        fx::clamp32(raw, lo as i32, hi as i32)
-                    }
+                    InputKind::Quantity
+                    | InputKind::RawCode {
+                        bits: 16,
+                        unsigned: false,
+                    } => i32::from(fx::clamp16(as16(raw), lo as i16, hi as i16)),
+                    InputKind::RawCode {
+                        bits: 16,
+                        unsigned: true,
+                    } => i32::from(fx::clamp_u16(as_u16(raw), lo as u16, hi as u16)),
+                    InputKind::RawCode {
+                        unsigned: false, ..
+                    } => fx::clamp32(raw, lo as i32, hi as i32),
                     InputKind::RawCode { unsigned: true, .. } => {
                         fx::clamp_u32(raw as u32, lo as u32, hi as u32) as i32
                     }

@@ -39,8 +39,16 @@
 //!   `sqrt(e(x)² + e(y)²) / ρ` with `ρ` the widened box's distance from the origin; where
 //!   that box touches the origin or the branch cut the bound is the whole angle range.
 //!
-//! Every bound is also capped by the largest distance between the real range and the
-//! value's format range (the fixed-point value never leaves its format).
+//! Every bound is also capped by the largest distance between the real range and a direct
+//! interval enclosure of the fixed-point value (its operands' fixed-point ranges pushed
+//! through the integer operation, rounding and saturation included).
+//!
+//! These magnitude rules are the fallback. The bounds actually reported come from
+//! first-order affine error forms ([`Form`]): each value's error is a signed combination
+//! of shared noise symbols (one per rounding, quantization or nonlinear remainder, and one
+//! per state error), so cancellations such as `θ + c·(θ_acc − θ)` are seen; an operation
+//! without a first-order rule, or whose magnitude rule is more than 5% tighter, starts a
+//! fresh symbol with the magnitude bound.
 
 use std::collections::BTreeMap;
 
@@ -173,7 +181,7 @@ pub enum Op {
         a: ValueId,
     },
     /// `atan2(y, x)` of two `i16` values in one format, as an `i32` angle with
-    /// [`ATAN_FRAC`] fraction bits.
+    /// 15 fraction bits (`ATAN_FRAC`).
     Atan2 {
         /// Index of the `atan` table.
         table: usize,
@@ -307,18 +315,97 @@ fn widen(range: Interval, e: f64) -> Interval {
     }
 }
 
-/// The fixed-point range of a value on one piece: its constant, or its real range widened
-/// by its error.
-pub(crate) fn fixed_range(
+/// The image of `range` under saturation to `format` (where every value is clipped into).
+fn saturate(range: Interval, format: Format) -> Interval {
+    let (lo, hi) = (format.min_real(), format.max_real());
+    Interval {
+        lo: range.lo.clamp(lo, hi),
+        hi: range.hi.clamp(lo, hi),
+    }
+}
+
+/// A direct enclosure of a value's fixed-point result on one piece, from its operands'
+/// fixed-point ranges `fixed` through the integer operation (with its rounding and
+/// saturation), independent of any error bound.
+pub(crate) fn direct_range(
     values: &[Value],
-    ranges: &[Interval],
-    errors: &[f64],
+    tables: &[Table],
+    fixed: &[Interval],
+    id: ValueId,
+) -> Interval {
+    saturate(
+        direct_unsaturated(values, tables, fixed, id),
+        values[id].format,
+    )
+}
+
+/// [`direct_range`] before the final saturation: where it lies inside the format, the
+/// operation provably does not saturate.
+pub(crate) fn direct_unsaturated(
+    values: &[Value],
+    tables: &[Table],
+    fixed: &[Interval],
     id: ValueId,
 ) -> Interval {
     let value = &values[id];
+    let format = value.format;
+    let f = |v: ValueId| fixed[v];
+    let raw = |lo: i64, hi: i64| Interval {
+        lo: format.to_real(lo.min(hi)),
+        hi: format.to_real(hi.max(lo)),
+    };
     match value.op {
-        Op::Const { raw } => Interval::point(value.format.to_real(i64::from(raw))),
-        _ => widen(ranges[value.node], errors[id]),
+        Op::Input { lo, hi, .. } => raw(lo, hi),
+        Op::State { lo, hi, .. } => raw(i64::from(lo), i64::from(hi)),
+        Op::Const { raw } => Interval::point(format.to_real(i64::from(raw))),
+        Op::Widen { a } | Op::ShiftLeft { a, .. } => f(a),
+        Op::ShiftRight { a, bits } => {
+            if bits == 0 {
+                f(a)
+            } else {
+                widen(f(a), format.lsb() / 2.0)
+            }
+        }
+        Op::Add { a, b } => f(a) + f(b),
+        Op::Sub { a, b } => f(a) - f(b),
+        Op::Neg { a } => -f(a),
+        Op::Abs { a } => f(a).abs(),
+        Op::Mul { a, b } => f(a) * f(b),
+        Op::Div { n, d } => match f(n).div(f(d)) {
+            Ok(q) => widen(q, format.lsb() / 2.0),
+            Err(_) => format.real_range(),
+        },
+        Op::Min { a, b } => f(a).min(f(b)),
+        Op::Max { a, b } => f(a).max(f(b)),
+        Op::Clamp { x, lo, hi } => f(x).clamp(f(lo), f(hi)),
+        Op::Lookup { table, .. } => match tables.get(table) {
+            Some(table) => {
+                let lo = table.entries.iter().copied().min().unwrap_or(0);
+                let hi = table.entries.iter().copied().max().unwrap_or(0);
+                raw(i64::from(lo), i64::from(hi))
+            }
+            None => format.real_range(),
+        },
+        Op::Atan2 { pi, .. } => raw(-i64::from(pi), i64::from(pi)),
+    }
+}
+
+/// The fixed-point range of a value on one piece: its real range widened by its error,
+/// intersected with its direct enclosure.
+pub(crate) fn settle(
+    values: &[Value],
+    tables: &[Table],
+    ranges: &[Interval],
+    fixed: &[Interval],
+    error: f64,
+    id: ValueId,
+) -> Interval {
+    let direct = direct_range(values, tables, fixed, id);
+    match values[id].op {
+        Op::Const { .. } => direct,
+        _ => widen(ranges[values[id].node], error)
+            .intersect(direct)
+            .unwrap_or(direct),
     }
 }
 
@@ -346,21 +433,23 @@ fn max_rule(ra: Interval, fa: Interval, ea: f64, rb: Interval, fb: Interval, eb:
 
 /// The error bound of value `id` on one piece, from its operands' bounds (see the module
 /// docs for the rules).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn value_error(
     graph: &Graph,
     values: &[Value],
     tables: &[Table],
     ranges: &[Interval],
     errors: &[f64],
+    fixed: &[Interval],
     leaves: &Leaves,
     id: ValueId,
 ) -> f64 {
     let value = &values[id];
     let r = |v: ValueId| ranges[values[v].node];
     let e = |v: ValueId| errors[v];
-    let f = |v: ValueId| fixed_range(values, ranges, errors, v);
+    let f = |v: ValueId| fixed[v];
     let own_range = ranges[value.node];
-    let mut cap_range = value.format.real_range();
+    let cap_range = direct_range(values, tables, fixed, id);
     let error = match value.op {
         Op::Input { index, .. } => leaves.inputs.get(index).copied().unwrap_or(0.0),
         Op::State { index, .. } => leaves.states.get(index).copied().unwrap_or(0.0),
@@ -380,14 +469,12 @@ pub(crate) fn value_error(
         Op::Mul { a, b } => up(r(a).mag() * e(b) + r(b).mag() * e(a) + e(a) * e(b)),
         Op::Div { n, d } => {
             let least = mig(r(d));
-            let margin = least - e(d);
-            if margin <= 0.0 {
+            let margin = mig(f(d).hull(r(d)));
+            if margin <= 0.0 || least <= 0.0 {
                 f64::INFINITY
             } else {
                 let margin = margin * (1.0 - 4.0 * f64::EPSILON);
-                up(e(n) / margin
-                    + r(n).mag() * e(d) / (least * margin)
-                    + value.format.lsb() / 2.0)
+                up(e(n) / margin + r(n).mag() * e(d) / (least * margin) + value.format.lsb() / 2.0)
             }
         }
         Op::Min { a, b } => min_rule(r(a), f(a), e(a), r(b), f(b), e(b)),
@@ -402,7 +489,7 @@ pub(crate) fn value_error(
             let Some(table) = tables.get(table) else {
                 return f64::INFINITY;
             };
-            let widened = widen(r(a), e(a));
+            let widened = f(a).hull(r(a));
             let j = widened.intersect(table.domain()).unwrap_or(widened);
             up(table.max_error + table.function.propagate(j, e(a)))
         }
@@ -418,7 +505,7 @@ pub(crate) fn value_error(
             let propagated = if ey == 0.0 && ex == 0.0 {
                 0.0
             } else {
-                let (jy, jx) = (widen(r(y), ey), widen(r(x), ex));
+                let (jy, jx) = (f(y).hull(r(y)), f(x).hull(r(x)));
                 if jy.contains(0.0) && jx.lo <= 0.0 {
                     f64::INFINITY
                 } else {
@@ -430,11 +517,7 @@ pub(crate) fn value_error(
                     }
                 }
             };
-            let angle = value.format.to_real(i64::from(pi));
-            cap_range = Interval {
-                lo: -angle,
-                hi: angle,
-            };
+            let _ = pi;
             up(internal + propagated)
         }
     };
@@ -446,8 +529,22 @@ pub(crate) fn value_error(
     }
 }
 
-/// Per-piece error bounds of every value under `leaves`: `errors[piece][value]`.
+/// Per-piece error bounds of every value under `leaves`: `errors[piece][value]`, by the
+/// affine forms ([`propagate_forms`]).
 pub(crate) fn propagate(
+    graph: &Graph,
+    lowered: &LoweredProgram,
+    ranges: &Ranges,
+    leaves: &Leaves,
+) -> Vec<Vec<f64>> {
+    propagate_forms(graph, lowered, ranges, leaves)
+        .into_iter()
+        .map(|(_, magnitudes)| magnitudes)
+        .collect()
+}
+
+/// Per-piece error bounds by the magnitude rules alone (no shared symbols).
+pub(crate) fn propagate_magnitudes(
     graph: &Graph,
     lowered: &LoweredProgram,
     ranges: &Ranges,
@@ -458,6 +555,7 @@ pub(crate) fn propagate(
         .iter()
         .map(|piece| {
             let mut errors = Vec::with_capacity(lowered.values.len());
+            let mut fixed = Vec::with_capacity(lowered.values.len());
             for id in 0..lowered.values.len() {
                 let error = value_error(
                     graph,
@@ -465,9 +563,18 @@ pub(crate) fn propagate(
                     &lowered.tables,
                     piece,
                     &errors,
+                    &fixed,
                     leaves,
                     id,
                 );
+                fixed.push(settle(
+                    &lowered.values,
+                    &lowered.tables,
+                    piece,
+                    &fixed,
+                    error,
+                    id,
+                ));
                 errors.push(error);
             }
             errors
@@ -505,8 +612,7 @@ pub(crate) fn plan(program: &Program, state_bits: &[u32]) -> Result<Plan, Compil
         let range = input.range;
         let entry = match input.kind {
             InputKind::Quantity => {
-                let format =
-                    Format::finest_for(range, 16, true).map_err(|_| too_wide(range))?;
+                let format = Format::finest_for(range, 16, true).map_err(|_| too_wide(range))?;
                 (format, format.quantize(range.lo), format.quantize(range.hi))
             }
             InputKind::RawCode { bits, unsigned } => {
@@ -519,7 +625,9 @@ pub(crate) fn plan(program: &Program, state_bits: &[u32]) -> Result<Plan, Compil
                 let hi = range.hi.floor();
                 // Raw codes are widened to i32 internally, so their range must fit one.
                 let limit = Format::i32(0);
-                if lo > hi || !format.holds(Interval { lo, hi }) || !limit.holds(Interval { lo, hi })
+                if lo > hi
+                    || !format.holds(Interval { lo, hi })
+                    || !limit.holds(Interval { lo, hi })
                 {
                     return Err(too_wide(range));
                 }
@@ -531,12 +639,13 @@ pub(crate) fn plan(program: &Program, state_bits: &[u32]) -> Result<Plan, Compil
     let mut states = Vec::new();
     for (state, &bits) in program.states.iter().zip(state_bits) {
         let range = state.range;
-        let format = Format::finest_for(range, bits, true).map_err(|_| CompileError::RangeTooWide {
-            program: program.name.clone(),
-            item: state.name.clone(),
-            expr: state.name.clone(),
-            range,
-        })?;
+        let format =
+            Format::finest_for(range, bits, true).map_err(|_| CompileError::RangeTooWide {
+                program: program.name.clone(),
+                item: state.name.clone(),
+                expr: state.name.clone(),
+                range,
+            })?;
         let scale = pow2(format.frac);
         let (mut lo, mut hi) = ((range.lo * scale).ceil(), (range.hi * scale).floor());
         if lo > hi {
@@ -554,7 +663,10 @@ pub(crate) fn plan(program: &Program, state_bits: &[u32]) -> Result<Plan, Compil
 pub(crate) fn input_value_format(kind: &InputKind, field: Format) -> Format {
     match kind {
         InputKind::Quantity => field,
-        InputKind::RawCode { bits: 16, unsigned: false } => Format::i16(0),
+        InputKind::RawCode {
+            bits: 16,
+            unsigned: false,
+        } => Format::i16(0),
         InputKind::RawCode { .. } => Format::i32(0),
     }
 }
@@ -567,6 +679,10 @@ struct Lowerer<'a> {
     values: Vec<Value>,
     /// `errors[piece][value]` in the arithmetic mode (leaves exact), used for formats.
     errors: Vec<Vec<f64>>,
+    /// The affine forms behind `errors`.
+    forms: Vec<Vec<Form>>,
+    /// `fixed[piece][value]`: the fixed-point range of each value.
+    fixed: Vec<Vec<Interval>>,
     leaves: Leaves,
     node_value: Vec<Option<ValueId>>,
     align_memo: BTreeMap<(ValueId, Format), ValueId>,
@@ -603,37 +719,58 @@ impl Lowerer<'_> {
     }
 
     fn fixed_hull(&self, id: ValueId) -> Interval {
-        let mut hull: Option<Interval> = None;
-        for (piece, errors) in self.ranges.ranges.iter().zip(&self.errors) {
-            let range = fixed_range(&self.values, piece, errors, id);
-            hull = Some(hull.map_or(range, |h| h.hull(range)));
-        }
-        hull.unwrap_or(Interval::point(0.0))
+        let mut pieces = self.fixed.iter().map(|fixed| fixed[id]);
+        let first = pieces.next().unwrap_or(Interval::point(0.0));
+        pieces.fold(first, Interval::hull)
     }
 
     fn fits(&self, id: ValueId) -> bool {
         let format = self.values[id].format;
+        // Saturation would clip a value outside its format, so "fits" is judged on the
+        // error-widened real range, not on the (saturated) direct enclosure.
         self.ranges
             .ranges
             .iter()
             .zip(&self.errors)
-            .all(|(piece, errors)| format.holds(fixed_range(&self.values, piece, errors, id)))
+            .zip(&self.fixed)
+            .all(|((ranges, errors), fixed)| {
+                let value = &self.values[id];
+                let widened = match value.op {
+                    Op::Const { .. } => fixed[id],
+                    _ => widen(ranges[value.node], errors[id]),
+                };
+                let direct = direct_unsaturated(&self.values, &self.tables, fixed, id);
+                format.holds(widened.intersect(direct).unwrap_or(direct))
+            })
     }
 
     fn push(&mut self, op: Op, format: Format, node: NodeId) -> ValueId {
         let id = self.values.len();
         self.values.push(Value { op, format, node });
-        for (piece, errors) in self.ranges.ranges.iter().zip(self.errors.iter_mut()) {
-            let error = value_error(
+        for (piece, ranges) in self.ranges.ranges.iter().enumerate() {
+            let form = value_form(
                 self.graph,
                 &self.values,
                 &self.tables,
-                piece,
-                errors,
+                ranges,
+                &self.forms[piece],
+                &self.errors[piece],
+                &self.fixed[piece],
                 &self.leaves,
                 id,
             );
-            errors.push(error);
+            let magnitude = form.magnitude(&self.leaves.states);
+            let fixed = settle(
+                &self.values,
+                &self.tables,
+                ranges,
+                &self.fixed[piece],
+                magnitude,
+                id,
+            );
+            self.errors[piece].push(magnitude);
+            self.forms[piece].push(form);
+            self.fixed[piece].push(fixed);
         }
         id
     }
@@ -646,6 +783,12 @@ impl Lowerer<'_> {
         self.values.truncate(values);
         for errors in &mut self.errors {
             errors.truncate(values);
+        }
+        for forms in &mut self.forms {
+            forms.truncate(values);
+        }
+        for fixed in &mut self.fixed {
+            fixed.truncate(values);
         }
         self.align_memo.retain(|_, v| *v < values);
         self.const_memo.retain(|_, v| *v < values);
@@ -723,7 +866,12 @@ impl Lowerer<'_> {
     }
 
     /// Requantizes `v` to `target`, checking that the result fits unless `saturate_ok`.
-    fn align(&mut self, v: ValueId, target: Format, saturate_ok: bool) -> Result<ValueId, CompileError> {
+    fn align(
+        &mut self,
+        v: ValueId,
+        target: Format,
+        saturate_ok: bool,
+    ) -> Result<ValueId, CompileError> {
         let current = self.values[v].format;
         if current == target {
             return Ok(v);
@@ -758,7 +906,7 @@ impl Lowerer<'_> {
     }
 
     /// `v` as the finest i16 that holds it (itself if already i16).
-    fn to_i16(&mut self, v: ValueId) -> Result<ValueId, CompileError> {
+    fn narrowed(&mut self, v: ValueId) -> Result<ValueId, CompileError> {
         if self.values[v].format.bits == 16 {
             return Ok(v);
         }
@@ -831,7 +979,13 @@ impl Lowerer<'_> {
         Ok(id)
     }
 
-    fn sum(&mut self, node: NodeId, a: NodeId, b: NodeId, subtract: bool) -> Result<ValueId, CompileError> {
+    fn sum(
+        &mut self,
+        node: NodeId,
+        a: NodeId,
+        b: NodeId,
+        subtract: bool,
+    ) -> Result<ValueId, CompileError> {
         let ca = self.graph.as_const(a).is_some();
         let cb = self.graph.as_const(b).is_some();
         let va = if ca { None } else { Some(self.lower(a)?) };
@@ -883,7 +1037,7 @@ impl Lowerer<'_> {
             }
             None => {
                 let v = self.lower(node)?;
-                self.to_i16(v)
+                self.narrowed(v)
             }
         }
     }
@@ -894,7 +1048,12 @@ impl Lowerer<'_> {
         self.multiply(node, va, vb)
     }
 
-    fn multiply(&mut self, node: NodeId, va: ValueId, vb: ValueId) -> Result<ValueId, CompileError> {
+    fn multiply(
+        &mut self,
+        node: NodeId,
+        va: ValueId,
+        vb: ValueId,
+    ) -> Result<ValueId, CompileError> {
         let frac = self.values[va].format.frac + self.values[vb].format.frac;
         let id = self.push(Op::Mul { a: va, b: vb }, Format::i32(frac), node);
         if !self.fits(id) {
@@ -906,12 +1065,7 @@ impl Lowerer<'_> {
     fn quotient(&mut self, node: NodeId, a: NodeId, b: NodeId) -> Result<ValueId, CompileError> {
         let vd = self.operand16(b)?;
         let divisor = self.fixed_hull(vd);
-        let zero_free = self
-            .ranges
-            .ranges
-            .iter()
-            .zip(&self.errors)
-            .all(|(piece, errors)| !fixed_range(&self.values, piece, errors, vd).contains(0.0));
+        let zero_free = self.fixed.iter().all(|fixed| !fixed[vd].contains(0.0));
         if !zero_free {
             let origin = &self.graph.origins[b];
             return Err(CompileError::DivisorMayContainZero {
@@ -991,7 +1145,12 @@ impl Lowerer<'_> {
         })
     }
 
-    fn table_fn(&mut self, node: NodeId, function: TableFunction, a: NodeId) -> Result<ValueId, CompileError> {
+    fn table_fn(
+        &mut self,
+        node: NodeId,
+        function: TableFunction,
+        a: NodeId,
+    ) -> Result<ValueId, CompileError> {
         let va = self.operand16(a)?;
         let format = self.values[va].format;
         let hull = self.fixed_hull(va);
@@ -1083,6 +1242,8 @@ pub(crate) fn lower(
         options,
         values: Vec::new(),
         errors: vec![Vec::new(); pieces],
+        forms: vec![Vec::new(); pieces],
+        fixed: vec![Vec::new(); pieces],
         leaves: Leaves {
             inputs: vec![0.0; program.inputs.len()],
             states: vec![0.0; program.states.len()],
@@ -1165,7 +1326,11 @@ pub(crate) fn lower(
 pub(crate) fn eliminate_dead(lowered: &LoweredProgram) -> LoweredProgram {
     let count = lowered.values.len();
     let mut live = vec![false; count];
-    for &v in lowered.outputs.iter().chain(lowered.next_states.iter().flatten()) {
+    for &v in lowered
+        .outputs
+        .iter()
+        .chain(lowered.next_states.iter().flatten())
+    {
         live[v] = true;
     }
     for id in (0..count).rev() {
@@ -1208,10 +1373,307 @@ pub(crate) fn eliminate_dead(lowered: &LoweredProgram) -> LoweredProgram {
             .iter()
             .map(|v| v.and_then(remap))
             .collect(),
-        bindings: lowered
-            .bindings
-            .iter()
-            .map(|v| v.and_then(remap))
-            .collect(),
+        bindings: lowered.bindings.iter().map(|v| v.and_then(remap)).collect(),
     }
+}
+
+/// A first-order affine error form: the error of a value is `Σ_s c_s·ε_s` for some
+/// `c_s ∈ terms[s]`, where symbols `0..S` are the (signed) state errors `δ_j` at the start
+/// of the step (`|δ_j| ≤` the state's error bound) and symbol `S + v` is the local error
+/// that value `v` introduced (`|ε| ≤ 1`: its rounding, its constant's quantization, its
+/// input's quantization, the remainder of a nonlinear operation). Keeping signs and sharing
+/// symbols lets `θ + (θ_acc − θ)·c` pass `(1 − c)` of `θ`'s error instead of `1 + c`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct Form {
+    /// `(symbol, coefficient)`, sorted by symbol.
+    pub terms: Vec<(usize, Interval)>,
+}
+
+impl Form {
+    /// A single local error of magnitude `magnitude` on `symbol`.
+    fn noise(symbol: usize, magnitude: f64) -> Form {
+        let mut form = Form::default();
+        form.push_noise(symbol, magnitude);
+        form
+    }
+
+    /// Adds a local error on a symbol larger than every symbol present.
+    fn push_noise(&mut self, symbol: usize, magnitude: f64) {
+        if magnitude != 0.0 {
+            self.terms.push((symbol, Interval::point(up(magnitude))));
+        }
+    }
+
+    /// The magnitude bound given the state error bounds (symbols below `states.len()`).
+    pub(crate) fn magnitude(&self, states: &[f64]) -> f64 {
+        let mut sum = 0.0;
+        for (symbol, c) in &self.terms {
+            let weight = states.get(*symbol).copied().unwrap_or(1.0);
+            if weight != 0.0 {
+                sum += c.mag() * weight;
+            }
+        }
+        up(sum)
+    }
+
+    fn map(&self, f: impl Fn(Interval) -> Interval) -> Form {
+        Form {
+            terms: self.terms.iter().map(|&(s, c)| (s, f(c))).collect(),
+        }
+    }
+
+    /// `Σ_s f(a_s, b_s)` over the union of both forms' symbols (a missing term is 0).
+    fn merge(a: &Form, b: &Form, f: impl Fn(Interval, Interval) -> Interval) -> Form {
+        let zero = Interval::point(0.0);
+        let mut terms = Vec::with_capacity(a.terms.len() + b.terms.len());
+        let (mut i, mut j) = (0, 0);
+        while i < a.terms.len() || j < b.terms.len() {
+            let next_a = a.terms.get(i).map(|t| t.0);
+            let next_b = b.terms.get(j).map(|t| t.0);
+            match (next_a, next_b) {
+                (Some(sa), Some(sb)) if sa == sb => {
+                    terms.push((sa, f(a.terms[i].1, b.terms[j].1)));
+                    i += 1;
+                    j += 1;
+                }
+                (Some(sa), Some(sb)) if sa < sb => {
+                    terms.push((sa, f(a.terms[i].1, zero)));
+                    i += 1;
+                }
+                (Some(sa), None) => {
+                    terms.push((sa, f(a.terms[i].1, zero)));
+                    i += 1;
+                }
+                (_, Some(sb)) => {
+                    terms.push((sb, f(zero, b.terms[j].1)));
+                    j += 1;
+                }
+                (None, None) => break,
+            }
+        }
+        terms.retain(|(_, c)| *c != zero);
+        Form { terms }
+    }
+}
+
+/// `[0, 1]·c`: the coefficient of a 1-Lipschitz monotone map (a clamp).
+fn shrink(c: Interval) -> Interval {
+    Interval {
+        lo: c.lo.min(0.0),
+        hi: c.hi.max(0.0),
+    }
+}
+
+/// The error form of value `id` on one piece (see [`Form`]); `magnitudes` are the earlier
+/// forms' magnitude bounds, and `leaves` the input and state error bounds. Where an
+/// operation has no first-order rule (or the magnitude rule of [`value_error`] is tighter),
+/// the value's whole error becomes its own local symbol.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn value_form(
+    graph: &Graph,
+    values: &[Value],
+    tables: &[Table],
+    ranges: &[Interval],
+    forms: &[Form],
+    magnitudes: &[f64],
+    fixed_ranges: &[Interval],
+    leaves: &Leaves,
+    id: ValueId,
+) -> Form {
+    let states = leaves.states.len();
+    let own = states + id;
+    let value = &values[id];
+    let r = |v: ValueId| ranges[values[v].node];
+    let fixed = |v: ValueId| fixed_ranges[v];
+    let rule = value_error(
+        graph,
+        values,
+        tables,
+        ranges,
+        magnitudes,
+        fixed_ranges,
+        leaves,
+        id,
+    );
+    let fallback = || Form::noise(own, rule);
+    let mut form = match value.op {
+        Op::State { index, .. } => Form {
+            terms: vec![(index, Interval::point(1.0))],
+        },
+        Op::Input { .. } | Op::Const { .. } => fallback(),
+        Op::Atan2 { table, y, x, .. } => {
+            // Mean value form: atan2(ŷ, x̂) − atan2(y, x) = (ξx·Δy − ξy·Δx)/|ξ|² at a point
+            // ξ of the widened box, valid where that box avoids the origin and the cut.
+            let (jy, jx) = (fixed(y).hull(r(y)), fixed(x).hull(r(x)));
+            let squared = jx.powi(2).and_then(|x2| jy.powi(2).map(|y2| x2 + y2));
+            let partials = squared.ok().and_then(|rho2| {
+                let dy = jx.div(rho2).ok()?;
+                let dx = (-jy).div(rho2).ok()?;
+                Some((dy, dx))
+            });
+            match (tables.get(table), partials) {
+                (Some(table), Some((dy, dx)))
+                    if !(jy.contains(0.0) && jx.lo <= 0.0) && dy.is_finite() && dx.is_finite() =>
+                {
+                    let (_, _, constant_error) = tables::atan_constants();
+                    let internal = pow2(-16) + table.max_error + constant_error;
+                    let mut form = Form::merge(&forms[y], &forms[x], |cy, cx| dy * cy + dx * cx);
+                    form.push_noise(own, internal);
+                    form
+                }
+                _ => fallback(),
+            }
+        }
+        Op::Widen { a } | Op::ShiftLeft { a, .. } => forms[a].clone(),
+        Op::ShiftRight { a, bits } => {
+            let mut form = forms[a].clone();
+            if bits > 0 {
+                form.push_noise(own, value.format.lsb() / 2.0);
+            }
+            form
+        }
+        Op::Neg { a } => forms[a].map(|c| -c),
+        Op::Add { a, b } => Form::merge(&forms[a], &forms[b], |x, y| x + y),
+        Op::Sub { a, b } => Form::merge(&forms[a], &forms[b], |x, y| x - y),
+        Op::Abs { a } => {
+            if r(a).lo >= 0.0 && fixed(a).lo >= 0.0 {
+                forms[a].clone()
+            } else if r(a).hi <= 0.0 && fixed(a).hi <= 0.0 {
+                forms[a].map(|c| -c)
+            } else {
+                forms[a].map(|c| Interval::symmetric(c.mag()))
+            }
+        }
+        Op::Mul { a, b } => {
+            let (ra, rb) = (r(a), r(b));
+            let mut form = Form::merge(&forms[a], &forms[b], |ca, cb| rb * ca + ra * cb);
+            form.push_noise(own, magnitudes[a] * magnitudes[b]);
+            form
+        }
+        Op::Div { n, d } => {
+            let (rn, rd) = (r(n), r(d));
+            let held = fixed(d).hull(rd);
+            match (Interval::point(1.0).div(held), rn.div(rd * held)) {
+                (Ok(inverse), Ok(ratio)) => {
+                    let mut form =
+                        Form::merge(&forms[n], &forms[d], |cn, cd| inverse * cn - ratio * cd);
+                    form.push_noise(own, value.format.lsb() / 2.0);
+                    form
+                }
+                _ => fallback(),
+            }
+        }
+        Op::Min { a, b } | Op::Max { a, b } => {
+            let is_min = matches!(value.op, Op::Min { .. });
+            let below = |p: ValueId, q: ValueId| r(p).hi <= r(q).lo && fixed(p).hi <= fixed(q).lo;
+            let dominant = match (is_min, below(a, b), below(b, a)) {
+                (true, true, _) | (false, _, true) => Some(a),
+                (true, _, true) | (false, true, _) => Some(b),
+                _ => None,
+            };
+            let constant = |v: ValueId| matches!(values[v].op, Op::Const { .. });
+            match dominant {
+                Some(v) => forms[v].clone(),
+                // min/max(x, k) − min/max(x̂, k̂) = λ·(x − x̂) + (at most |k − k̂|).
+                None if constant(b) => {
+                    let mut form = forms[a].map(shrink);
+                    form.push_noise(own, magnitudes[b]);
+                    form
+                }
+                None if constant(a) => {
+                    let mut form = forms[b].map(shrink);
+                    form.push_noise(own, magnitudes[a]);
+                    form
+                }
+                None => fallback(),
+            }
+        }
+        Op::Clamp { x, lo, hi } => {
+            let constant = |v: ValueId| matches!(values[v].op, Op::Const { .. });
+            let inside = r(x).lo >= r(lo).hi
+                && fixed(x).lo >= fixed(lo).hi
+                && r(x).hi <= r(hi).lo
+                && fixed(x).hi <= fixed(hi).lo;
+            if inside {
+                forms[x].clone()
+            } else if constant(lo) && constant(hi) {
+                let mut form = forms[x].map(shrink);
+                form.push_noise(own, magnitudes[lo].max(magnitudes[hi]));
+                form
+            } else {
+                fallback()
+            }
+        }
+        Op::Lookup { table, a } => match tables.get(table) {
+            Some(table) => {
+                let widened = fixed(a).hull(r(a));
+                let j = widened.intersect(table.domain()).unwrap_or(widened);
+                let slope = match table.function {
+                    TableFunction::Sin => Some(j.cos()),
+                    TableFunction::Cos => Some(-j.sin()),
+                    TableFunction::Tan => j.tan().ok().map(|t| t * t + Interval::point(1.0)),
+                    TableFunction::Sqrt | TableFunction::Atan => None,
+                };
+                match slope {
+                    Some(slope) if slope.is_finite() => {
+                        let mut form = forms[a].map(|c| slope * c);
+                        form.push_noise(own, table.max_error);
+                        form
+                    }
+                    _ => fallback(),
+                }
+            }
+            None => fallback(),
+        },
+    };
+    let magnitude = form.magnitude(&leaves.states);
+    if !magnitude.is_finite() || magnitude > rule * 1.05 {
+        // The magnitude rule (which includes the format cap) is materially tighter here;
+        // otherwise the form is kept for the correlations it carries.
+        form = fallback();
+    }
+    form
+}
+
+/// Per-piece error forms and magnitudes of every value under `leaves`.
+pub(crate) fn propagate_forms(
+    graph: &Graph,
+    lowered: &LoweredProgram,
+    ranges: &Ranges,
+    leaves: &Leaves,
+) -> Vec<(Vec<Form>, Vec<f64>)> {
+    ranges
+        .ranges
+        .iter()
+        .map(|piece| {
+            let mut forms = Vec::with_capacity(lowered.values.len());
+            let mut magnitudes = Vec::with_capacity(lowered.values.len());
+            let mut fixed = Vec::with_capacity(lowered.values.len());
+            for id in 0..lowered.values.len() {
+                let form = value_form(
+                    graph,
+                    &lowered.values,
+                    &lowered.tables,
+                    piece,
+                    &forms,
+                    &magnitudes,
+                    &fixed,
+                    leaves,
+                    id,
+                );
+                let magnitude = form.magnitude(&leaves.states);
+                fixed.push(settle(
+                    &lowered.values,
+                    &lowered.tables,
+                    piece,
+                    &fixed,
+                    magnitude,
+                    id,
+                ));
+                magnitudes.push(magnitude);
+                forms.push(form);
+            }
+            (forms, magnitudes)
+        })
+        .collect()
 }

@@ -76,9 +76,7 @@ pub enum CompileError {
         reason: String,
     },
     /// No 16- or 32-bit format holds the value's range (including its error margin).
-    #[error(
-        "{program}.{item}: `{expr}` has range {range}, which no 16- or 32-bit format holds"
-    )]
+    #[error("{program}.{item}: `{expr}` has range {range}, which no 16- or 32-bit format holds")]
     RangeTooWide {
         /// The program's name.
         program: String,
@@ -290,12 +288,11 @@ pub struct CompiledModule {
 
 /// Rust keywords (strict and reserved) that cannot be field names.
 const KEYWORDS: &[&str] = &[
-    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum",
-    "extern", "false", "fn", "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod",
-    "move", "mut", "pub", "ref", "return", "self", "static", "struct", "super", "trait", "true",
-    "type", "unsafe", "use", "where", "while", "abstract", "become", "box", "do", "final",
-    "macro", "override", "priv", "try", "typeof", "unsized", "virtual", "yield", "inputs",
-    "state", "fx",
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
+    "false", "fn", "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut",
+    "pub", "ref", "return", "self", "static", "struct", "super", "trait", "true", "type", "unsafe",
+    "use", "where", "while", "abstract", "become", "box", "do", "final", "macro", "override",
+    "priv", "try", "typeof", "unsized", "virtual", "yield", "inputs", "state", "fx",
 ];
 
 /// A snake-case identifier for `name`, distinct from those in `taken`.
@@ -334,12 +331,21 @@ fn max_over(errors: &[Vec<f64>], id: ValueId) -> f64 {
 }
 
 /// Compiles a program to a fixed-point module (see the module docs for what is proven).
-pub fn compile(program: &Program, options: &CompileOptions) -> Result<CompiledModule, CompileError> {
+pub fn compile(
+    program: &Program,
+    options: &CompileOptions,
+) -> Result<CompiledModule, CompileError> {
     let graph = Graph::build(program)?;
     let state_bits: Vec<u32> = program
         .states
         .iter()
-        .map(|s| if options.wide.contains(&s.name) { 32 } else { s.bits })
+        .map(|s| {
+            if options.wide.contains(&s.name) {
+                32
+            } else {
+                s.bits
+            }
+        })
         .collect();
     let output_bits: Vec<Option<u32>> = program
         .outputs
@@ -417,7 +423,9 @@ fn compile_with(
         .iter()
         .zip(&plan.states)
         .map(|(state, &(format, _, _, raw))| {
-            (state.initial - format.to_real(i64::from(raw))).abs().next_up()
+            (state.initial - format.to_real(i64::from(raw)))
+                .abs()
+                .next_up()
         })
         .collect();
     let (state_errors, bounded, steady) = steady_state(
@@ -565,7 +573,196 @@ fn name_tables(program: &Program, lowered: &mut LoweredProgram) {
 
 /// The invariant state-error bounds: returns the bounds, which states are bounded below
 /// their cap, and the per-piece value errors under those bounds.
+///
+/// First by signed error forms ([`lower::Form`]): with `[M]` the interval hull of the
+/// next-state errors' coefficients on the current state errors and `R` their rests, every
+/// trajectory's state errors satisfy `δₙ₊₁ = Mₙ δₙ + rₙ`, `Mₙ ∈ [M]`, `|rₙ| ≤ R`, so
+/// `|δₙ| ≤ Σₖ |[M]ᵏ| (R + e₀)`, summed exactly up to a `K` with `‖|[M]ᴷ|‖∞ = q < 1` and
+/// bounded geometrically beyond. `R` and `[M]` depend on the bound itself (second-order
+/// terms, ranges), so the bound is iterated and accepted only when it reproduces itself.
+/// If that fails (`[M]` not contractive, as for integrators), the magnitude iteration
+/// decides state by state.
 fn steady_state(
+    graph: &Graph,
+    lowered: &LoweredProgram,
+    ranges: &ranges::Ranges,
+    input_errors: &[f64],
+    initial: &[f64],
+    caps: &[f64],
+    iterations: usize,
+) -> (Vec<f64>, Vec<bool>, Vec<Vec<f64>>) {
+    if let Some(bounds) = steady_by_forms(graph, lowered, ranges, input_errors, initial, caps) {
+        let errors: Vec<Vec<f64>> = lower::propagate_forms(
+            graph,
+            lowered,
+            ranges,
+            &Leaves {
+                inputs: input_errors.to_vec(),
+                states: bounds.clone(),
+            },
+        )
+        .into_iter()
+        .map(|(_, magnitudes)| magnitudes)
+        .collect();
+        let bounded = bounds.iter().zip(caps).map(|(e, c)| e < c).collect();
+        return (bounds, bounded, errors);
+    }
+    steady_state_magnitudes(
+        graph,
+        lowered,
+        ranges,
+        input_errors,
+        initial,
+        caps,
+        iterations,
+    )
+}
+
+type Matrix = Vec<Vec<Interval>>;
+
+fn matrix_product(a: &Matrix, b: &Matrix) -> Matrix {
+    let n = a.len();
+    (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| (0..n).fold(Interval::point(0.0), |sum, k| sum + a[i][k] * b[k][j]))
+                .collect()
+        })
+        .collect()
+}
+
+fn magnitude_times(a: &Matrix, v: &[f64]) -> Vec<f64> {
+    a.iter()
+        .map(|row| {
+            let sum: f64 = row.iter().zip(v).map(|(c, x)| c.mag() * x).sum();
+            sum * (1.0 + 1e-12)
+        })
+        .collect()
+}
+
+/// `Σₖ |[M]ᵏ| v` (componentwise, sound), or `None` if `[M]` is not contractive.
+fn series(m: &Matrix, v: &[f64]) -> Option<Vec<f64>> {
+    let n = m.len();
+    let identity: Matrix = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| Interval::point(if i == j { 1.0 } else { 0.0 }))
+                .collect()
+        })
+        .collect();
+    let mut power = identity;
+    let mut sum = vec![0.0; n];
+    for _ in 0..20_000 {
+        let norm = power
+            .iter()
+            .map(|row| row.iter().map(|c| c.mag()).sum::<f64>())
+            .fold(0.0, f64::max);
+        if !norm.is_finite() || norm > 1e12 {
+            return None;
+        }
+        if norm < 0.5 && sum.iter().any(|&s: &f64| s > 0.0) || norm < 1e-300 {
+            // Beyond K: Σ_{m≥1} |[M]^K|^m S ≤ |[M]^K| · (‖S‖∞ / (1 − q)) · 1.
+            let total = sum.iter().copied().fold(0.0, f64::max) / (1.0 - norm);
+            let tail = magnitude_times(&power, &vec![total; n]);
+            return Some(
+                sum.iter()
+                    .zip(tail)
+                    .map(|(s, t)| (s + t) * (1.0 + 1e-9))
+                    .collect(),
+            );
+        }
+        let term = magnitude_times(&power, v);
+        for (s, t) in sum.iter_mut().zip(term) {
+            *s += t;
+        }
+        power = matrix_product(&power, m);
+    }
+    None
+}
+
+fn steady_by_forms(
+    graph: &Graph,
+    lowered: &LoweredProgram,
+    ranges: &ranges::Ranges,
+    input_errors: &[f64],
+    initial: &[f64],
+    caps: &[f64],
+) -> Option<Vec<f64>> {
+    let count = initial.len();
+    // States without an update keep their initial error; the others form the system.
+    let updated: Vec<usize> = (0..count)
+        .filter(|&j| lowered.next_states[j].is_some())
+        .collect();
+    if updated.is_empty() {
+        return Some(initial.to_vec());
+    }
+    let mut e: Vec<f64> = initial.iter().zip(caps).map(|(&i, &c)| i.min(c)).collect();
+    for _ in 0..100 {
+        let pieces = lower::propagate_forms(
+            graph,
+            lowered,
+            ranges,
+            &Leaves {
+                inputs: input_errors.to_vec(),
+                states: e.clone(),
+            },
+        );
+        let n = updated.len();
+        let mut hull: Vec<Vec<Option<Interval>>> = vec![vec![None; n]; n];
+        let mut rest = vec![0.0f64; n];
+        for (row, &j) in updated.iter().enumerate() {
+            let next = lowered.next_states[j]?;
+            for (forms, _) in &pieces {
+                let form = &forms[next];
+                let mut r = 0.0;
+                let mut dense = vec![Interval::point(0.0); n];
+                for &(symbol, c) in &form.terms {
+                    if symbol >= count {
+                        r += c.mag();
+                        continue;
+                    }
+                    match updated.iter().position(|&u| u == symbol) {
+                        Some(col) => dense[col] = c,
+                        None => r += c.mag() * e[symbol],
+                    }
+                }
+                for (col, c) in dense.into_iter().enumerate() {
+                    let entry = &mut hull[row][col];
+                    *entry = Some(entry.map_or(c, |h| h.hull(c)));
+                }
+                rest[row] = rest[row].max(r);
+            }
+            rest[row] = (rest[row] + initial[j]) * (1.0 + 1e-12);
+        }
+        let m: Matrix = hull
+            .into_iter()
+            .map(|row| {
+                row.into_iter()
+                    .map(|c| c.unwrap_or(Interval::point(0.0)))
+                    .collect()
+            })
+            .collect();
+        let bound = series(&m, &rest)?;
+        let mut next = e.clone();
+        for (row, &j) in updated.iter().enumerate() {
+            next[j] = bound[row].max(initial[j]);
+            if next[j].is_nan() || next[j] >= caps[j] {
+                return None;
+            }
+        }
+        if updated.iter().all(|&j| next[j] <= e[j]) {
+            return Some(e);
+        }
+        for &j in &updated {
+            e[j] = (next[j] * (1.0 + 1e-6)).min(caps[j]);
+        }
+    }
+    None
+}
+
+/// The invariant state-error bounds by magnitudes only (the fallback): returns the bounds, which states are bounded below
+/// their cap, and the per-piece value errors under those bounds.
+fn steady_state_magnitudes(
     graph: &Graph,
     lowered: &LoweredProgram,
     ranges: &ranges::Ranges,
@@ -576,7 +773,7 @@ fn steady_state(
 ) -> (Vec<f64>, Vec<bool>, Vec<Vec<f64>>) {
     let count = initial.len();
     let evaluate = |states: &[f64]| {
-        lower::propagate(
+        lower::propagate_magnitudes(
             graph,
             lowered,
             ranges,
@@ -685,7 +882,12 @@ impl CompiledModule {
 
     /// Bytes of read-only data: tables and constants.
     pub fn rom_bytes(&self) -> usize {
-        let tables: usize = self.lowered.tables.iter().map(|t| 2 * t.entries.len()).sum();
+        let tables: usize = self
+            .lowered
+            .tables
+            .iter()
+            .map(|t| 2 * t.entries.len())
+            .sum();
         let constants: usize = self
             .lowered
             .values
@@ -740,7 +942,10 @@ impl CompiledModule {
         let Some(input) = self.inputs.get(index) else {
             return 0;
         };
-        let raw = input.format.quantize(real).clamp(input.raw_min, input.raw_max);
+        let raw = input
+            .format
+            .quantize(real)
+            .clamp(input.raw_min, input.raw_max);
         i32::try_from(raw).unwrap_or(if raw < 0 { i32::MIN } else { i32::MAX })
     }
 

@@ -34,7 +34,11 @@ impl Ranges {
 }
 
 /// Evaluates every node on one piece; on failure returns the failing node.
-fn evaluate(graph: &Graph, piece: &[Interval], inputs: usize) -> Result<Vec<Interval>, (NodeId, IntervalError)> {
+fn evaluate(
+    graph: &Graph,
+    piece: &[Interval],
+    inputs: usize,
+) -> Result<Vec<Interval>, (NodeId, IntervalError)> {
     let mut out: Vec<Interval> = Vec::with_capacity(graph.nodes.len());
     for (id, node) in graph.nodes.iter().enumerate() {
         let r = |i: NodeId| out[i];
@@ -168,7 +172,12 @@ fn widest_dimension(piece: &[Interval], full_box: &[Interval]) -> usize {
     best
 }
 
-fn node_error(program: &Program, graph: &Graph, node: NodeId, error: IntervalError) -> CompileError {
+fn node_error(
+    program: &Program,
+    graph: &Graph,
+    node: NodeId,
+    error: IntervalError,
+) -> CompileError {
     let origin = &graph.origins[node];
     match error {
         IntervalError::DivisionByZero { divisor } => CompileError::DivisorMayContainZero {

@@ -92,7 +92,11 @@ impl TableFunction {
             TableFunction::Atan => {
                 // |atan''(r)| = 2|r| / (1 + r^2)^2.
                 let m = x.mag();
-                let mig = if x.contains(0.0) { 0.0 } else { x.lo.abs().min(x.hi.abs()) };
+                let mig = if x.contains(0.0) {
+                    0.0
+                } else {
+                    x.lo.abs().min(x.hi.abs())
+                };
                 margin(2.0 * m / ((1.0 + mig * mig) * (1.0 + mig * mig)))
             }
         }
@@ -310,8 +314,7 @@ pub(crate) fn atan_constants() -> (i32, i32, f64) {
     let half_pi = (2.0 * FRAC_PI_4 * scale).round();
     let pi = (4.0 * FRAC_PI_4 * scale).round();
     // The f64 value of pi is within 1.3e-16 of the real pi; 1e-15 covers it.
-    let error = (half_pi / scale - 2.0 * FRAC_PI_4).abs()
-        + (pi / scale - 4.0 * FRAC_PI_4).abs()
-        + 1e-15;
+    let error =
+        (half_pi / scale - 2.0 * FRAC_PI_4).abs() + (pi / scale - 4.0 * FRAC_PI_4).abs() + 1e-15;
     (half_pi as i32, pi as i32, error)
 }

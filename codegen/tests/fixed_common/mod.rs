@@ -178,7 +178,10 @@ pub fn integrator() -> Program {
 pub fn product_chain() -> Program {
     let mut p = program(
         "product_chain",
-        vec![quantity("theta", -0.6, 0.6), quantity("theta_dot", -6.0, 6.0)],
+        vec![
+            quantity("theta", -0.6, 0.6),
+            quantity("theta_dot", -6.0, 6.0),
+        ],
         vec![output("y", "sin(theta) * cos(theta) * theta_dot^2")],
     );
     p.splits = vec![("theta".into(), 8)];
@@ -236,13 +239,34 @@ pub fn kalman2() -> Program {
 /// Every test program.
 pub fn cases() -> Vec<Case> {
     vec![
-        Case { program: linear_feedback(), linear: true },
-        Case { program: clamped_pd(), linear: true },
-        Case { program: integrator(), linear: true },
-        Case { program: product_chain(), linear: false },
-        Case { program: division(), linear: false },
-        Case { program: tilt(), linear: false },
-        Case { program: kalman2(), linear: true },
+        Case {
+            program: linear_feedback(),
+            linear: true,
+        },
+        Case {
+            program: clamped_pd(),
+            linear: true,
+        },
+        Case {
+            program: integrator(),
+            linear: true,
+        },
+        Case {
+            program: product_chain(),
+            linear: false,
+        },
+        Case {
+            program: division(),
+            linear: false,
+        },
+        Case {
+            program: tilt(),
+            linear: false,
+        },
+        Case {
+            program: kalman2(),
+            linear: true,
+        },
     ]
 }
 
@@ -264,6 +288,12 @@ pub struct Observed {
     pub states: Vec<f64>,
     /// Points evaluated.
     pub points: usize,
+}
+
+/// `|fixed − law|`, crediting the f64 law with a relative 1e-12 for its own rounding: the
+/// compiler's bounds are against the exact real law, which `Program::eval` computes in f64.
+pub fn deviation(fixed: f64, law: f64) -> f64 {
+    ((fixed - law).abs() - 1e-12 * (1.0 + law.abs())).max(0.0)
 }
 
 /// One point: real inputs and raw states.
@@ -301,13 +331,13 @@ fn evaluate_point(
     };
     for (k, &raw) in outputs.iter().enumerate() {
         let fixed = module.to_real(k, raw);
-        observed.outputs[k] = observed.outputs[k].max((fixed - law.outputs[k]).abs());
+        observed.outputs[k] = observed.outputs[k].max(deviation(fixed, law.outputs[k]));
         observed.arithmetic[k] =
-            observed.arithmetic[k].max((fixed - law_quantized.outputs[k]).abs());
+            observed.arithmetic[k].max(deviation(fixed, law_quantized.outputs[k]));
     }
     for (j, &raw) in next.iter().enumerate() {
         let held = module.state_to_real(j, raw);
-        observed.states[j] = observed.states[j].max((held - law.next_states[j]).abs());
+        observed.states[j] = observed.states[j].max(deviation(held, law.next_states[j]));
     }
     observed.points += 1;
 }
@@ -328,13 +358,25 @@ pub fn sweep(module: &CompiledModule, samples: usize, seed: u64) -> Observed {
             .inputs
             .iter()
             .enumerate()
-            .map(|(i, input)| if bit(i) { input.range.hi } else { input.range.lo })
+            .map(|(i, input)| {
+                if bit(i) {
+                    input.range.hi
+                } else {
+                    input.range.lo
+                }
+            })
             .collect();
         let states: Vec<i32> = module
             .states()
             .iter()
             .enumerate()
-            .map(|(j, s)| if bit(program.inputs.len() + j) { s.raw_max } else { s.raw_min })
+            .map(|(j, s)| {
+                if bit(program.inputs.len() + j) {
+                    s.raw_max
+                } else {
+                    s.raw_min
+                }
+            })
             .collect();
         evaluate_point(module, &inputs, &states, &mut observed);
     }

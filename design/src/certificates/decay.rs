@@ -66,7 +66,10 @@ pub(crate) fn solve_at_rate(
     let p = problem.add_symmetric("P", n);
     let identity = DMatrix::<f64>::identity(n, n);
     let built = (|| -> Result<(), crate::lmi::LmiError> {
-        problem.require_psd("P - I", p.expr().sub(&AffineMatrix::constant(identity.clone()))?)?;
+        problem.require_psd(
+            "P - I",
+            p.expr().sub(&AffineMatrix::constant(identity.clone()))?,
+        )?;
         for (index, a) in matrices.iter().enumerate() {
             let lyapunov = p
                 .expr()
@@ -97,7 +100,9 @@ pub(crate) fn solve_at_rate(
         .map(|a| decay_margin(a, &value, rho))
         .fold(f64::INFINITY, f64::min);
     if worst.is_nan() || worst < 0.0 {
-        return Err(format!("re-check failed: rho^2 P - A'PA has relative margin {worst:.3e}"));
+        return Err(format!(
+            "re-check failed: rho^2 P - A'PA has relative margin {worst:.3e}"
+        ));
     }
     Ok(value)
 }
@@ -111,7 +116,10 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
     let Some(first) = matrices.first() else {
         return failed("no closed loop to certify".into());
     };
-    if matrices.iter().any(|a| a.shape() != first.shape() || !a.is_square()) {
+    if matrices
+        .iter()
+        .any(|a| a.shape() != first.shape() || !a.is_square())
+    {
         return failed("the closed-loop matrices are not square or not all the same size".into());
     }
     let spectral_radius = matrices
@@ -129,7 +137,9 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
         }
         Err(reason) => {
             let explanation = if spectral_radius >= 1.0 {
-                format!("a closed loop is unstable (spectral radius {spectral_radius:.6} >= 1), so no Lyapunov matrix exists")
+                format!(
+                    "a closed loop is unstable (spectral radius {spectral_radius:.6} >= 1), so no Lyapunov matrix exists"
+                )
             } else {
                 format!("largest spectral radius {spectral_radius:.6}")
             };
@@ -189,7 +199,10 @@ pub struct Reduction {
 ///
 /// Returns `None` when the loop has no such mode (use it as it is), and `Some(Err)` when it
 /// has an eigenvalue at 1 that the input could move (a design error, not a structure).
-pub fn reduce_conserved_modes(acl: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Result<Reduction, String>> {
+pub fn reduce_conserved_modes(
+    acl: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+) -> Option<Result<Reduction, String>> {
     let n = acl.nrows();
     let at_one = crate::linalg::eigenvalues(acl)
         .ok()?
@@ -256,7 +269,11 @@ pub fn reduce_conserved_modes(acl: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<Re
 
 /// The decay certificate of one linear loop, restricted to the complement of its conserved
 /// quantities when it has any.
-pub fn loop_certificate(name: &str, control_loop: &crate::gains::DiscreteLoop, options: &DecayOptions) -> DecayResult {
+pub fn loop_certificate(
+    name: &str,
+    control_loop: &crate::gains::DiscreteLoop,
+    options: &DecayOptions,
+) -> DecayResult {
     let closed = control_loop.closed_loop();
     match reduce_conserved_modes(&closed, &control_loop.b) {
         None => common_decay(name, &[closed], options),

@@ -50,7 +50,10 @@ impl GainFormat {
         let magnitude = value.abs().max(f64::MIN_POSITIVE);
         // Integer bits needed for the magnitude, plus the sign bit.
         let integer_bits = (magnitude.log2().floor() as i32 + 1).max(0);
-        let mut format = GainFormat { bits, frac_bits: bits as i32 - 1 - integer_bits };
+        let mut format = GainFormat {
+            bits,
+            frac_bits: bits as i32 - 1 - integer_bits,
+        };
         // Rounding up can overflow by one code; step back once if it does.
         if format.quantize(value).is_err() {
             format.frac_bits -= 1;
@@ -70,7 +73,14 @@ pub fn quantized_certificate(
 ) -> (Certificate, Option<Vec<f64>>) {
     if formats.len() != control_loop.k.len() {
         return (
-            Certificate::failed(name, format!("{} formats for {} gains", formats.len(), control_loop.k.len())),
+            Certificate::failed(
+                name,
+                format!(
+                    "{} formats for {} gains",
+                    formats.len(),
+                    control_loop.k.len()
+                ),
+            ),
             None,
         );
     }
@@ -79,7 +89,11 @@ pub fn quantized_certificate(
         .iter()
         .zip(formats)
         .enumerate()
-        .map(|(index, (gain, format))| format.quantize(*gain).map_err(|e| format!("gain K[{index}]: {e}")))
+        .map(|(index, (gain, format))| {
+            format
+                .quantize(*gain)
+                .map_err(|e| format!("gain K[{index}]: {e}"))
+        })
         .collect();
     let quantized = match quantized {
         Ok(values) => values,
@@ -93,7 +107,10 @@ pub fn quantized_certificate(
         .map(|(real, fixed)| (real - fixed).abs())
         .fold(0.0, f64::max);
     let mut result = loop_certificate(name, &control_loop.with_gain(gain), options).certificate;
-    let described: Vec<String> = formats.iter().map(|f| format!("Q{}.{}", f.bits as i32 - 1 - f.frac_bits, f.frac_bits)).collect();
+    let described: Vec<String> = formats
+        .iter()
+        .map(|f| format!("Q{}.{}", f.bits as i32 - 1 - f.frac_bits, f.frac_bits))
+        .collect();
     result.detail = format!(
         "with the gains rounded to [{}] (largest rounding {worst_rounding:.3e}): {}",
         described.join(", "),

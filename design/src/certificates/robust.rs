@@ -40,7 +40,11 @@ fn grid(spec: &Spec, levels: &[f64]) -> Vec<Vec<(String, f64)>> {
 }
 
 /// The sampled closed loop A_d − B_d·K of the balance subsystem at one parameter point.
-fn closed_loop_at(spec: &Spec, point: &[(String, f64)], k: &DMatrix<f64>) -> Result<DMatrix<f64>, String> {
+fn closed_loop_at(
+    spec: &Spec,
+    point: &[(String, f64)],
+    k: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, String> {
     let parameter = |name: &str| {
         point
             .iter()
@@ -50,27 +54,48 @@ fn closed_loop_at(spec: &Spec, point: &[(String, f64)], k: &DMatrix<f64>) -> Res
     };
     let plant = LinearPlant::upright_with(spec, &parameter).map_err(|e| e.to_string())?;
     let balance = plant.subsystem(&spec.balance_subsystem());
-    let discrete = balance.discretize(spec.target.sample_time).map_err(|e| e.to_string())?;
+    let discrete = balance
+        .discretize(spec.target.sample_time)
+        .map_err(|e| e.to_string())?;
     Ok(&discrete.ad - &discrete.bd * k)
 }
 
 /// A common decay certificate for the gain `k` over every vertex of the parameter box.
-pub fn robust_certificate(spec: &Spec, name: &str, k: &DMatrix<f64>, options: &DecayOptions) -> Certificate {
-    let uncertain = spec.parameters.values().filter(|p| p.uncertainty.is_some()).count();
+pub fn robust_certificate(
+    spec: &Spec,
+    name: &str,
+    k: &DMatrix<f64>,
+    options: &DecayOptions,
+) -> Certificate {
+    let uncertain = spec
+        .parameters
+        .values()
+        .filter(|p| p.uncertainty.is_some())
+        .count();
     if uncertain == 0 {
-        return Certificate::failed(name, "the spec declares no parameter uncertainty: nothing to certify");
+        return Certificate::failed(
+            name,
+            "the spec declares no parameter uncertainty: nothing to certify",
+        );
     }
     if uncertain > MAX_UNCERTAIN_PARAMETERS {
         return Certificate::failed(
             name,
-            format!("{uncertain} uncertain parameters exceed the {MAX_UNCERTAIN_PARAMETERS} the vertex enumeration accepts"),
+            format!(
+                "{uncertain} uncertain parameters exceed the {MAX_UNCERTAIN_PARAMETERS} the vertex enumeration accepts"
+            ),
         );
     }
     let vertices = grid(spec, &[-1.0, 1.0]);
-    let matrices: Result<Vec<DMatrix<f64>>, String> = vertices.iter().map(|v| closed_loop_at(spec, v, k)).collect();
+    let matrices: Result<Vec<DMatrix<f64>>, String> = vertices
+        .iter()
+        .map(|v| closed_loop_at(spec, v, k))
+        .collect();
     let matrices = match matrices {
         Ok(matrices) => matrices,
-        Err(error) => return Certificate::failed(name, format!("cannot linearize at a vertex: {error}")),
+        Err(error) => {
+            return Certificate::failed(name, format!("cannot linearize at a vertex: {error}"));
+        }
     };
     let decay = common_decay(name, &matrices, options);
     let mut certificate = decay.certificate;

@@ -59,7 +59,10 @@ pub fn saturation_certificate(
         || state_bounds.len() != n
         || state_bounds.iter().any(|r| r.is_nan() || *r <= 0.0)
     {
-        return Certificate::failed(name, "the saturation certificate needs a single-input loop and a positive limit");
+        return Certificate::failed(
+            name,
+            "the saturation certificate needs a single-input loop and a positive limit",
+        );
     }
     let rho_squared = 1.0 - CONTRACTION;
     let mut direction = DMatrix::<f64>::zeros(n, 1);
@@ -72,26 +75,36 @@ pub fn saturation_certificate(
     let built = (|| -> Result<(), LmiError> {
         problem.require_psd(
             "Q > 0",
-            q.expr().sub(&AffineMatrix::constant(DMatrix::identity(n, n) * 1e-9))?,
+            q.expr()
+                .sub(&AffineMatrix::constant(DMatrix::identity(n, n) * 1e-9))?,
         )?;
-        let vertices = [("unsaturated", q.expr().left_mul(&(-k))?), ("saturated", y.expr())];
+        let vertices = [
+            ("unsaturated", q.expr().left_mul(&(-k))?),
+            ("saturated", y.expr()),
+        ];
         for (vertex, m) in vertices {
             let closed = q.expr().left_mul(a)?.add(&m.left_mul(b)?)?;
             let block = AffineMatrix::block(vec![
                 vec![q.expr().scale(rho_squared), closed.transpose()],
                 vec![closed, q.expr()],
             ])?;
-            let strict = block.sub(&AffineMatrix::constant(DMatrix::identity(2 * n, 2 * n) * STRICTNESS))?;
+            let strict = block.sub(&AffineMatrix::constant(
+                DMatrix::identity(2 * n, 2 * n) * STRICTNESS,
+            ))?;
             problem.require_psd(&format!("contraction ({vertex})"), strict)?;
         }
         let limit = AffineMatrix::block(vec![
-            vec![AffineMatrix::constant(DMatrix::from_element(1, 1, u_max * u_max)), y.expr()],
+            vec![
+                AffineMatrix::constant(DMatrix::from_element(1, 1, u_max * u_max)),
+                y.expr(),
+            ],
             vec![y.expr().transpose(), q.expr()],
         ])?;
         problem.require_psd("|Hx| <= u_max on E", limit)?;
         problem.require_psd(
             "pitch direction in E",
-            q.expr().sub(&t.times(&(&direction * direction.transpose())))?,
+            q.expr()
+                .sub(&t.times(&(&direction * direction.transpose())))?,
         )?;
         for (index, bound) in state_bounds.iter().enumerate() {
             let room = AffineScalar::constant(bound * bound).sub(&q.expr().entry(index, index)?);
@@ -107,7 +120,10 @@ pub fn saturation_certificate(
         Err(error) => return Certificate::failed(name, format!("solver setup failed: {error}")),
     };
     if !solution.status.is_solved() {
-        let mut failed = Certificate::failed(name, format!("the saturation LMI was not solved: {}", solution.status));
+        let mut failed = Certificate::failed(
+            name,
+            format!("the saturation LMI was not solved: {}", solution.status),
+        );
         failed.solver_status = solution.status.to_string();
         return failed;
     }
@@ -136,7 +152,10 @@ pub fn saturation_certificate(
         .enumerate()
         .map(|(index, bound)| (bound * bound - q_value[(index, index)]) / (bound * bound))
         .fold(f64::INFINITY, f64::min);
-    let margin = unsaturated.min(saturated).min(limit_margin).min(region_margin);
+    let margin = unsaturated
+        .min(saturated)
+        .min(limit_margin)
+        .min(region_margin);
     let holds = margin >= 0.0 && pitch.is_finite();
     let degrees = pitch.to_degrees();
     Certificate {

@@ -121,9 +121,10 @@ pub(crate) fn decode(text: &str, collector: &mut Collector<'_>) -> RawSpec {
             ),
         }
         if collector.count() > before
-            && let Some(section) = TOP_LEVEL_SECTIONS.iter().find(|section| **section == name) {
-                raw.damaged.push(section);
-            }
+            && let Some(section) = TOP_LEVEL_SECTIONS.iter().find(|section| **section == name)
+        {
+            raw.damaged.push(section);
+        }
     }
     for required in [
         "robot",

@@ -23,8 +23,12 @@ impl<'de> Deserialize<'de> for Pair {
             }
             fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Pair, A::Error> {
                 use serde::de::Error;
-                let first: f64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
-                let second: f64 = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(1, &self))?;
+                let first: f64 = seq
+                    .next_element()?
+                    .ok_or_else(|| A::Error::invalid_length(0, &self))?;
+                let second: f64 = seq
+                    .next_element()?
+                    .ok_or_else(|| A::Error::invalid_length(1, &self))?;
                 let mut count = 2;
                 while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
                     count += 1;

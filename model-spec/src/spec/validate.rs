@@ -255,15 +255,16 @@ impl Checker<'_, '_, '_> {
             let mut ok = self.require_finite(&raw.value, &format!("{path}.value"));
             if ok
                 && let Some(dimension) = dimension
-                    && let Some(quantity) = positive_quantity(dimension)
-                        && value <= 0.0 {
-                            self.c.error(
-                                raw.value.span(),
-                                format!("{path}.value"),
-                                format!("a {quantity} must be > 0, got {value}"),
-                            );
-                            ok = false;
-                        }
+                && let Some(quantity) = positive_quantity(dimension)
+                && value <= 0.0
+            {
+                self.c.error(
+                    raw.value.span(),
+                    format!("{path}.value"),
+                    format!("a {quantity} must be > 0, got {value}"),
+                );
+                ok = false;
+            }
             let uncertainty = match (&raw.uncertainty, &raw.uncertainty_pct) {
                 (Some(_), Some(pct)) => {
                     self.c.error(
@@ -608,13 +609,14 @@ impl Checker<'_, '_, '_> {
                                 members.join(",")
                             };
                             if reported.insert(key)
-                                && let Some((key, _)) = parsed.get(child) {
-                                    self.c.error(
-                                        key.span(),
-                                        format!("definitions.{child}"),
-                                        format!("circular definition: {}", cycle.join(" -> ")),
-                                    );
-                                }
+                                && let Some((key, _)) = parsed.get(child)
+                            {
+                                self.c.error(
+                                    key.span(),
+                                    format!("definitions.{child}"),
+                                    format!("circular definition: {}", cycle.join(" -> ")),
+                                );
+                            }
                         }
                         _ => {}
                     }
@@ -978,32 +980,33 @@ impl Checker<'_, '_, '_> {
             let subsystem = self.check_subsystem(&pp.states, &pp.input, path, states, inputs);
             let poles = self.check_poles(&pp.poles, &format!("{path}.poles"));
             if let (Some(subsystem), Some(poles)) = (&subsystem, &poles)
-                && poles.len() != subsystem.states.len() {
-                    self.c.error(
-                        pp.poles.span(),
-                        format!("{path}.poles"),
-                        format!(
-                            "{} poles for {} states; give exactly one pole per state",
-                            poles.len(),
-                            subsystem.states.len()
-                        ),
-                    );
-                    ok = false;
-                }
+                && poles.len() != subsystem.states.len()
+            {
+                self.c.error(
+                    pp.poles.span(),
+                    format!("{path}.poles"),
+                    format!(
+                        "{} poles for {} states; give exactly one pole per state",
+                        poles.len(),
+                        subsystem.states.len()
+                    ),
+                );
+                ok = false;
+            }
             if let (Some(subsystem), Some(published)) = (&subsystem, &pp.published_gain)
                 && (published.get_ref().len() != subsystem.states.len()
                     || published.get_ref().iter().any(|k| !k.is_finite()))
-                {
-                    self.c.error(
-                        published.span(),
-                        format!("{path}.published_gain"),
-                        format!(
-                            "must be {} finite gains, one per state",
-                            subsystem.states.len()
-                        ),
-                    );
-                    ok = false;
-                }
+            {
+                self.c.error(
+                    published.span(),
+                    format!("{path}.published_gain"),
+                    format!(
+                        "must be {} finite gains, one per state",
+                        subsystem.states.len()
+                    ),
+                );
+                ok = false;
+            }
             match (subsystem, poles) {
                 (Some(subsystem), Some(poles)) => {
                     controllers.pole_placement = Some(PolePlacement {
@@ -1026,18 +1029,19 @@ impl Checker<'_, '_, '_> {
             }
             weights_ok &= self.require_positive(&lqr.r, &format!("{path}.r"));
             if let Some(subsystem) = &subsystem
-                && lqr.q.get_ref().len() != subsystem.states.len() {
-                    self.c.error(
-                        lqr.q.span(),
-                        format!("{path}.q"),
-                        format!(
-                            "{} weights for {} states",
-                            lqr.q.get_ref().len(),
-                            subsystem.states.len()
-                        ),
-                    );
-                    weights_ok = false;
-                }
+                && lqr.q.get_ref().len() != subsystem.states.len()
+            {
+                self.c.error(
+                    lqr.q.span(),
+                    format!("{path}.q"),
+                    format!(
+                        "{} weights for {} states",
+                        lqr.q.get_ref().len(),
+                        subsystem.states.len()
+                    ),
+                );
+                weights_ok = false;
+            }
             match subsystem {
                 Some(subsystem) if weights_ok => {
                     controllers.lqr = Some(Lqr {
@@ -1698,9 +1702,10 @@ impl Checker<'_, '_, '_> {
             }
         }
         if let Some(error) = &raw.final_position_error
-            && self.require_positive(error, &format!("{path}.pass.final_position_error")) {
-                criteria.final_position_error = Some(*error.get_ref());
-            }
+            && self.require_positive(error, &format!("{path}.pass.final_position_error"))
+        {
+            criteria.final_position_error = Some(*error.get_ref());
+        }
         criteria
     }
 
