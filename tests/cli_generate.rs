@@ -6,14 +6,18 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn twsbr(arguments: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_twsbr")).args(arguments).output() {
+    match Command::new(env!("CARGO_BIN_EXE_twsbr"))
+        .args(arguments)
+        .output()
+    {
         Ok(output) => output,
         Err(error) => panic!("cannot run twsbr: {error}"),
     }
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let directory = std::env::temp_dir().join(format!("twsbr-cli-generate-{}-{name}", std::process::id()));
+    let directory =
+        std::env::temp_dir().join(format!("twsbr-cli-generate-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&directory);
     if let Err(error) = std::fs::create_dir_all(&directory) {
         panic!("cannot create {}: {error}", directory.display());
@@ -42,25 +46,43 @@ fn a_heavier_body_gives_different_firmware_that_builds() {
     let heavy_spec = root.join("heavy.toml");
     let text = bundled_text();
     let heavier = text.replace("Mb = { value = 7.0,", "Mb = { value = 8.0,");
-    assert_ne!(text, heavier, "the bundled spec no longer has `Mb = {{ value = 7.0,`");
+    assert_ne!(
+        text, heavier,
+        "the bundled spec no longer has `Mb = {{ value = 7.0,`"
+    );
     if let Err(error) = std::fs::write(&heavy_spec, heavier) {
         panic!("cannot write the spec copy: {error}");
     }
-    for (spec, out) in [(None, &bundled_out), (Some(heavy_spec.as_path()), &heavy_out)] {
+    for (spec, out) in [
+        (None, &bundled_out),
+        (Some(heavy_spec.as_path()), &heavy_out),
+    ] {
         let output = generate(spec, out);
-        assert_eq!(output.status.code(), Some(0), "generate failed:\n{}", String::from_utf8_lossy(&output.stderr));
+        assert_eq!(
+            output.status.code(),
+            Some(0),
+            "generate failed:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
     }
     let read = |dir: &Path| std::fs::read_to_string(dir.join("src/lib.rs")).unwrap_or_default();
     let (bundled, heavy) = (read(&bundled_out), read(&heavy_out));
     assert!(!bundled.is_empty() && !heavy.is_empty());
-    assert_ne!(bundled, heavy, "a different body mass must give different firmware");
+    assert_ne!(
+        bundled, heavy,
+        "a different body mass must give different firmware"
+    );
     let build = Command::new(env!("CARGO"))
         .args(["build", "--offline", "--quiet"])
         .current_dir(&heavy_out)
         .env_remove("CARGO_TARGET_DIR")
         .output();
     match build {
-        Ok(build) => assert!(build.status.success(), "the generated crate does not build:\n{}", String::from_utf8_lossy(&build.stderr)),
+        Ok(build) => assert!(
+            build.status.success(),
+            "the generated crate does not build:\n{}",
+            String::from_utf8_lossy(&build.stderr)
+        ),
         Err(error) => panic!("cannot run cargo: {error}"),
     }
     let _ = std::fs::remove_dir_all(&root);
@@ -69,21 +91,26 @@ fn a_heavier_body_gives_different_firmware_that_builds() {
 #[test]
 fn an_uncertified_design_writes_nothing_and_exits_1() {
     let root = scratch("uncertified");
-    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/design/infeasible_lmi.toml");
+    let spec =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/design/infeasible_lmi.toml");
     let out = root.join("out");
     let output = generate(Some(&spec), &out);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("does not certify"), "{stderr}");
     assert!(stderr.contains("pid.decay"), "{stderr}");
-    assert!(!out.exists(), "nothing may be written for an uncertified design");
+    assert!(
+        !out.exists(),
+        "nothing may be written for an uncertified design"
+    );
     let _ = std::fs::remove_dir_all(&root);
 }
 
 #[test]
 fn an_invalid_spec_writes_nothing_and_exits_2() {
     let root = scratch("invalid");
-    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/invalid/mass_not_positive.toml");
+    let spec =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/invalid/mass_not_positive.toml");
     let out = root.join("out");
     let output = generate(Some(&spec), &out);
     assert_eq!(output.status.code(), Some(2));

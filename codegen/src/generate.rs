@@ -54,6 +54,9 @@ pub struct GeneratedFirmware {
     pub design: DesignReport,
     /// Every module, compiled.
     pub modules: Vec<CompiledModule>,
+    /// The pole-placement decay certificate re-checked with the gains in the formats the
+    /// compiler chose for them (design's quantized-gain API), when the spec has that law.
+    pub quantized_certificate: Option<design::certificates::Certificate>,
     /// The firmware's items: the runtime, the modules and the `Balancer`.
     pub items: TokenStream,
 }
@@ -95,6 +98,16 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
         .iter()
         .map(|program| compile(program, &options))
         .collect::<Result<Vec<_>, _>>()?;
+    let quantized_certificate = certify_quantized_gains(spec, &design, &modules);
+    if let Some(certificate) = quantized_certificate.as_ref().filter(|c| !c.holds) {
+        return Err(GenerateError::Uncertified {
+            spec: spec.source.path.clone(),
+            reasons: format!(
+                "  {} does not hold with the firmware's gains: {}",
+                certificate.name, certificate.detail
+            ),
+        });
+    }
     let runtime = runtime_module();
     let module_items: Vec<TokenStream> = modules.iter().map(CompiledModule::tokens).collect();
     let balancer = balancer_module(spec, &modules);
@@ -109,8 +122,66 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
         robot: spec.robot.name.clone(),
         design,
         modules,
+        quantized_certificate,
         items,
     })
+}
+
+/// The formats the compiler chose for the pole-placement gains (found among the module's
+/// constants as the nearest to ±K), and the decay certificate with the gains rounded to them.
+fn certify_quantized_gains(
+    spec: &Spec,
+    design: &DesignReport,
+    modules: &[CompiledModule],
+) -> Option<design::certificates::Certificate> {
+    use crate::fixed::Op;
+    use design::certificates::quantized::{GainFormat, quantized_certificate};
+    let gains = design.controllers.pole_placement.as_ref()?;
+    let module = modules
+        .iter()
+        .find(|m| m.program().name == "pole_placement")?;
+    let constants: Vec<(f64, crate::fixed::Format)> = module
+        .lowered()
+        .values
+        .iter()
+        .filter_map(|value| match value.op {
+            Op::Const { raw } => Some((value.format.to_real(i64::from(raw)), value.format)),
+            _ => None,
+        })
+        .collect();
+    let formats: Option<Vec<GainFormat>> = gains
+        .k
+        .iter()
+        .map(|k| {
+            constants
+                .iter()
+                .min_by(|a, b| {
+                    (a.0.abs() - k.abs())
+                        .abs()
+                        .total_cmp(&(b.0.abs() - k.abs()).abs())
+                })
+                .map(|(_, format)| GainFormat {
+                    bits: format.bits,
+                    frac_bits: format.frac,
+                })
+        })
+        .collect();
+    let formats = formats?;
+    let discrete = design::plant::LinearPlant::upright(spec)
+        .ok()?
+        .subsystem(&spec.controllers.pole_placement.as_ref()?.subsystem);
+    let discrete = discrete.discretize(spec.target.sample_time).ok()?;
+    let control_loop = design::gains::pole_placement_loop(&discrete, gains);
+    let options = design::certificates::decay::DecayOptions::default();
+    Some(
+        quantized_certificate(
+            "pole_placement.decay.firmware_gains",
+            &control_loop,
+            &formats,
+            &options,
+        )
+        .0,
+    )
 }
 
 impl GeneratedFirmware {
@@ -199,16 +270,7 @@ impl GeneratedFirmware {
 
 /// A crate name from a robot name: lowercase ASCII letters, digits and `_`.
 fn crate_name(robot: &str) -> String {
-    let cleaned: String = robot
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() {
-                c.to_ascii_lowercase()
-            } else {
-                '_'
-            }
-        })
-        .collect();
+    let cleaned = crate::fixed::snake_case(robot);
     let cleaned = if cleaned
         .chars()
         .next()

@@ -27,10 +27,12 @@ fn modules() -> Vec<CompiledModule> {
     };
     programs
         .iter()
-        .map(|program| match compile(program, &CompileOptions::default()) {
-            Ok(module) => module,
-            Err(error) => panic!("{}: {error}", program.name),
-        })
+        .map(
+            |program| match compile(program, &CompileOptions::default()) {
+                Ok(module) => module,
+                Err(error) => panic!("{}: {error}", program.name),
+            },
+        )
         .collect()
 }
 
@@ -39,6 +41,27 @@ fn points() -> usize {
         .ok()
         .and_then(|value| value.parse().ok())
         .unwrap_or(20_000)
+}
+
+#[test]
+fn every_bundled_module_compiles_with_finite_bounds() {
+    let modules = modules();
+    assert!(modules.len() >= 10, "{} modules", modules.len());
+    for module in &modules {
+        assert!(
+            !module.outputs().is_empty(),
+            "{} has no output",
+            module.program().name
+        );
+        for output in module.outputs() {
+            assert!(
+                output.error_bound.is_finite(),
+                "{}.{}: infinite bound",
+                module.program().name,
+                output.name
+            );
+        }
+    }
 }
 
 const LINEAR: [&str; 4] = ["pole_placement", "position", "yaw", "torque_split"];
@@ -68,13 +91,23 @@ fn every_output_stays_within_its_bound_over_its_input_box() {
                 lsb
             );
             if seen > output.error_bound {
-                failures.push(format!("{name}: observed {seen:e} > bound {:e}", output.error_bound));
+                failures.push(format!(
+                    "{name}: observed {seen:e} > bound {:e}",
+                    output.error_bound
+                ));
             }
             if arithmetic > output.arithmetic_error_bound {
-                failures.push(format!("{name}: arithmetic {arithmetic:e} > bound {:e}", output.arithmetic_error_bound));
+                failures.push(format!(
+                    "{name}: arithmetic {arithmetic:e} > bound {:e}",
+                    output.arithmetic_error_bound
+                ));
             }
             if LINEAR.contains(&module.program().name.as_str()) {
-                println!("  linear part: arithmetic error {:.2} LSB of {}", arithmetic / lsb, output.format);
+                println!(
+                    "  linear part: arithmetic error {:.2} LSB of {}",
+                    arithmetic / lsb,
+                    output.format
+                );
             }
         }
         println!("  ({} points)", observed.points);

@@ -13,6 +13,15 @@ fn regenerate() -> (String, String) {
         Ok(generated) => generated,
         Err(error) => panic!("generate: {error}"),
     };
+    // Codegen re-checks the pole-placement certificate with the gains in its own formats.
+    match &generated.quantized_certificate {
+        Some(certificate) => assert!(
+            certificate.holds,
+            "{}: {}",
+            certificate.name, certificate.detail
+        ),
+        None => panic!("no certificate for the firmware's quantized gains"),
+    }
     let library = match generated.library_source() {
         Ok(source) => source,
         Err(error) => panic!("emit: {error}"),

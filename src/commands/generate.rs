@@ -37,6 +37,10 @@ pub fn run(path: Option<&Path>, out: &Path) -> Outcome {
                     outputs.join(", ")
                 );
             }
+            if let Some(certificate) = &generated.quantized_certificate {
+                let verdict = if certificate.holds { "holds" } else { "FAILS" };
+                println!("\n{}: {verdict} ({})", certificate.name, certificate.detail);
+            }
             println!(
                 "\nbuild it with: (cd {} && cargo build --release)",
                 out.display()

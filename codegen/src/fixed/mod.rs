@@ -295,10 +295,9 @@ const KEYWORDS: &[&str] = &[
     "priv", "try", "typeof", "unsized", "virtual", "yield", "inputs", "state", "fx",
 ];
 
-/// A snake-case identifier for `name`, distinct from those in `taken`.
-pub(crate) fn field_name(name: &str, taken: &mut Vec<String>) -> String {
-    let mut base: String = name
-        .chars()
+/// `name` in lowercase ASCII letters, digits and `_` (every other character becomes `_`).
+pub(crate) fn snake_case(name: &str) -> String {
+    name.chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() {
                 c.to_ascii_lowercase()
@@ -306,7 +305,12 @@ pub(crate) fn field_name(name: &str, taken: &mut Vec<String>) -> String {
                 '_'
             }
         })
-        .collect();
+        .collect()
+}
+
+/// A snake-case identifier for `name`, distinct from those in `taken`.
+pub(crate) fn field_name(name: &str, taken: &mut Vec<String>) -> String {
+    let mut base: String = snake_case(name);
     if base.is_empty() || base.starts_with(|c: char| c.is_ascii_digit()) {
         base.insert(0, 'v');
     }
