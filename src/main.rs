@@ -61,7 +61,7 @@ fn main() -> ExitCode {
         Command::Generate { spec, out } => commands::generate::run(spec.as_deref(), &out),
         Command::Verify { .. } => {
             eprintln!(
-                "twsbr verify: not built yet (issue 5). `twsbr check` and `twsbr design` are what works so far."
+                "twsbr verify: not built yet (issue 5). `twsbr check`, `twsbr design` and `twsbr generate` work."
             );
             commands::Outcome::Failed
         }
