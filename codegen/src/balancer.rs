@@ -183,7 +183,6 @@ impl<'a> Emitter<'a> {
         let difference_format = self.input("torque_split", "difference")?;
         let wheel_format = self.output("torque_split", "left")?;
         let odometry_theta = self.input("odometry", "theta")?;
-        let wheel_counts = self.input("odometry", "wheel_left")?;
         let wheel_limit = i16::try_from(
             self.module("odometry")?
                 .compiled
@@ -384,14 +383,11 @@ impl<'a> Emitter<'a> {
             .collect();
         let first_variant = &first_law.variant;
 
-        let counts_type = ident(wheel_counts.rust_type());
         let x_type = ident(x_format.rust_type());
         let delta_type = ident(delta_format.rust_type());
         let lean_type = ident(lean_format.rust_type());
         let rate_type = ident(rate_ref_format.rust_type());
         let wheel_type = ident(wheel_format.rust_type());
-        let x_frac = x_format.frac;
-        let _ = (difference_format, counts_type.clone());
 
         let module_doc = format!(
             "The top-level controller: raw sensor readings in, wheel torque commands out.\n\n\
@@ -424,8 +420,6 @@ impl<'a> Emitter<'a> {
         let wheel_limit_doc = format!(
             "The accumulated wheel counts saturate at ±{wheel_limit} (odometry's declared range)."
         );
-        let x_frac_doc = format!("The x format's fraction bits ({x_frac}).");
-        let _ = x_frac_doc;
 
         Ok(quote! {
             #[doc = #module_doc]
