@@ -311,86 +311,30 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
 
     // Format and clamp constants of the inputs, states and outputs.
     for info in module.inputs() {
-        let prefix = upper(&info.field);
-        let frac = ident(&format!("{prefix}_FRAC"));
-        let (lo, hi) = (
-            ident(&format!("{prefix}_MIN")),
-            ident(&format!("{prefix}_MAX")),
-        );
-        let t = ty(info.format);
-        let frac_value = int(i64::from(info.format.frac));
-        let frac_doc = docs(&[format!(
-            "Fraction bits of `Inputs::{}`, {}: real = raw · 2^-{}.",
-            info.field,
-            info.format.describe(),
-            info.format.frac
-        )]);
-        let lo_doc = docs(&[format!(
-            "Smallest raw `Inputs::{}` that `step` keeps: {} = {} (declared {}).",
-            info.field,
-            info.raw_min,
-            short(info.format.to_real(info.raw_min)),
-            short(info.range.lo)
-        )]);
-        let hi_doc = docs(&[format!(
-            "Largest raw `Inputs::{}` that `step` keeps: {} = {} (declared {}).",
-            info.field,
-            info.raw_max,
-            short(info.format.to_real(info.raw_max)),
-            short(info.range.hi)
-        )]);
-        let (lo_value, hi_value) = (int(info.raw_min), int(info.raw_max));
-        items.push(quote! {
-            #frac_doc pub const #frac: i32 = #frac_value;
-            #lo_doc pub const #lo: #t = #lo_value;
-            #hi_doc pub const #hi: #t = #hi_value;
-        });
-        const_names.extend([
-            format!("{prefix}_FRAC"),
-            format!("{prefix}_MIN"),
-            format!("{prefix}_MAX"),
-        ]);
+        let (lo, hi) = (info.raw_min, info.raw_max);
+        let clamp = ClampedField {
+            owner: "Inputs",
+            field: &info.field,
+            format: info.format,
+            raw: (lo, hi),
+            declared: info.range,
+        };
+        clamp.push_constants("that `step` keeps", &mut items, &mut const_names);
     }
     for info in module.states() {
-        let prefix = upper(&info.field);
-        let frac = ident(&format!("{prefix}_FRAC"));
-        let (lo, hi) = (
-            ident(&format!("{prefix}_MIN")),
-            ident(&format!("{prefix}_MAX")),
+        let raw = (i64::from(info.raw_min), i64::from(info.raw_max));
+        let clamp = ClampedField {
+            owner: "State",
+            field: &info.field,
+            format: info.format,
+            raw,
+            declared: info.range,
+        };
+        clamp.push_constants(
+            "held (read and written clamped)",
+            &mut items,
+            &mut const_names,
         );
-        let t = ty(info.format);
-        let frac_value = int(i64::from(info.format.frac));
-        let frac_doc = docs(&[format!(
-            "Fraction bits of `State::{}`, {}: real = raw · 2^-{}.",
-            info.field,
-            info.format.describe(),
-            info.format.frac
-        )]);
-        let lo_doc = docs(&[format!(
-            "Smallest raw `State::{}` held (read and written clamped): {} = {} (declared {}).",
-            info.field,
-            info.raw_min,
-            short(info.format.to_real(i64::from(info.raw_min))),
-            short(info.range.lo)
-        )]);
-        let hi_doc = docs(&[format!(
-            "Largest raw `State::{}` held (read and written clamped): {} = {} (declared {}).",
-            info.field,
-            info.raw_max,
-            short(info.format.to_real(i64::from(info.raw_max))),
-            short(info.range.hi)
-        )]);
-        let (lo_value, hi_value) = (int(i64::from(info.raw_min)), int(i64::from(info.raw_max)));
-        items.push(quote! {
-            #frac_doc pub const #frac: i32 = #frac_value;
-            #lo_doc pub const #lo: #t = #lo_value;
-            #hi_doc pub const #hi: #t = #hi_value;
-        });
-        const_names.extend([
-            format!("{prefix}_FRAC"),
-            format!("{prefix}_MIN"),
-            format!("{prefix}_MAX"),
-        ]);
     }
     for info in module.outputs() {
         let prefix = upper(&info.field);
@@ -897,4 +841,60 @@ fn step_doc_lines(module: &CompiledModule) -> Vec<String> {
         }
     }
     lines
+}
+
+/// A field of `Inputs` or `State` that `step` clamps: its `_FRAC`, `_MIN` and `_MAX`
+/// constants, documented.
+struct ClampedField<'a> {
+    owner: &'static str,
+    field: &'a str,
+    format: Format,
+    raw: (i64, i64),
+    declared: model_spec::interval::Interval,
+}
+
+impl ClampedField<'_> {
+    /// Emits the three constants into `items` and records their names; `kept` says how the
+    /// range is kept ("that `step` keeps", "held (read and written clamped)").
+    fn push_constants(
+        &self,
+        kept: &str,
+        items: &mut Vec<TokenStream>,
+        const_names: &mut Vec<String>,
+    ) {
+        let prefix = upper(self.field);
+        let frac = ident(&format!("{prefix}_FRAC"));
+        let (lo, hi) = (
+            ident(&format!("{prefix}_MIN")),
+            ident(&format!("{prefix}_MAX")),
+        );
+        let t = ty(self.format);
+        let frac_value = int(i64::from(self.format.frac));
+        let (owner, field) = (self.owner, self.field);
+        let frac_doc = docs(&[format!(
+            "Fraction bits of `{owner}::{field}`, {}: real = raw · 2^-{}.",
+            self.format.describe(),
+            self.format.frac
+        )]);
+        let bound_doc = |which: &str, raw: i64, declared: f64| {
+            docs(&[format!(
+                "{which} raw `{owner}::{field}` {kept}: {raw} = {} (declared {}).",
+                short(self.format.to_real(raw)),
+                short(declared)
+            )])
+        };
+        let lo_doc = bound_doc("Smallest", self.raw.0, self.declared.lo);
+        let hi_doc = bound_doc("Largest", self.raw.1, self.declared.hi);
+        let (lo_value, hi_value) = (int(self.raw.0), int(self.raw.1));
+        items.push(quote! {
+            #frac_doc pub const #frac: i32 = #frac_value;
+            #lo_doc pub const #lo: #t = #lo_value;
+            #hi_doc pub const #hi: #t = #hi_value;
+        });
+        const_names.extend([
+            format!("{prefix}_FRAC"),
+            format!("{prefix}_MIN"),
+            format!("{prefix}_MAX"),
+        ]);
+    }
 }
