@@ -121,6 +121,21 @@ pub fn mul16(a: i16, b: i16) -> i32 {
     (a as i32) * (b as i32)
 }
 
+/// `a·b / 2^16` rounded to nearest (ties towards `+inf`): a 16-bit value times a 32-bit
+/// constant from two 16×16 products (`EMULS` for the high half, `EMUL` for the low), so a
+/// gain keeps 31 significant bits without a 64-bit product. `b = bh·2^16 + bl` with `bh`
+/// signed and `bl` in `0..2^16`; `a·bh` is a multiple of 2^16 of the result, so rounding
+/// `a·bl / 2^16` rounds the whole. Cannot overflow: `|a·bh| ≤ 2^30`, `|a·bl| < 2^31` and
+/// the rounded low part is at most 2^15 in magnitude.
+#[inline]
+pub fn mul16x32(a: i16, b: i32) -> i32 {
+    let high = (b >> 16) as i16;
+    let low = (b & 0xFFFF) as u16;
+    // At most 32767·65535 + 2^15 < 2^31: the rounding offset cannot overflow either.
+    let low_product = (a as i32) * (low as i32);
+    mul16(a, high) + ((low_product + 0x8000) >> 16)
+}
+
 /// `x / 2^k` rounded to nearest (ties towards `+inf`): requantizes to `k` fewer fraction
 /// bits with an error of at most half an LSB of the result. `k = 0` is the identity and
 /// `k >= 32` gives 0 (the exact quotient is then in `[-1/2, 1/2)`). Cannot overflow: the

@@ -225,6 +225,11 @@ impl<'a> Emitter<'a> {
             self.input("kalman", "torque_prev")?,
         );
         let init_format = self.output("kalman_init", "theta")?;
+        let theta_raw = convert(
+            quote! { raw.theta_raw },
+            self.output("accel_angle", "theta_raw")?,
+            self.input("kalman_init", "theta_raw")?,
+        );
         let kalman_theta = self
             .module("kalman")?
             .compiled
@@ -582,9 +587,12 @@ impl<'a> Emitter<'a> {
                             self.wheel_left = fx::clamp16(readings.encoder_left as i16, -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
                             self.wheel_right = fx::clamp16(readings.encoder_right as i16, -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
                             // The filter starts from the accelerometer angle at rest.
-                            let initial = kalman_init::step(&mut self.kalman_init, &kalman_init::Inputs {
+                            let raw = accel_angle::step(&mut self.accel_angle, &accel_angle::Inputs {
                                 accel_x_code: readings.accel_x,
                                 accel_z_code: readings.accel_z,
+                            });
+                            let initial = kalman_init::step(&mut self.kalman_init, &kalman_init::Inputs {
+                                theta_raw: #theta_raw,
                             });
                             self.kalman.#kalman_theta_field = #initial_theta;
                             self.started = true;

@@ -40,6 +40,9 @@ pub const ACCEL_Z_FLOOR: f64 = 1.96;
 /// Chord steps of the first-sample pitch estimate (see `kalman_init`).
 pub const INIT_CHORD_STEPS: usize = 6;
 
+/// Analysis pieces of `kalman_init` along its input θ_raw.
+const INIT_SPLITS: usize = 1024;
+
 /// The largest yaw-rate command, rad/s (the spec's `delta_dot` range bounds it too).
 pub const YAW_RATE_LIMIT: f64 = 2.0;
 
@@ -77,7 +80,12 @@ pub struct Firmware {
 /// Writes every module of the firmware for a spec and its design.
 pub fn firmware(spec: &Spec, design: &DesignReport) -> Result<Firmware, FirmwareError> {
     let writer = Writer { spec, design };
-    let mut programs = vec![writer.kalman_init()?, writer.kalman()?, writer.odometry()];
+    let mut programs = vec![
+        writer.accel_angle(),
+        writer.kalman_init()?,
+        writer.kalman()?,
+        writer.odometry(),
+    ];
     if spec.controllers.pole_placement.is_some() {
         programs.push(writer.pole_placement()?);
     }
@@ -200,6 +208,19 @@ impl Writer<'_> {
         format!("clamp({inner}, {:?}, {:?})", range.lo, range.hi)
     }
 
+    /// `clamp(numerator/denominator)` to the torque limits, written as
+    /// `clamp(clamp(n, −L·|d|, L·|d|)/d)` with L the larger limit: the same function (the
+    /// inner clamp only cuts quotients the outer clamp cuts anyway), but the division sees
+    /// a numerator bounded by L·|d| instead of its whole range, which is what bounds the
+    /// quotient's sensitivity to the error of `d`.
+    fn clamped_quotient(&self, numerator: &str, denominator: &str) -> String {
+        let range = self.input_range("C");
+        let limit = range.lo.abs().max(range.hi.abs());
+        self.clamp_torque(&format!(
+            "clamp({numerator}, -{limit:?}*abs({denominator}), {limit:?}*abs({denominator}))/{denominator}"
+        ))
+    }
+
     /// f(θ, θ̇) = θ̈|_{C=0} and g(θ) = ∂θ̈/∂C from the spec's dynamics, nominal parameters.
     fn affine_pitch_dynamics(&self, part: &str) -> Result<(Expr, Expr), FirmwareError> {
         let dynamics_error = |reason: String| FirmwareError::Dynamics {
@@ -294,8 +315,17 @@ impl Writer<'_> {
             .and_then(|row| row.get(self.spec.state_index("theta").unwrap_or(0)))
             .copied()
             .unwrap_or(0.0);
-        let g = self.spec.parameter("g").unwrap_or(9.80665);
-        1.0 - a41 / g
+        1.0 - a41 / self.gravity()
+    }
+
+    /// The largest |θ_raw| the floored atan2 can give, atan(full scale / ACCEL_Z_FLOOR)
+    /// (< π/2), with a margin for the table's error: `kalman_init`'s declared input range.
+    fn accel_angle_limit(&self) -> f64 {
+        (self.spec.sensors.accelerometer.full_scale / ACCEL_Z_FLOOR).atan() + 1e-3
+    }
+
+    fn gravity(&self) -> f64 {
+        self.spec.parameter("g").unwrap_or(9.80665)
     }
 
     // ---- estimation --------------------------------------------------------------------
@@ -388,45 +418,31 @@ impl Writer<'_> {
                 StateUpdate { state: "theta".into(), expr: expr("theta_new") },
                 StateUpdate { state: "bias".into(), expr: expr("bias_new") },
             ],
-            splits: Vec::new(),
+            // The compensation's sensitivities vary with θ⁻: bound them piecewise.
+            splits: vec![("theta".into(), 16)],
         })
     }
 
-    /// The first sample's pitch: the angle that reproduces itself through the compensated
-    /// accelerometer reading at rest, θ = θ_acc(θ) with θ̇ = 0 and C = 0, by a fixed number
-    /// of chord steps from 0 (a plain fixed-point iteration diverges: the map's slope is
-    /// about 1 − A41/g ≈ −2 at upright).
+    /// The first sample's pitch, from the accelerometer at rest (θ̇ = 0, C = 0). There the
+    /// axle accelerates at h(θ) (dynamics.x_dot), and the reading is the gravity vector
+    /// rotated by atan(h/g): atan2(a_x, a_z) = θ − atan2(h(θ), g). The init solves
+    /// θ = θ_raw + atan2(h(θ), g) by a fixed number of chord steps from 0 with the slope at
+    /// upright, 1 − A41/g (a plain fixed-point iteration diverges: ψ' ≈ A41/g ≈ −2).
+    ///
+    /// Why this form and not the filter's θ_acc(θ) = θ: θ_raw is computed once and enters
+    /// each step additively, so the chord map's slope does not depend on the reading and
+    /// stays below 1 over the whole θ range. Rounding errors then shrink from step to step
+    /// instead of being amplified by the reading-dependent sensitivity of atan2.
     fn kalman_init(&self) -> Result<Program, FirmwareError> {
-        let sensors = &self.spec.sensors;
-        let accel_mid = f64::from(1u32 << (sensors.accelerometer.adc_bits - 1));
-        let accel_scale = sensors.accelerometer.full_scale / accel_mid;
         let slope = self.init_chord_slope();
+        let g = self.gravity();
         let range = self.state_range("theta");
-        let code = |name: &str, doc: &str| InputSignal {
-            name: name.into(),
-            range: interval(0.0, f64::from((1u32 << sensors.accelerometer.adc_bits) - 1)),
-            kind: InputKind::RawCode {
-                bits: 16,
-                unsigned: true,
-            },
-            unit: "LSB".into(),
-            doc: doc.into(),
-        };
-        let mut bindings = vec![
-            binding(
-                "accel_x",
-                &format!("(accel_x_code - {accel_mid:?})*{accel_scale:?}"),
-                "m/s^2",
-                "forward-axis specific force",
-            ),
-            binding(
-                "accel_z",
-                &format!("(accel_z_code - {accel_mid:?})*{accel_scale:?}"),
-                "m/s^2",
-                "up-axis specific force",
-            ),
-            binding("theta_0", "0", "rad", "the chord iteration starts upright"),
-        ];
+        let mut bindings = vec![binding(
+            "theta_0",
+            "0",
+            "rad",
+            "the chord iteration starts upright",
+        )];
         for step in 0..INIT_CHORD_STEPS {
             let current = format!("theta_{step}");
             let acceleration =
@@ -439,9 +455,9 @@ impl Writer<'_> {
             });
             bindings.push(binding(
                 &format!("theta_acc_{step}"),
-                &format!("atan2(accel_x + x_ddot_{step}*cos({current}), max(accel_z - x_ddot_{step}*sin({current}), {ACCEL_Z_FLOOR:?}))"),
+                &format!("theta_raw + atan2(x_ddot_{step}, {g:?})"),
                 "rad",
-                &format!("compensated accelerometer angle at θ_{step}"),
+                &format!("the at-rest angle the reading implies at θ_{step}"),
             ));
             bindings.push(binding(
                 &format!("theta_{}", step + 1),
@@ -458,13 +474,15 @@ impl Writer<'_> {
         Ok(Program {
             name: "kalman_init".into(),
             doc: format!(
-                "The Kalman filter's first pitch estimate, from the accelerometer at rest: {INIT_CHORD_STEPS} chord steps θ ← θ + (θ_acc(θ) − θ)/(1 − A41/g) from 0."
+                "The Kalman filter's first pitch estimate, from the accelerometer angle at rest: {INIT_CHORD_STEPS} chord steps θ ← θ + (θ_raw + atan2(h(θ), g) − θ)/(1 − A41/g) from 0, where h(θ) is the base acceleration at rest (dynamics.x_dot with θ̇ = 0, C = 0)."
             ),
-            origin: "estimator, sensors.accelerometer, dynamics.x_dot".into(),
-            inputs: vec![
-                code("accel_x_code", "accelerometer forward-axis ADC code"),
-                code("accel_z_code", "accelerometer up-axis ADC code"),
-            ],
+            origin: "estimator, dynamics.x_dot".into(),
+            inputs: vec![quantity(
+                "theta_raw",
+                symmetric(self.accel_angle_limit()),
+                "rad",
+                "uncompensated accelerometer angle atan2(a_x, max(a_z, ACCEL_Z_FLOOR)) (accel_angle)",
+            )],
             states: Vec::new(),
             bindings,
             outputs: vec![output(
@@ -474,8 +492,49 @@ impl Writer<'_> {
                 "initial pitch estimate",
             )],
             updates: Vec::new(),
-            splits: Vec::new(),
+            // The chord steps' ranges (and so the sensitivities the error bound uses) are
+            // only as tight as the piece of θ_raw they start from.
+            splits: vec![("theta_raw".into(), INIT_SPLITS)],
         })
+    }
+
+    /// The uncompensated accelerometer angle for the first sample (see `kalman_init`).
+    fn accel_angle(&self) -> Program {
+        let sensors = &self.spec.sensors;
+        let accel_mid = f64::from(1u32 << (sensors.accelerometer.adc_bits - 1));
+        let accel_scale = sensors.accelerometer.full_scale / accel_mid;
+        let code = |name: &str, doc: &str| InputSignal {
+            name: name.into(),
+            range: interval(0.0, f64::from((1u32 << sensors.accelerometer.adc_bits) - 1)),
+            kind: InputKind::RawCode {
+                bits: 16,
+                unsigned: true,
+            },
+            unit: "LSB".into(),
+            doc: doc.into(),
+        };
+        Program {
+            name: "accel_angle".into(),
+            doc: "The accelerometer's pitch angle without compensation, atan2(a_x, max(a_z, ACCEL_Z_FLOOR)): the first sample's input to kalman_init.".into(),
+            origin: "sensors.accelerometer".into(),
+            inputs: vec![
+                code("accel_x_code", "accelerometer forward-axis ADC code (sensors.accelerometer)"),
+                code("accel_z_code", "accelerometer up-axis ADC code (sensors.accelerometer)"),
+            ],
+            states: Vec::new(),
+            bindings: vec![
+                binding("accel_x", &format!("(accel_x_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "forward-axis specific force"),
+                binding("accel_z", &format!("(accel_z_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "up-axis specific force"),
+            ],
+            outputs: vec![output(
+                "theta_raw",
+                &format!("atan2(accel_x, max(accel_z, {ACCEL_Z_FLOOR:?}))"),
+                "rad",
+                "uncompensated accelerometer angle (a_z floored at ACCEL_Z_FLOOR)",
+            )],
+            updates: Vec::new(),
+            splits: Vec::new(),
+        }
     }
 
     fn odometry(&self) -> Program {
@@ -706,12 +765,15 @@ impl Writer<'_> {
             ],
             outputs: vec![output(
                 "torque",
-                &self.clamp_torque(&format!(
-                    "({:?}*e1 + {:?}*e2 - {:?}*z1 - f)/g",
-                    1.0 + c1 - k1 * k1,
-                    k1 + k2,
-                    k1 * c1
-                )),
+                &self.clamped_quotient(
+                    &format!(
+                        "{:?}*e1 + {:?}*e2 - {:?}*z1 - f",
+                        1.0 + c1 - k1 * k1,
+                        k1 + k2,
+                        k1 * c1
+                    ),
+                    "g",
+                ),
                 "N*m",
                 "pitch torque C_T",
             )],
@@ -746,17 +808,20 @@ impl Writer<'_> {
             ],
             outputs: vec![output(
                 "torque",
-                &self.clamp_torque(&format!(
-                    "(({:?}*sat(surface, {:?}) - theta_dot)*{:?} - f)/g",
-                    gains.k,
-                    gains.sat_limit,
-                    1.0 / gains.tau
-                )),
+                &self.clamped_quotient(
+                    &format!(
+                        "({:?}*sat(surface, {:?}) - theta_dot)*{:?} - f",
+                        gains.k,
+                        gains.sat_limit,
+                        1.0 / gains.tau
+                    ),
+                    "g",
+                ),
                 "N*m",
                 "pitch torque C_T",
             )],
             updates: Vec::new(),
-            splits: vec![("theta".into(), 16)],
+            splits: vec![("theta".into(), 16), ("theta_dot".into(), 8)],
         })
     }
 

@@ -1,18 +1,22 @@
 //! Every module of the bundled firmware against its real-valued law, over its declared
-//! input box and state ranges: every corner, then random points (`TWSBR_MODULE_POINTS`,
-//! default 20 000; `.ci/run` runs 10^6 per module in release). The observed error never
-//! exceeds the reported bound, and the table of bound vs observed maximum is printed.
+//! input box and state ranges: every corner, random points (`TWSBR_MODULE_POINTS`, default
+//! 20 000; `.ci/run` runs 10^6 per module in release; one in eight on a face of the box),
+//! then a local search from the worst points. It asserts, for every output:
+//! - the observed error never exceeds the reported bound;
+//! - the bound is within 4× of the observed maximum (the acceptance target);
+//! - for the linear parts (pole placement, the position and yaw PDs, the torque split, and
+//!   the Kalman update with the accelerometer angle as input), the arithmetic error (against
+//!   the law at the quantized inputs) is within one LSB of the output format.
 //!
-//! For the linear parts (pole placement, the position and yaw PDs, the torque split) it also
-//! prints the arithmetic error (against the law at the quantized inputs) in LSBs of the
-//! output format. The acceptance target is one LSB; pole placement and yaw are at about 1.2
-//! today, because their 16-bit gains are rounded and the position and heading errors span
-//! wide ranges. The test asserts the proven bounds, and reports the LSB figure as it is.
+//! The table of bound vs observed maximum is printed. The arithmetic bounds of these linear
+//! parts are within one LSB too (their gains are 32-bit constants where 16 bits would miss
+//! it; the torque split's halving is an exact rescale), which the test also asserts.
 
 mod fixed_common;
 
 use codegen::firmware::firmware;
 use codegen::fixed::{CompileOptions, CompiledModule, compile};
+use codegen::program::{InputKind, InputSignal, Program};
 use model_spec::Spec;
 
 fn modules() -> Vec<CompiledModule> {
@@ -66,6 +70,66 @@ fn every_bundled_module_compiles_with_finite_bounds() {
 
 const LINEAR: [&str; 4] = ["pole_placement", "position", "yaw", "torque_split"];
 
+/// The acceptance target for the ratio of a bound to the observed maximum.
+const TIGHTNESS: f64 = 4.0;
+
+/// The Kalman filter's linear part on its own: the `kalman` program with the accelerometer
+/// angle θ_acc (atan2 of the compensated reading, the only nonlinear step) taken as an
+/// input over the range the compiler proved for it. The deployed module runs the same
+/// update; this isolates the update's arithmetic from the atan2 table's error.
+fn kalman_update(kalman: &CompiledModule) -> Program {
+    let mut program = kalman.program().clone();
+    let theta_acc = match kalman.bindings().iter().find(|b| b.name == "theta_acc") {
+        Some(binding) => binding.range,
+        None => panic!("kalman has no theta_acc binding"),
+    };
+    let nonlinear = ["accel_x", "accel_z", "x_ddot", "theta_acc"];
+    program.name = "kalman_update".into();
+    program
+        .bindings
+        .retain(|b| !nonlinear.contains(&b.name.as_str()));
+    program.inputs.retain(|i| i.name == "gyro_code");
+    program.inputs.push(InputSignal {
+        name: "theta_acc".into(),
+        range: theta_acc,
+        kind: InputKind::Quantity,
+        unit: "rad".into(),
+        doc: "accelerometer angle".into(),
+    });
+    program.splits.clear();
+    program
+}
+
+#[test]
+fn the_kalman_update_is_within_one_lsb() {
+    let modules = modules();
+    let Some(kalman) = modules.iter().find(|m| m.program().name == "kalman") else {
+        panic!("no kalman module")
+    };
+    let update = match compile(&kalman_update(kalman), &CompileOptions::default()) {
+        Ok(module) => module,
+        Err(error) => panic!("kalman_update: {error}"),
+    };
+    let observed = fixed_common::sweep(&update, points(), 0xca1);
+    for (k, output) in update.outputs().iter().enumerate() {
+        let lsb = output.format.lsb();
+        println!(
+            "kalman_update.{}: arithmetic bound {:.2} LSB, observed {:.2} LSB of {}",
+            output.name,
+            output.arithmetic_error_bound / lsb,
+            observed.arithmetic[k] / lsb,
+            output.format
+        );
+        assert!(observed.arithmetic[k] <= output.arithmetic_error_bound);
+        assert!(
+            output.arithmetic_error_bound <= lsb,
+            "kalman_update.{}: {} LSB",
+            output.name,
+            output.arithmetic_error_bound / lsb
+        );
+    }
+}
+
 #[test]
 fn every_output_stays_within_its_bound_over_its_input_box() {
     let samples = points();
@@ -102,12 +166,26 @@ fn every_output_stays_within_its_bound_over_its_input_box() {
                     output.arithmetic_error_bound
                 ));
             }
+            let ratio = output.error_bound / seen.max(f64::MIN_POSITIVE);
+            if ratio > TIGHTNESS {
+                failures.push(format!(
+                    "{name}: bound {:e} is {ratio:.2}× the observed {seen:e} (target {TIGHTNESS}×)",
+                    output.error_bound
+                ));
+            }
             if LINEAR.contains(&module.program().name.as_str()) {
                 println!(
-                    "  linear part: arithmetic error {:.2} LSB of {}",
+                    "  linear part: arithmetic error {:.2} LSB (bound {:.2} LSB) of {}",
                     arithmetic / lsb,
+                    output.arithmetic_error_bound / lsb,
                     output.format
                 );
+                if arithmetic > lsb || output.arithmetic_error_bound > lsb {
+                    failures.push(format!(
+                        "{name}: arithmetic error {arithmetic:e} (bound {:e}) > 1 LSB",
+                        output.arithmetic_error_bound
+                    ));
+                }
             }
         }
         println!("  ({} points)", observed.points);

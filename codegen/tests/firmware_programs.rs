@@ -51,6 +51,7 @@ fn every_module_of_the_bundled_spec_is_written_and_evaluates_at_its_centre() {
     let programs = programs();
     let names: Vec<&str> = programs.iter().map(|p| p.name.as_str()).collect();
     for expected in [
+        "accel_angle",
         "kalman_init",
         "kalman",
         "odometry",
@@ -161,11 +162,15 @@ fn accelerometer_codes(spec: &Spec, theta: f64) -> [f64; 2] {
 fn the_first_sample_estimate_solves_the_compensated_reading_at_rest() {
     let spec = bundled();
     let programs = programs();
+    let angle = program(&programs, "accel_angle");
     let init = program(&programs, "kalman_init");
     for degrees in [-20.0f64, -5.0, 0.0, 5.0, 20.0] {
         let theta = degrees.to_radians();
         let [ax, az] = accelerometer_codes(&spec, theta);
-        let Ok(out) = init.eval(&[ax, az], &[]) else {
+        let Ok(raw) = angle.eval(&[ax, az], &[]) else {
+            panic!("eval")
+        };
+        let Ok(out) = init.eval(&raw.outputs, &[]) else {
             panic!("eval")
         };
         // The ADC codes quantize the reading to 0.038 m/s²; allow what that moves the angle.

@@ -190,6 +190,8 @@ impl Emitter<'_> {
                 let a = e(a);
                 quote! { i32::from(#a) }
             }
+            // The raw value is the same; only its documented format changes.
+            Op::Rescale { a } => e(a),
             Op::ShiftRight { a, bits } => {
                 let a = e(a);
                 let k = uint(bits);
@@ -235,6 +237,10 @@ impl Emitter<'_> {
             Op::Mul { a, b } => {
                 let (a, b) = (e(a), e(b));
                 quote! { fx::mul16(#a, #b) }
+            }
+            Op::MulWide { a, b } => {
+                let (a, b) = (e(a), e(b));
+                quote! { fx::mul16x32(#a, #b) }
             }
             Op::Div { n, d } => {
                 let (n, d) = (e(n), e(d));

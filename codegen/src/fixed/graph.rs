@@ -452,6 +452,28 @@ impl Graph {
             }
             Node::Mul(a, b) if self.exact_const(a) == Some(1.0) => return Ok(b),
             Node::Mul(a, b) if self.exact_const(b) == Some(1.0) => return Ok(a),
+            // Double-angle forms: one table lookup instead of a product of two, which
+            // halves to quarters the table error these products carry (the rest-state
+            // dynamics are full of sin θ·cos θ and cos² θ).
+            Node::Mul(a, b) if self.sin_cos_pair(a, b).is_some() => {
+                let angle = self.sin_cos_pair(a, b).unwrap_or(a);
+                let sine = self.double_angle(program, item, angle, false, origin)?;
+                let half = self.constant(0.5, 0.0, origin);
+                return self.make(program, item, Node::Mul(half, sine), origin);
+            }
+            Node::Pow(a, 2) if matches!(self.nodes[a], Node::Sin(_) | Node::Cos(_)) => {
+                let (angle, sign) = match self.nodes[a] {
+                    Node::Sin(u) => (u, -1.0),
+                    Node::Cos(u) => (u, 1.0),
+                    _ => return Ok(self.intern(node, origin)),
+                };
+                // sin²u = (1 − cos 2u)/2, cos²u = (1 + cos 2u)/2.
+                let cosine = self.double_angle(program, item, angle, true, origin)?;
+                let k = self.constant(0.5 * sign, 0.0, origin);
+                let scaled = self.make(program, item, Node::Mul(k, cosine), origin)?;
+                let half = self.constant(0.5, 0.0, origin);
+                return self.make(program, item, Node::Add(half, scaled), origin);
+            }
             Node::Add(a, b) if self.exact_const(a) == Some(0.0) => return Ok(b),
             Node::Add(a, b) | Node::Sub(a, b) if self.exact_const(b) == Some(0.0) => return Ok(a),
             Node::Neg(a) => match self.nodes[a] {
@@ -495,6 +517,33 @@ impl Graph {
             other => other,
         };
         Ok(self.intern(node, origin))
+    }
+
+    /// `u` when `{a, b}` is `{sin u, cos u}`.
+    fn sin_cos_pair(&self, a: NodeId, b: NodeId) -> Option<NodeId> {
+        match (&self.nodes[a], &self.nodes[b]) {
+            (Node::Sin(u), Node::Cos(v)) | (Node::Cos(u), Node::Sin(v)) if u == v => Some(*u),
+            _ => None,
+        }
+    }
+
+    /// `sin(2u)` or `cos(2u)`.
+    fn double_angle(
+        &mut self,
+        program: &Program,
+        item: &str,
+        u: NodeId,
+        cosine: bool,
+        origin: &Origin,
+    ) -> Result<NodeId, CompileError> {
+        let two = self.constant(2.0, 0.0, origin);
+        let angle = self.make(program, item, Node::Mul(two, u), origin)?;
+        let node = if cosine {
+            Node::Cos(angle)
+        } else {
+            Node::Sin(angle)
+        };
+        self.make(program, item, node, origin)
     }
 
     /// Splits a node into an exact constant factor and the rest: `k·a` and `-(k·a)`.

@@ -67,7 +67,7 @@ pub(crate) fn run(
                 }
             }
             Op::Const { raw } => raw,
-            Op::Widen { a } => get(a),
+            Op::Widen { a } | Op::Rescale { a } => get(a),
             Op::ShiftRight { a, bits } => {
                 if wide {
                     fx::shr_round32(get(a), bits)
@@ -101,6 +101,7 @@ pub(crate) fn run(
                 }
             }
             Op::Mul { a, b } => fx::mul16(as16(get(a)), as16(get(b))),
+            Op::MulWide { a, b } => fx::mul16x32(as16(get(a)), get(b)),
             Op::Div { n, d } => i32::from(fx::div32_16(get(n), as16(get(d)))),
             Op::Min { a, b } => {
                 if wide {

@@ -54,7 +54,7 @@ use std::collections::BTreeMap;
 
 use model_spec::interval::Interval;
 
-use super::format::{Format, pow2};
+use super::format::{Format, MAX_FRAC, MIN_FRAC, pow2};
 use super::graph::{Graph, Node, NodeId};
 use super::ranges::Ranges;
 use super::tables::{self, ATAN_FRAC, Table, TableFunction};
@@ -112,6 +112,12 @@ pub enum Op {
         /// Fraction bits added.
         bits: u32,
     },
+    /// The operand's raw value unchanged, read in a format with other fraction bits: an
+    /// exact multiplication by a power of two (`x·2^k` is `x` with `k` fewer fraction bits).
+    Rescale {
+        /// The operand, `i16` or `i32` like the result.
+        a: ValueId,
+    },
     /// `i32 + i32`, saturating.
     Add {
         /// Left operand.
@@ -141,6 +147,14 @@ pub enum Op {
         /// Left operand.
         a: ValueId,
         /// Right operand.
+        b: ValueId,
+    },
+    /// `i16 × i32 constant → i32`: `a·b / 2^16` rounded to nearest, from two 16×16
+    /// products (a gain with 31 significant bits; [`super::CompileOptions::wide_constants`]).
+    MulWide {
+        /// The `i16` operand.
+        a: ValueId,
+        /// The `i32` constant.
         b: ValueId,
     },
     /// `i32 / i16 → i16`, rounded to nearest, saturating, zero-guarded.
@@ -206,10 +220,12 @@ impl Op {
             | Op::ShiftLeft { a, .. }
             | Op::Neg { a }
             | Op::Abs { a }
+            | Op::Rescale { a }
             | Op::Lookup { a, .. } => vec![a],
             Op::Add { a, b }
             | Op::Sub { a, b }
             | Op::Mul { a, b }
+            | Op::MulWide { a, b }
             | Op::Min { a, b }
             | Op::Max { a, b } => vec![a, b],
             Op::Div { n, d } => vec![n, d],
@@ -227,10 +243,12 @@ impl Op {
             | Op::ShiftLeft { a, .. }
             | Op::Neg { a }
             | Op::Abs { a }
+            | Op::Rescale { a }
             | Op::Lookup { a, .. } => f(a),
             Op::Add { a, b }
             | Op::Sub { a, b }
             | Op::Mul { a, b }
+            | Op::MulWide { a, b }
             | Op::Min { a, b }
             | Op::Max { a, b } => {
                 f(a);
@@ -359,6 +377,7 @@ pub(crate) fn direct_unsaturated(
         Op::State { lo, hi, .. } => raw(i64::from(lo), i64::from(hi)),
         Op::Const { raw } => Interval::point(format.to_real(i64::from(raw))),
         Op::Widen { a } | Op::ShiftLeft { a, .. } => f(a),
+        Op::Rescale { a } => f(a) * Interval::point(rescale_factor(values, id, a)),
         Op::ShiftRight { a, bits } => {
             if bits == 0 {
                 f(a)
@@ -371,6 +390,7 @@ pub(crate) fn direct_unsaturated(
         Op::Neg { a } => -f(a),
         Op::Abs { a } => f(a).abs(),
         Op::Mul { a, b } => f(a) * f(b),
+        Op::MulWide { a, b } => widen(f(a) * f(b), format.lsb() / 2.0),
         Op::Div { n, d } => match f(n).div(f(d)) {
             Ok(q) => widen(q, format.lsb() / 2.0),
             Err(_) => format.real_range(),
@@ -407,6 +427,12 @@ pub(crate) fn settle(
             .intersect(direct)
             .unwrap_or(direct),
     }
+}
+
+/// The real factor `2^(frac_a − frac)` by which [`Op::Rescale`] `id` multiplies operand `a`
+/// (exact: a power of two).
+fn rescale_factor(values: &[Value], id: ValueId, a: ValueId) -> f64 {
+    pow2(values[a].format.frac - values[id].format.frac)
 }
 
 /// `|min(â, b̂) − min(a, b)|` given both operands' ranges and errors.
@@ -458,6 +484,7 @@ pub(crate) fn value_error(
             up((k - value.format.to_real(i64::from(raw))).abs() + radius)
         }
         Op::Widen { a } | Op::ShiftLeft { a, .. } | Op::Neg { a } | Op::Abs { a } => e(a),
+        Op::Rescale { a } => e(a) * rescale_factor(values, id, a),
         Op::ShiftRight { a, bits } => {
             if bits == 0 {
                 e(a)
@@ -467,6 +494,9 @@ pub(crate) fn value_error(
         }
         Op::Add { a, b } | Op::Sub { a, b } => up(e(a) + e(b)),
         Op::Mul { a, b } => up(r(a).mag() * e(b) + r(b).mag() * e(a) + e(a) * e(b)),
+        Op::MulWide { a, b } => {
+            up(r(a).mag() * e(b) + r(b).mag() * e(a) + e(a) * e(b) + value.format.lsb() / 2.0)
+        }
         Op::Div { n, d } => {
             let least = mig(r(d));
             let margin = mig(f(d).hull(r(d)));
@@ -1043,9 +1073,86 @@ impl Lowerer<'_> {
     }
 
     fn product(&mut self, node: NodeId, a: NodeId, b: NodeId) -> Result<ValueId, CompileError> {
+        for (constant, operand) in [(a, b), (b, a)] {
+            if let Some(id) = self.power_of_two_product(node, constant, operand)? {
+                return Ok(id);
+            }
+        }
+        if self.options.wide_constants {
+            for (constant, operand) in [(a, b), (b, a)] {
+                if self.graph.as_const(operand).is_none()
+                    && let Some(id) = self.wide_product(node, constant, operand)?
+                {
+                    return Ok(id);
+                }
+            }
+        }
         let va = self.operand16(a)?;
         let vb = self.operand16(b)?;
         self.multiply(node, va, vb)
+    }
+
+    /// `operand × 2^k` as [`Op::Rescale`] (no operation, no rounding), or `None` when
+    /// `constant` is not an exact positive power of two or the format would leave the
+    /// supported fraction bits.
+    fn power_of_two_product(
+        &mut self,
+        node: NodeId,
+        constant: NodeId,
+        operand: NodeId,
+    ) -> Result<Option<ValueId>, CompileError> {
+        let Some((value, 0.0)) = self.graph.as_const(constant) else {
+            return Ok(None);
+        };
+        if self.graph.as_const(operand).is_some() || value <= 0.0 {
+            return Ok(None);
+        }
+        let k = value.log2();
+        if k != k.round() || k.abs() > 30.0 {
+            return Ok(None);
+        }
+        let v = self.lower(operand)?;
+        let format = self.values[v].format;
+        let frac = format.frac - k as i32;
+        if !(MIN_FRAC..=MAX_FRAC).contains(&frac) {
+            return Ok(None);
+        }
+        let target = Format { frac, ..format };
+        Ok(Some(self.push(Op::Rescale { a: v }, target, node)))
+    }
+
+    /// `operand × constant` with the constant in 32 bits ([`Op::MulWide`]), or `None`
+    /// when `constant` is not a constant or is exact in 16 bits (nothing to gain).
+    fn wide_product(
+        &mut self,
+        node: NodeId,
+        constant: NodeId,
+        operand: NodeId,
+    ) -> Result<Option<ValueId>, CompileError> {
+        let Some((value, radius)) = self.graph.as_const(constant) else {
+            return Ok(None);
+        };
+        let range = Interval {
+            lo: value - radius,
+            hi: value + radius,
+        };
+        let narrow = self.finest(constant, range, 16)?;
+        let scaled = value * pow2(narrow);
+        if radius == 0.0 && scaled == scaled.round() {
+            return Ok(None);
+        }
+        let wide = self.finest(constant, range, 32)?;
+        let k = self.constant(constant, Format::i32(wide), Rounding::Nearest);
+        let x = self.operand16(operand)?;
+        let frac = self.values[x].format.frac + wide - 16;
+        if !(MIN_FRAC..=MAX_FRAC).contains(&frac) {
+            return Ok(None);
+        }
+        let id = self.push(Op::MulWide { a: x, b: k }, Format::i32(frac), node);
+        if !self.fits(id) {
+            return Err(self.origin_error(node, self.fixed_hull(id)));
+        }
+        Ok(Some(id))
     }
 
     fn multiply(
@@ -1525,6 +1632,10 @@ pub(crate) fn value_form(
             }
         }
         Op::Widen { a } | Op::ShiftLeft { a, .. } => forms[a].clone(),
+        Op::Rescale { a } => {
+            let factor = Interval::point(rescale_factor(values, id, a));
+            forms[a].map(|c| c * factor)
+        }
         Op::ShiftRight { a, bits } => {
             let mut form = forms[a].clone();
             if bits > 0 {
@@ -1548,6 +1659,15 @@ pub(crate) fn value_form(
             let (ra, rb) = (r(a), r(b));
             let mut form = Form::merge(&forms[a], &forms[b], |ca, cb| rb * ca + ra * cb);
             form.push_noise(own, magnitudes[a] * magnitudes[b]);
+            form
+        }
+        Op::MulWide { a, b } => {
+            let (ra, rb) = (r(a), r(b));
+            let mut form = Form::merge(&forms[a], &forms[b], |ca, cb| rb * ca + ra * cb);
+            form.push_noise(
+                own,
+                up(magnitudes[a] * magnitudes[b] + value.format.lsb() / 2.0),
+            );
             form
         }
         Op::Div { n, d } => {

@@ -141,6 +141,15 @@ pub struct CompileOptions {
     pub runtime_path: String,
     /// The most iterations of the state-error fixed point. Default 2000.
     pub steady_iterations: usize,
+    /// Multiply by constants held in 32 bits ([`Op::MulWide`]: two 16×16 products) instead
+    /// of 16. Default false; [`compile`] tries it by itself when an output misses
+    /// [`CompileOptions::lsb_target`].
+    pub wide_constants: bool,
+    /// The arithmetic error an output should stay within, in LSBs of its format. When a
+    /// module compiled with 16-bit constants misses it on some output and the same module
+    /// with 32-bit constants meets it on every output, [`compile`] returns the latter.
+    /// Default 1 (the linear laws' target); `None` never tries.
+    pub lsb_target: Option<f64>,
 }
 
 impl Default for CompileOptions {
@@ -153,6 +162,8 @@ impl Default for CompileOptions {
             wide: Vec::new(),
             runtime_path: "super::fx".to_string(),
             steady_iterations: 2000,
+            wide_constants: false,
+            lsb_target: Some(1.0),
         }
     }
 }
@@ -356,8 +367,31 @@ pub fn compile(
         .iter()
         .map(|o| options.wide.contains(&o.name).then_some(32))
         .collect();
-    compile_with(program, options, &graph, &state_bits, &output_bits)
+    let module = compile_with(program, options, &graph, &state_bits, &output_bits)?;
+    let Some(target) = options.lsb_target else {
+        return Ok(module);
+    };
+    // 32-bit constants only remove the constants' quantization: a module far from the
+    // target (tables, divisions) would pay two products per gain for nothing.
+    let worth_trying = !options.wide_constants
+        && !module.within_lsb(target)
+        && module.within_lsb(WIDE_CONSTANT_REACH * target);
+    if !worth_trying {
+        return Ok(module);
+    }
+    let wide = CompileOptions {
+        wide_constants: true,
+        ..options.clone()
+    };
+    match compile_with(program, &wide, &graph, &state_bits, &output_bits) {
+        Ok(precise) if precise.within_lsb(target) => Ok(precise),
+        _ => Ok(module),
+    }
 }
+
+/// How far (in multiples of [`CompileOptions::lsb_target`]) a module compiled with 16-bit
+/// constants may miss the target for [`compile`] to try 32-bit constants.
+const WIDE_CONSTANT_REACH: f64 = 4.0;
 
 fn compile_with(
     program: &Program,
@@ -902,13 +936,20 @@ impl CompiledModule {
         tables + constants
     }
 
+    /// Whether every output's arithmetic error bound is within `lsb` LSBs of its format.
+    pub fn within_lsb(&self, lsb: f64) -> bool {
+        self.outputs
+            .iter()
+            .all(|output| output.arithmetic_error_bound <= lsb * output.format.lsb())
+    }
+
     /// Operation counts of one `step`.
     pub fn op_counts(&self) -> OpCounts {
         let mut counts = OpCounts::default();
         for value in &self.lowered.values {
             match value.op {
                 Op::Input { .. } | Op::State { .. } => counts.compares += 2,
-                Op::Const { .. } | Op::Widen { .. } => {}
+                Op::Const { .. } | Op::Widen { .. } | Op::Rescale { .. } => {}
                 Op::ShiftRight { bits, .. } | Op::ShiftLeft { bits, .. } => {
                     if bits > 0 {
                         counts.shifts += 1;
@@ -924,6 +965,13 @@ impl CompiledModule {
                     counts.compares += 1;
                 }
                 Op::Mul { .. } => counts.muls += 1,
+                // Two products, the rounding add and the 16-bit shift of the low product.
+                Op::MulWide { .. } => {
+                    counts.muls += 2;
+                    counts.adds += 2;
+                    counts.shifts += 1;
+                    counts.shift_bits += 16;
+                }
                 Op::Div { .. } => counts.divs += 1,
                 Op::Min { .. } | Op::Max { .. } => counts.compares += 1,
                 Op::Clamp { .. } => counts.compares += 2,

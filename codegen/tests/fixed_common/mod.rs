@@ -296,13 +296,17 @@ pub fn deviation(fixed: f64, law: f64) -> f64 {
     ((fixed - law).abs() - 1e-12 * (1.0 + law.abs())).max(0.0)
 }
 
-/// One point: real inputs and raw states.
-fn evaluate_point(
-    module: &CompiledModule,
-    real_inputs: &[f64],
-    raw_states: &[i32],
-    observed: &mut Observed,
-) {
+/// One point of the box: real inputs and raw states.
+#[derive(Clone, Debug)]
+struct Point {
+    inputs: Vec<f64>,
+    states: Vec<i32>,
+}
+
+/// One point: records its errors in `observed` and returns, per output, its error against
+/// the law at the real inputs.
+fn evaluate_point(module: &CompiledModule, point: &Point, observed: &mut Observed) -> Vec<f64> {
+    let (real_inputs, raw_states) = (&point.inputs, &point.states);
     let program = module.program();
     let raw_inputs: Vec<i32> = real_inputs
         .iter()
@@ -329,9 +333,12 @@ fn evaluate_point(
         Ok(law) => law,
         Err(error) => panic!("{}: {error}", program.name),
     };
+    let mut errors = Vec::with_capacity(outputs.len());
     for (k, &raw) in outputs.iter().enumerate() {
         let fixed = module.to_real(k, raw);
-        observed.outputs[k] = observed.outputs[k].max(deviation(fixed, law.outputs[k]));
+        let error = deviation(fixed, law.outputs[k]);
+        errors.push(error);
+        observed.outputs[k] = observed.outputs[k].max(error);
         observed.arithmetic[k] =
             observed.arithmetic[k].max(deviation(fixed, law_quantized.outputs[k]));
     }
@@ -340,9 +347,72 @@ fn evaluate_point(
         observed.states[j] = observed.states[j].max(deviation(held, law.next_states[j]));
     }
     observed.points += 1;
+    errors
 }
 
-/// Every corner of the input × state box, then `samples` uniform random points.
+/// A uniform random point; with `pin = Some(d)`, coordinate `d` sits on a face of the box.
+fn random_point(module: &CompiledModule, rng: &mut Rng, pin: Option<usize>) -> Point {
+    let program = module.program();
+    let mut point = Point {
+        inputs: program
+            .inputs
+            .iter()
+            .map(|input| match input.kind {
+                InputKind::Quantity => rng.uniform(input.range.lo, input.range.hi),
+                InputKind::RawCode { .. } => {
+                    rng.integer(input.range.lo.ceil() as i64, input.range.hi.floor() as i64) as f64
+                }
+            })
+            .collect(),
+        states: module
+            .states()
+            .iter()
+            .map(|s| rng.integer(i64::from(s.raw_min), i64::from(s.raw_max)) as i32)
+            .collect(),
+    };
+    if let Some(d) = pin {
+        let high = rng.next_u64() & 1 == 1;
+        if let Some(input) = program.inputs.get(d) {
+            point.inputs[d] = if high { input.range.hi } else { input.range.lo };
+        } else if let Some(state) = module.states().get(d - program.inputs.len()) {
+            point.states[d - program.inputs.len()] =
+                if high { state.raw_max } else { state.raw_min };
+        }
+    }
+    point
+}
+
+/// `point` with one coordinate moved by a random step of 2^-4 … 2^-24 of its range (at
+/// least one raw step), kept inside the box.
+fn neighbour(module: &CompiledModule, rng: &mut Rng, point: &Point) -> Point {
+    let program = module.program();
+    let dims = program.inputs.len() + program.states.len();
+    let d = rng.integer(0, dims as i64 - 1) as usize;
+    let scale = (-(rng.integer(4, 24) as f64)).exp2();
+    let sign = if rng.next_u64() & 1 == 1 { 1.0 } else { -1.0 };
+    let mut moved = point.clone();
+    if let Some(input) = program.inputs.get(d) {
+        let width = input.range.hi - input.range.lo;
+        let value = match input.kind {
+            InputKind::Quantity => point.inputs[d] + sign * scale * width,
+            InputKind::RawCode { .. } => point.inputs[d] + sign * (scale * width).round().max(1.0),
+        };
+        moved.inputs[d] = value.clamp(input.range.lo, input.range.hi);
+    } else if let Some(state) = module.states().get(d - program.inputs.len()) {
+        let j = d - program.inputs.len();
+        let width = f64::from(state.raw_max) - f64::from(state.raw_min);
+        let step = (scale * width).round().max(1.0) * sign;
+        moved.states[j] = (f64::from(point.states[j]) + step)
+            .clamp(f64::from(state.raw_min), f64::from(state.raw_max))
+            as i32;
+    }
+    moved
+}
+
+/// Every corner of the input × state box; `samples` uniform random points, one in eight of
+/// them on a face of the box; then `samples / 2` steps of a local search that climbs from
+/// the worst points found per output, since the worst rounding alignments are isolated
+/// points that uniform sampling rarely hits.
 pub fn sweep(module: &CompiledModule, samples: usize, seed: u64) -> Observed {
     let program = module.program();
     let mut observed = Observed {
@@ -352,52 +422,72 @@ pub fn sweep(module: &CompiledModule, samples: usize, seed: u64) -> Observed {
         points: 0,
     };
     let dims = program.inputs.len() + program.states.len();
+    // Per output, the worst points so far (error, point), at most POOL of them.
+    const POOL: usize = 8;
+    let mut pools: Vec<Vec<(f64, Point)>> = vec![Vec::new(); program.outputs.len()];
+    let record = |pools: &mut Vec<Vec<(f64, Point)>>, errors: &[f64], point: &Point| {
+        for (pool, &error) in pools.iter_mut().zip(errors) {
+            if pool.len() < POOL || error > pool[POOL - 1].0 {
+                pool.push((error, point.clone()));
+                pool.sort_by(|a, b| b.0.total_cmp(&a.0));
+                pool.truncate(POOL);
+            }
+        }
+    };
     for corner in 0..(1u64 << dims) {
         let bit = |d: usize| corner >> d & 1 == 1;
-        let inputs: Vec<f64> = program
-            .inputs
-            .iter()
-            .enumerate()
-            .map(|(i, input)| {
-                if bit(i) {
-                    input.range.hi
-                } else {
-                    input.range.lo
-                }
-            })
-            .collect();
-        let states: Vec<i32> = module
-            .states()
-            .iter()
-            .enumerate()
-            .map(|(j, s)| {
-                if bit(program.inputs.len() + j) {
-                    s.raw_max
-                } else {
-                    s.raw_min
-                }
-            })
-            .collect();
-        evaluate_point(module, &inputs, &states, &mut observed);
+        let point = Point {
+            inputs: program
+                .inputs
+                .iter()
+                .enumerate()
+                .map(|(i, input)| {
+                    if bit(i) {
+                        input.range.hi
+                    } else {
+                        input.range.lo
+                    }
+                })
+                .collect(),
+            states: module
+                .states()
+                .iter()
+                .enumerate()
+                .map(|(j, s)| {
+                    if bit(program.inputs.len() + j) {
+                        s.raw_max
+                    } else {
+                        s.raw_min
+                    }
+                })
+                .collect(),
+        };
+        let errors = evaluate_point(module, &point, &mut observed);
+        record(&mut pools, &errors, &point);
     }
     let mut rng = Rng::new(seed);
-    for _ in 0..samples {
-        let inputs: Vec<f64> = program
-            .inputs
-            .iter()
-            .map(|input| match input.kind {
-                InputKind::Quantity => rng.uniform(input.range.lo, input.range.hi),
-                InputKind::RawCode { .. } => {
-                    rng.integer(input.range.lo.ceil() as i64, input.range.hi.floor() as i64) as f64
-                }
-            })
-            .collect();
-        let states: Vec<i32> = module
-            .states()
-            .iter()
-            .map(|s| rng.integer(i64::from(s.raw_min), i64::from(s.raw_max)) as i32)
-            .collect();
-        evaluate_point(module, &inputs, &states, &mut observed);
+    for n in 0..samples {
+        let pin = (n % 8 == 7 && dims > 0).then(|| rng.integer(0, dims as i64 - 1) as usize);
+        let point = random_point(module, &mut rng, pin);
+        let errors = evaluate_point(module, &point, &mut observed);
+        record(&mut pools, &errors, &point);
+    }
+    if dims > 0 {
+        for n in 0..samples / 2 {
+            let k = n % pools.len().max(1);
+            let Some(pool) = pools.get(k) else { break };
+            if pool.is_empty() {
+                continue;
+            }
+            let slot = rng.integer(0, pool.len() as i64 - 1) as usize;
+            let (error, start) = pool[slot].clone();
+            let point = neighbour(module, &mut rng, &start);
+            let errors = evaluate_point(module, &point, &mut observed);
+            if errors[k] > error {
+                pools[k][slot] = (errors[k], point.clone());
+            }
+            record(&mut pools, &errors, &point);
+        }
     }
     observed
 }

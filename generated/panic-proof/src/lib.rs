@@ -24,6 +24,7 @@ macro_rules! proven {
 }
 
 proven!(
+    accel_angle,
     kalman_init,
     kalman,
     odometry,

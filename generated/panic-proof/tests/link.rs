@@ -46,11 +46,22 @@ fn every_proven_step_links_and_runs() {
 
     // The remaining wrappers, so that each is linked (and so proven) on its own too.
     use generated::*;
+    let raw = panic_proof::accel_angle(
+        &mut fresh(accel_angle::State::INIT),
+        &accel_angle::Inputs {
+            accel_x_code: 512,
+            accel_z_code: 768,
+        },
+    );
+    assert!(
+        raw.theta_raw.abs() < 100,
+        "upright reading gives an upright angle, got {}",
+        raw.theta_raw
+    );
     let init = panic_proof::kalman_init(
         &mut fresh(kalman_init::State::INIT),
         &kalman_init::Inputs {
-            accel_x_code: 512,
-            accel_z_code: 768,
+            theta_raw: raw.theta_raw,
         },
     );
     assert!(
