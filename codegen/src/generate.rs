@@ -111,10 +111,12 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
     let runtime = runtime_module();
     let module_items: Vec<TokenStream> = modules.iter().map(CompiledModule::tokens).collect();
     let balancer = balancer_module(spec, &modules);
+    let harness = harness_list(&modules);
     let items = quote! {
         #runtime
         #(#module_items)*
         #balancer
+        #harness
     };
     Ok(GeneratedFirmware {
         spec_path: spec.source.path.clone(),
@@ -125,6 +127,20 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
         quantized_certificate,
         items,
     })
+}
+
+/// The crate-level list of every module's `step_words` (feature `harness`).
+fn harness_list(modules: &[CompiledModule]) -> TokenStream {
+    let entries = modules.iter().map(|module| {
+        let name = &module.program().name;
+        let path = syn::Ident::new(name, proc_macro2::Span::call_site());
+        quote! { (#name, #path::step_words) }
+    });
+    quote! {
+        /// Every module's `step_words` by name (feature `harness`), for test benches.
+        #[cfg(feature = "harness")]
+        pub const HARNESS: &[(&str, fn(&mut [i32], &[i32], &mut [i32]))] = &[#(#entries),*];
+    }
 }
 
 /// The formats the compiler chose for the pole-placement gains (found among the module's

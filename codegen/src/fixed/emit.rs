@@ -670,6 +670,7 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
     } else {
         quote! { _inputs }
     };
+    let harness = harness_function(module);
     let uses_fx = !lowered.values.is_empty();
     let runtime = if uses_fx {
         runtime
@@ -710,6 +711,64 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
             pub fn step(#state_param: &mut State, #inputs_param: &Inputs) -> Outputs {
                 #(#statements)*
             }
+
+            #harness
+        }
+    }
+}
+
+/// `step_words`, behind the `harness` feature: [`step`] on raw words, for test benches
+/// that drive every module the same way (the host's bit-exactness check against the
+/// compiler's interpreter). Words are the raw fields as `i32`, in struct order; a missing
+/// input word reads 0 and a missing state word keeps the state's initial value.
+fn harness_function(module: &CompiledModule) -> TokenStream {
+    let word = |format: Format, value: TokenStream| -> TokenStream {
+        let t = ident(format.rust_type());
+        quote! { #value as #t }
+    };
+    let to_word = |format: Format, value: TokenStream| -> TokenStream {
+        if format.bits == 32 && !format.signed {
+            quote! { #value as i32 }
+        } else {
+            quote! { i32::from(#value) }
+        }
+    };
+    let input_fields = module.inputs().iter().enumerate().map(|(k, info)| {
+        let field = ident(&info.field);
+        let value = word(info.format, quote! { inputs.get(#k).copied().unwrap_or(0) });
+        quote! { #field: #value }
+    });
+    let state_fields = module.states().iter().enumerate().map(|(k, info)| {
+        let field = ident(&info.field);
+        let value = word(info.format, quote! { w });
+        quote! { #field: match state.get(#k) { Some(&w) => #value, None => State::INIT.#field } }
+    });
+    let state_back = module.states().iter().enumerate().map(|(k, info)| {
+        let field = ident(&info.field);
+        let value = to_word(info.format, quote! { held.#field });
+        quote! { if let Some(slot) = state.get_mut(#k) { *slot = #value; } }
+    });
+    let outputs_back = module.outputs().iter().enumerate().map(|(k, info)| {
+        let field = ident(&info.field);
+        let value = to_word(info.format, quote! { out.#field });
+        quote! { if let Some(slot) = outputs.get_mut(#k) { *slot = #value; } }
+    });
+    let state_binding = if module.states().is_empty() {
+        quote! { let _ = &state; let mut held = State::INIT; }
+    } else {
+        quote! { let mut held = State { #(#state_fields),* }; }
+    };
+    let doc = docs(&[
+        "`step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.".to_string(),
+    ]);
+    quote! {
+        #doc
+        #[cfg(feature = "harness")]
+        pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+            #state_binding
+            let out = step(&mut held, &Inputs { #(#input_fields),* });
+            #(#state_back)*
+            #(#outputs_back)*
         }
     }
 }

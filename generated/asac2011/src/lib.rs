@@ -391,6 +391,22 @@ pub mod accel_angle {
             ),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let _ = &state;
+        let mut held = State::INIT;
+        let out = step(
+            &mut held,
+            &Inputs {
+                accel_x_code: inputs.get(0usize).copied().unwrap_or(0) as u16,
+                accel_z_code: inputs.get(1usize).copied().unwrap_or(0) as u16,
+            },
+        );
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.theta_raw);
+        }
+    }
 }
 /// The Kalman filter's first pitch estimate, from the accelerometer angle at rest: 6 chord steps θ ← θ + (θ_raw + atan2(h(θ), g) − θ)/(1 − A41/g) from 0, where h(θ) is the base acceleration at rest (dynamics.x_dot with θ̇ = 0, C = 0).
 ///
@@ -1605,6 +1621,21 @@ pub mod kalman_init {
             theta: fx::shr_round_sat16(theta_6, 16),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let _ = &state;
+        let mut held = State::INIT;
+        let out = step(
+            &mut held,
+            &Inputs {
+                theta_raw: inputs.get(0usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.theta);
+        }
+    }
 }
 /// Steady-state angle / gyro-bias Kalman filter: predict with the bias-corrected gyro, correct with the accelerometer angle atan2(a_x, a_z) after adding back the base acceleration the model predicts from the previous torque.
 ///
@@ -2582,6 +2613,41 @@ pub mod kalman {
             ),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let mut held = State {
+            theta: match state.get(0usize) {
+                Some(&w) => w as i32,
+                None => State::INIT.theta,
+            },
+            bias: match state.get(1usize) {
+                Some(&w) => w as i32,
+                None => State::INIT.bias,
+            },
+        };
+        let out = step(
+            &mut held,
+            &Inputs {
+                gyro_code: inputs.get(0usize).copied().unwrap_or(0) as u16,
+                accel_x_code: inputs.get(1usize).copied().unwrap_or(0) as u16,
+                accel_z_code: inputs.get(2usize).copied().unwrap_or(0) as u16,
+                torque_prev: inputs.get(3usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = state.get_mut(0usize) {
+            *slot = i32::from(held.theta);
+        }
+        if let Some(slot) = state.get_mut(1usize) {
+            *slot = i32::from(held.bias);
+        }
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.theta);
+        }
+        if let Some(slot) = outputs.get_mut(1usize) {
+            *slot = i32::from(out.theta_dot);
+        }
+    }
 }
 /// Wheel counts (relative to the body) to position, heading and their rates: x = R·(φ_rel + θ), δ = R·(φ_R − φ_L)/D, rates by differencing over Ts.
 ///
@@ -2858,6 +2924,46 @@ pub mod odometry {
             ),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let mut held = State {
+            x_prev: match state.get(0usize) {
+                Some(&w) => w as i32,
+                None => State::INIT.x_prev,
+            },
+            delta_prev: match state.get(1usize) {
+                Some(&w) => w as i32,
+                None => State::INIT.delta_prev,
+            },
+        };
+        let out = step(
+            &mut held,
+            &Inputs {
+                wheel_left: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                wheel_right: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                theta: inputs.get(2usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = state.get_mut(0usize) {
+            *slot = i32::from(held.x_prev);
+        }
+        if let Some(slot) = state.get_mut(1usize) {
+            *slot = i32::from(held.delta_prev);
+        }
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.x);
+        }
+        if let Some(slot) = outputs.get_mut(1usize) {
+            *slot = i32::from(out.x_dot);
+        }
+        if let Some(slot) = outputs.get_mut(2usize) {
+            *slot = i32::from(out.delta);
+        }
+        if let Some(slot) = outputs.get_mut(3usize) {
+            *slot = i32::from(out.delta_dot);
+        }
+    }
 }
 /// Full-state feedback C = −K·[θ − θ_ref, θ̇, x − x_ref, ẋ], K from Ackermann's formula for the requested poles, clamped to the torque limits.
 ///
@@ -3015,6 +3121,25 @@ pub mod pole_placement {
             ),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let _ = &state;
+        let mut held = State::INIT;
+        let out = step(
+            &mut held,
+            &Inputs {
+                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
+                x_error: inputs.get(3usize).copied().unwrap_or(0) as i16,
+                x_dot: inputs.get(4usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.torque);
+        }
+    }
 }
 /// Position PD C_X = −(kp·(x_ref − x) + kd·(0 − ẋ)), clamped to ±clamp_pct of the rated torque (the paper's "wrong-way" signs).
 ///
@@ -3112,6 +3237,22 @@ pub mod position {
                 ),
                 13,
             ),
+        }
+    }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let _ = &state;
+        let mut held = State::INIT;
+        let out = step(
+            &mut held,
+            &Inputs {
+                x_error: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                x_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.torque);
         }
     }
 }
@@ -3270,6 +3411,30 @@ pub mod pid {
                 ),
                 14,
             ),
+        }
+    }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let mut held = State {
+            integral: match state.get(0usize) {
+                Some(&w) => w as i32,
+                None => State::INIT.integral,
+            },
+        };
+        let out = step(
+            &mut held,
+            &Inputs {
+                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = state.get_mut(0usize) {
+            *slot = i32::from(held.integral);
+        }
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.torque);
         }
     }
 }
@@ -4125,6 +4290,30 @@ pub mod backstepping {
             ),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let mut held = State {
+            z1: match state.get(0usize) {
+                Some(&w) => w as i32,
+                None => State::INIT.z1,
+            },
+        };
+        let out = step(
+            &mut held,
+            &Inputs {
+                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = state.get_mut(0usize) {
+            *slot = i32::from(held.z1);
+        }
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.torque);
+        }
+    }
 }
 /// PD-sliding mode: e = θ_ref − θ, S = τ·ė + e, C_T = [−f1 − f2 + (K·sat(S) + ė)/τ]/g1, which imposes dS/dt = −K·sat(S); f1 + f2 and g1 from the spec's dynamics.
 ///
@@ -4956,6 +5145,23 @@ pub mod sliding_mode {
             ),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let _ = &state;
+        let mut held = State::INIT;
+        let out = step(
+            &mut held,
+            &Inputs {
+                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.torque);
+        }
+    }
 }
 /// Yaw PD: Cd = kp·(δ_ref − δ) + kd·(δ̇_ref − δ̇), clamped to the range of Cd.
 ///
@@ -5079,6 +5285,23 @@ pub mod yaw {
             ),
         }
     }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let _ = &state;
+        let mut held = State::INIT;
+        let out = step(
+            &mut held,
+            &Inputs {
+                delta_error: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                rate_ref: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                delta_dot: inputs.get(2usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.torque);
+        }
+    }
 }
 /// Split of the total and difference torques into wheel commands, CL = (C − Cd)/2, CR = (C + Cd)/2, each clamped to the wheel's torque limit.
 ///
@@ -5175,6 +5398,25 @@ pub mod torque_split {
         Outputs {
             left: fx::sat16(fx::clamp32(fx::sub32(t1, t2), LEFT_K0, LEFT_K1)),
             right: fx::sat16(fx::clamp32(fx::add32(t1, t2), LEFT_K0, LEFT_K1)),
+        }
+    }
+    /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
+    #[cfg(feature = "harness")]
+    pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
+        let _ = &state;
+        let mut held = State::INIT;
+        let out = step(
+            &mut held,
+            &Inputs {
+                total: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                difference: inputs.get(1usize).copied().unwrap_or(0) as i16,
+            },
+        );
+        if let Some(slot) = outputs.get_mut(0usize) {
+            *slot = i32::from(out.left);
+        }
+        if let Some(slot) = outputs.get_mut(1usize) {
+            *slot = i32::from(out.right);
         }
     }
 }
@@ -5541,3 +5783,18 @@ pub mod balancer {
         }
     }
 }
+/// Every module's `step_words` by name (feature `harness`), for test benches.
+#[cfg(feature = "harness")]
+pub const HARNESS: &[(&str, fn(&mut [i32], &[i32], &mut [i32]))] = &[
+    ("accel_angle", accel_angle::step_words),
+    ("kalman_init", kalman_init::step_words),
+    ("kalman", kalman::step_words),
+    ("odometry", odometry::step_words),
+    ("pole_placement", pole_placement::step_words),
+    ("position", position::step_words),
+    ("pid", pid::step_words),
+    ("backstepping", backstepping::step_words),
+    ("sliding_mode", sliding_mode::step_words),
+    ("yaw", yaw::step_words),
+    ("torque_split", torque_split::step_words),
+];
