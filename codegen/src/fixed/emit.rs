@@ -733,22 +733,28 @@ fn harness_function(module: &CompiledModule) -> TokenStream {
             quote! { i32::from(#value) }
         }
     };
+    // Unsuffixed indices: the emitted code names no integer type beyond 16/32 bits.
+    let index = proc_macro2::Literal::usize_unsuffixed;
     let input_fields = module.inputs().iter().enumerate().map(|(k, info)| {
+        let k = index(k);
         let field = ident(&info.field);
         let value = word(info.format, quote! { inputs.get(#k).copied().unwrap_or(0) });
         quote! { #field: #value }
     });
     let state_fields = module.states().iter().enumerate().map(|(k, info)| {
+        let k = index(k);
         let field = ident(&info.field);
         let value = word(info.format, quote! { w });
         quote! { #field: match state.get(#k) { Some(&w) => #value, None => State::INIT.#field } }
     });
     let state_back = module.states().iter().enumerate().map(|(k, info)| {
+        let k = index(k);
         let field = ident(&info.field);
         let value = to_word(info.format, quote! { held.#field });
         quote! { if let Some(slot) = state.get_mut(#k) { *slot = #value; } }
     });
     let outputs_back = module.outputs().iter().enumerate().map(|(k, info)| {
+        let k = index(k);
         let field = ident(&info.field);
         let value = to_word(info.format, quote! { out.#field });
         quote! { if let Some(slot) = outputs.get_mut(#k) { *slot = #value; } }

@@ -409,7 +409,30 @@ fn neighbour(module: &CompiledModule, rng: &mut Rng, point: &Point) -> Point {
     moved
 }
 
-/// Every corner of the input × state box; `samples` uniform random points, one in eight of
+/// Raw grids up to this many points are always swept whole: a pair of 10-bit ADC codes.
+const EXHAUSTIVE_POINTS: usize = 1 << 20;
+
+/// The raw grid sizes of a stateless module's inputs, when the whole grid has at most
+/// `budget` points.
+fn small_grid(module: &CompiledModule, budget: usize) -> Option<Vec<u64>> {
+    if !module.states().is_empty() {
+        return None;
+    }
+    let grid: Vec<u64> = module
+        .inputs()
+        .iter()
+        .map(|info| (info.raw_max - info.raw_min + 1).max(1) as u64)
+        .collect();
+    let mut total: u64 = 1;
+    for &n in &grid {
+        total = total.checked_mul(n)?;
+    }
+    (total <= budget as u64).then_some(grid)
+}
+
+/// Every corner of the input × state box; then, for a stateless module whose raw input
+/// grid fits in `samples` points, the whole grid (exhaustive), and the rest of the budget
+/// as below; otherwise `samples` uniform random points, one in eight of
 /// them on a face of the box; then `samples / 2` steps of a local search that climbs from
 /// the worst points found per output, since the worst rounding alignments are isolated
 /// points that uniform sampling rarely hits.
@@ -466,6 +489,33 @@ pub fn sweep(module: &CompiledModule, samples: usize, seed: u64) -> Observed {
         record(&mut pools, &errors, &point);
     }
     let mut rng = Rng::new(seed);
+    let mut samples = samples;
+    if let Some(grid) = small_grid(module, samples.max(EXHAUSTIVE_POINTS)) {
+        // The whole raw grid fits the budget: every raw point once, each quantity input at
+        // a random offset within its quantization cell (so input rounding is exercised).
+        for cell in 0..grid.iter().product::<u64>() {
+            let mut rest = cell;
+            let mut point = Point {
+                inputs: Vec::with_capacity(grid.len()),
+                states: Vec::new(),
+            };
+            for (i, (info, input)) in module.inputs().iter().zip(&program.inputs).enumerate() {
+                let raw = info.raw_min + (rest % grid[i]) as i64;
+                rest /= grid[i];
+                let centre = module.input_to_real(i, raw as i32);
+                point.inputs.push(match input.kind {
+                    InputKind::Quantity => (centre
+                        + rng.uniform(-0.5, 0.5) * info.format.lsb())
+                    .clamp(input.range.lo, input.range.hi),
+                    InputKind::RawCode { .. } => centre,
+                });
+            }
+            let errors = evaluate_point(module, &point, &mut observed);
+            record(&mut pools, &errors, &point);
+        }
+        // What is left of the budget goes to random points and the search.
+        samples = samples.saturating_sub(grid.iter().product::<u64>() as usize);
+    }
     for n in 0..samples {
         let pin = (n % 8 == 7 && dims > 0).then(|| rng.integer(0, dims as i64 - 1) as usize);
         let point = random_point(module, &mut rng, pin);

@@ -399,11 +399,11 @@ pub mod accel_angle {
         let out = step(
             &mut held,
             &Inputs {
-                accel_x_code: inputs.get(0usize).copied().unwrap_or(0) as u16,
-                accel_z_code: inputs.get(1usize).copied().unwrap_or(0) as u16,
+                accel_x_code: inputs.get(0).copied().unwrap_or(0) as u16,
+                accel_z_code: inputs.get(1).copied().unwrap_or(0) as u16,
             },
         );
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.theta_raw);
         }
     }
@@ -1629,10 +1629,10 @@ pub mod kalman_init {
         let out = step(
             &mut held,
             &Inputs {
-                theta_raw: inputs.get(0usize).copied().unwrap_or(0) as i16,
+                theta_raw: inputs.get(0).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.theta);
         }
     }
@@ -2617,11 +2617,11 @@ pub mod kalman {
     #[cfg(feature = "harness")]
     pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
         let mut held = State {
-            theta: match state.get(0usize) {
+            theta: match state.get(0) {
                 Some(&w) => w as i32,
                 None => State::INIT.theta,
             },
-            bias: match state.get(1usize) {
+            bias: match state.get(1) {
                 Some(&w) => w as i32,
                 None => State::INIT.bias,
             },
@@ -2629,22 +2629,22 @@ pub mod kalman {
         let out = step(
             &mut held,
             &Inputs {
-                gyro_code: inputs.get(0usize).copied().unwrap_or(0) as u16,
-                accel_x_code: inputs.get(1usize).copied().unwrap_or(0) as u16,
-                accel_z_code: inputs.get(2usize).copied().unwrap_or(0) as u16,
-                torque_prev: inputs.get(3usize).copied().unwrap_or(0) as i16,
+                gyro_code: inputs.get(0).copied().unwrap_or(0) as u16,
+                accel_x_code: inputs.get(1).copied().unwrap_or(0) as u16,
+                accel_z_code: inputs.get(2).copied().unwrap_or(0) as u16,
+                torque_prev: inputs.get(3).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = state.get_mut(0usize) {
+        if let Some(slot) = state.get_mut(0) {
             *slot = i32::from(held.theta);
         }
-        if let Some(slot) = state.get_mut(1usize) {
+        if let Some(slot) = state.get_mut(1) {
             *slot = i32::from(held.bias);
         }
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.theta);
         }
-        if let Some(slot) = outputs.get_mut(1usize) {
+        if let Some(slot) = outputs.get_mut(1) {
             *slot = i32::from(out.theta_dot);
         }
     }
@@ -2928,11 +2928,11 @@ pub mod odometry {
     #[cfg(feature = "harness")]
     pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
         let mut held = State {
-            x_prev: match state.get(0usize) {
+            x_prev: match state.get(0) {
                 Some(&w) => w as i32,
                 None => State::INIT.x_prev,
             },
-            delta_prev: match state.get(1usize) {
+            delta_prev: match state.get(1) {
                 Some(&w) => w as i32,
                 None => State::INIT.delta_prev,
             },
@@ -2940,27 +2940,27 @@ pub mod odometry {
         let out = step(
             &mut held,
             &Inputs {
-                wheel_left: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                wheel_right: inputs.get(1usize).copied().unwrap_or(0) as i16,
-                theta: inputs.get(2usize).copied().unwrap_or(0) as i16,
+                wheel_left: inputs.get(0).copied().unwrap_or(0) as i16,
+                wheel_right: inputs.get(1).copied().unwrap_or(0) as i16,
+                theta: inputs.get(2).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = state.get_mut(0usize) {
+        if let Some(slot) = state.get_mut(0) {
             *slot = i32::from(held.x_prev);
         }
-        if let Some(slot) = state.get_mut(1usize) {
+        if let Some(slot) = state.get_mut(1) {
             *slot = i32::from(held.delta_prev);
         }
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.x);
         }
-        if let Some(slot) = outputs.get_mut(1usize) {
+        if let Some(slot) = outputs.get_mut(1) {
             *slot = i32::from(out.x_dot);
         }
-        if let Some(slot) = outputs.get_mut(2usize) {
+        if let Some(slot) = outputs.get_mut(2) {
             *slot = i32::from(out.delta);
         }
-        if let Some(slot) = outputs.get_mut(3usize) {
+        if let Some(slot) = outputs.get_mut(3) {
             *slot = i32::from(out.delta_dot);
         }
     }
@@ -3129,14 +3129,14 @@ pub mod pole_placement {
         let out = step(
             &mut held,
             &Inputs {
-                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
-                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
-                x_error: inputs.get(3usize).copied().unwrap_or(0) as i16,
-                x_dot: inputs.get(4usize).copied().unwrap_or(0) as i16,
+                theta: inputs.get(0).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2).copied().unwrap_or(0) as i16,
+                x_error: inputs.get(3).copied().unwrap_or(0) as i16,
+                x_dot: inputs.get(4).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.torque);
         }
     }
@@ -3247,11 +3247,11 @@ pub mod position {
         let out = step(
             &mut held,
             &Inputs {
-                x_error: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                x_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                x_error: inputs.get(0).copied().unwrap_or(0) as i16,
+                x_dot: inputs.get(1).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.torque);
         }
     }
@@ -3417,7 +3417,7 @@ pub mod pid {
     #[cfg(feature = "harness")]
     pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
         let mut held = State {
-            integral: match state.get(0usize) {
+            integral: match state.get(0) {
                 Some(&w) => w as i32,
                 None => State::INIT.integral,
             },
@@ -3425,15 +3425,15 @@ pub mod pid {
         let out = step(
             &mut held,
             &Inputs {
-                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
-                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
+                theta: inputs.get(0).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = state.get_mut(0usize) {
+        if let Some(slot) = state.get_mut(0) {
             *slot = i32::from(held.integral);
         }
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.torque);
         }
     }
@@ -4294,7 +4294,7 @@ pub mod backstepping {
     #[cfg(feature = "harness")]
     pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
         let mut held = State {
-            z1: match state.get(0usize) {
+            z1: match state.get(0) {
                 Some(&w) => w as i32,
                 None => State::INIT.z1,
             },
@@ -4302,15 +4302,15 @@ pub mod backstepping {
         let out = step(
             &mut held,
             &Inputs {
-                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
-                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
+                theta: inputs.get(0).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = state.get_mut(0usize) {
+        if let Some(slot) = state.get_mut(0) {
             *slot = i32::from(held.z1);
         }
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.torque);
         }
     }
@@ -5153,12 +5153,12 @@ pub mod sliding_mode {
         let out = step(
             &mut held,
             &Inputs {
-                theta: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                theta_dot: inputs.get(1usize).copied().unwrap_or(0) as i16,
-                theta_ref: inputs.get(2usize).copied().unwrap_or(0) as i16,
+                theta: inputs.get(0).copied().unwrap_or(0) as i16,
+                theta_dot: inputs.get(1).copied().unwrap_or(0) as i16,
+                theta_ref: inputs.get(2).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.torque);
         }
     }
@@ -5293,12 +5293,12 @@ pub mod yaw {
         let out = step(
             &mut held,
             &Inputs {
-                delta_error: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                rate_ref: inputs.get(1usize).copied().unwrap_or(0) as i16,
-                delta_dot: inputs.get(2usize).copied().unwrap_or(0) as i16,
+                delta_error: inputs.get(0).copied().unwrap_or(0) as i16,
+                rate_ref: inputs.get(1).copied().unwrap_or(0) as i16,
+                delta_dot: inputs.get(2).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.torque);
         }
     }
@@ -5408,14 +5408,14 @@ pub mod torque_split {
         let out = step(
             &mut held,
             &Inputs {
-                total: inputs.get(0usize).copied().unwrap_or(0) as i16,
-                difference: inputs.get(1usize).copied().unwrap_or(0) as i16,
+                total: inputs.get(0).copied().unwrap_or(0) as i16,
+                difference: inputs.get(1).copied().unwrap_or(0) as i16,
             },
         );
-        if let Some(slot) = outputs.get_mut(0usize) {
+        if let Some(slot) = outputs.get_mut(0) {
             *slot = i32::from(out.left);
         }
-        if let Some(slot) = outputs.get_mut(1usize) {
+        if let Some(slot) = outputs.get_mut(1) {
             *slot = i32::from(out.right);
         }
     }
