@@ -504,9 +504,8 @@ pub fn sweep(module: &CompiledModule, samples: usize, seed: u64) -> Observed {
                 rest /= grid[i];
                 let centre = module.input_to_real(i, raw as i32);
                 point.inputs.push(match input.kind {
-                    InputKind::Quantity => (centre
-                        + rng.uniform(-0.5, 0.5) * info.format.lsb())
-                    .clamp(input.range.lo, input.range.hi),
+                    InputKind::Quantity => (centre + rng.uniform(-0.5, 0.5) * info.format.lsb())
+                        .clamp(input.range.lo, input.range.hi),
                     InputKind::RawCode { .. } => centre,
                 });
             }
