@@ -46,10 +46,31 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Run the verify suite (not built yet: issue 5).
-    Verify {
-        /// The spec (TOML). Defaults to the bundled spec.
+    /// Processor-in-the-loop: run the committed generated firmware on a simulated 16-bit MCU
+    /// (MSP430), check it bit for bit against the host, measure its cost, estimate the HCS12X.
+    Pil {
+        /// The spec (TOML). Defaults to the bundled spec; must be the one the committed
+        /// firmware was generated from.
         spec: Option<PathBuf>,
+        /// Print the results as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run the fixed-point firmware against the float reference in closed loop: every
+    /// controller on every scenario, the paper's claims, Monte Carlo; exit 1 if a check fails.
+    Verify {
+        /// The spec (TOML). Defaults to the bundled spec; it must be the spec the linked
+        /// firmware was generated from.
+        spec: Option<PathBuf>,
+        /// The report directory (Markdown, JSON, figures).
+        #[arg(long, default_value = commands::verify::DEFAULT_REPORT_DIR)]
+        report: PathBuf,
+        /// Monte Carlo draws (at most 10^6).
+        #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
+        monte_carlo: u32,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -59,12 +80,13 @@ fn main() -> ExitCode {
         Command::Check { spec, json } => commands::check::run(spec.as_deref(), json),
         Command::Design { spec, json } => commands::design::run(spec.as_deref(), json),
         Command::Generate { spec, out } => commands::generate::run(spec.as_deref(), &out),
-        Command::Verify { .. } => {
-            eprintln!(
-                "twsbr verify: not built yet (issue 5). `twsbr check`, `twsbr design` and `twsbr generate` work."
-            );
-            commands::Outcome::Failed
-        }
+        Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
+        Command::Verify {
+            spec,
+            report,
+            monte_carlo,
+            json,
+        } => commands::verify::run(spec.as_deref(), &report, monte_carlo as usize, json),
     };
     outcome.exit_code()
 }

@@ -14,14 +14,20 @@
 //! an LSB of the result.
 
 /// Saturates an `i32` to the `i16` range.
+///
+/// Written on the two 16-bit halves (`x` fits an `i16` exactly when its high half is the
+/// sign extension of its low half), so that a 16-bit CPU tests two words instead of
+/// comparing 32-bit values.
 #[inline]
 pub fn sat16(x: i32) -> i16 {
-    if x > i16::MAX as i32 {
-        i16::MAX
-    } else if x < i16::MIN as i32 {
-        i16::MIN
+    let low = x as i16;
+    let high = (x >> 16) as i16;
+    if high < 0 {
+        if high == -1 && low < 0 { low } else { i16::MIN }
+    } else if high == 0 && low >= 0 {
+        low
     } else {
-        x as i16
+        i16::MAX
     }
 }
 
@@ -125,15 +131,34 @@ pub fn mul16(a: i16, b: i16) -> i32 {
 /// constant from two 16×16 products (`EMULS` for the high half, `EMUL` for the low), so a
 /// gain keeps 31 significant bits without a 64-bit product. `b = bh·2^16 + bl` with `bh`
 /// signed and `bl` in `0..2^16`; `a·bh` is a multiple of 2^16 of the result, so rounding
-/// `a·bl / 2^16` rounds the whole. Cannot overflow: `|a·bh| ≤ 2^30`, `|a·bl| < 2^31` and
-/// the rounded low part is at most 2^15 in magnitude.
+/// `a·bl / 2^16` rounds the whole. The result, `a·bh + floor((a·bl + 2^15) / 2^16)`, fits an
+/// `i32`: `|a·bh| ≤ 2^30` and the rounded low part is at most 2^15 in magnitude.
+///
+/// Computed from the unsigned 16-bit patterns (`a = au - 2^16·[a<0]`, `bh = bhu -
+/// 2^16·[b<0]`) in `u32` arithmetic modulo 2^32, which is exact because the true result
+/// fits an `i32`: `a·bh = au·bhu - 2^16·(bhu·[a<0] + au·[b<0])` mod 2^32, and
+/// `floor((a·bl + 2^15) / 2^16) = floor((au·bl + 2^15) / 2^16) - bl·[a<0]` (a multiple of
+/// 2^16 leaves the floor). So the multiply helper of a 16-bit CPU gets zero high words,
+/// and the rounded low part is a high half (`au·bl + 2^15 < 2^32`) with no sign extension.
 #[inline]
 pub fn mul16x32(a: i16, b: i32) -> i32 {
-    let high = (b >> 16) as i16;
-    let low = (b & 0xFFFF) as u16;
-    // At most 32767·65535 + 2^15 < 2^31: the rounding offset cannot overflow either.
-    let low_product = (a as i32) * (low as i32);
-    mul16(a, high) + ((low_product + 0x8000) >> 16)
+    let a_bits = a as u16 as u32;
+    let high = (b >> 16) as u16 as u32;
+    let low = b as u16 as u32;
+    // Both products are below 2^32 - 2^17 + 2: the rounding offset cannot overflow.
+    let rounded_low = (a_bits * low + 0x8000) >> 16;
+    let result = (a_bits * high).wrapping_add(rounded_low);
+    let result = if a < 0 {
+        result.wrapping_sub(high << 16).wrapping_sub(low)
+    } else {
+        result
+    };
+    let result = if b < 0 {
+        result.wrapping_sub(a_bits << 16)
+    } else {
+        result
+    };
+    result as i32
 }
 
 /// `x / 2^k` rounded to nearest (ties towards `+inf`): requantizes to `k` fewer fraction
@@ -153,9 +178,41 @@ pub fn shr_round32(x: i32, k: u32) -> i32 {
 
 /// [`shr_round32`] followed by [`sat16`]: requantizes an `i32` to an `i16` with `k` fewer
 /// fraction bits.
+///
+/// For `16 <= k < 32`, `x >> k` is the high half shifted by `k - 16`, which always fits an
+/// `i16`, and only the rounding bit can take it past `i16::MAX` (when `k = 16`): one
+/// 16-bit shift and a saturating increment instead of a 32-bit shift and a saturation.
+///
+/// For `1 <= k <= 15`, `x >> k` fits an `i16` exactly when the high half of `x` is in
+/// `[-2^(k-1), 2^(k-1))` (`2^(15+k)` is a multiple of 2^16), so the saturation tests the
+/// high half and only the low half of the shift is computed.
 #[inline]
 pub fn shr_round_sat16(x: i32, k: u32) -> i16 {
-    sat16(shr_round32(x, k))
+    if (1..=15).contains(&k) {
+        let high = (x >> 16) as i16;
+        let bound = 1i16 << (k - 1);
+        if high >= bound {
+            i16::MAX
+        } else if high < -bound {
+            i16::MIN
+        } else {
+            let quotient = (x >> k) as i16;
+            if (x >> (k - 1)) & 1 != 0 && quotient != i16::MAX {
+                quotient + 1
+            } else {
+                quotient
+            }
+        }
+    } else if (16..32).contains(&k) {
+        let quotient = ((x >> 16) as i16) >> (k - 16);
+        if (x >> (k - 1)) & 1 != 0 && quotient != i16::MAX {
+            quotient + 1
+        } else {
+            quotient
+        }
+    } else {
+        sat16(shr_round32(x, k))
+    }
 }
 
 /// `x · 2^k`, saturating to the `i32` range (exact whenever it does not saturate).
@@ -185,29 +242,40 @@ pub fn shl_sat16(x: i32, k: u32) -> i16 {
 /// `n / d` rounded to nearest (ties away from zero) and saturated to `i16` (one `EDIVS`
 /// on the HCS12). A zero divisor, which the compiler proves impossible, gives the
 /// saturated value of the numerator's sign instead of a panic.
+///
+/// Computed on magnitudes with one unsigned division and no remainder: if the high half of
+/// `|n|` is at least `|d|` the quotient is at least 2^16 and saturates; otherwise
+/// `round(|n| / |d|) = floor((|n| + floor(|d|/2)) / |d|)` (for an even `|d|` this is
+/// `floor(|n|/|d| + 1/2)`; for an odd one a tie cannot occur and the added `1/(2|d|)`
+/// cannot cross an integer). The dividend is then below `2^31 + 2^14` and the divisor below
+/// 2^16, a 32/16 division with a 16-bit quotient (at most 2^16) on a 16-bit CPU.
 #[inline]
 pub fn div32_16(n: i32, d: i16) -> i16 {
     if d == 0 {
         return if n < 0 { i16::MIN } else { i16::MAX };
     }
-    let d = d as i32;
-    // `checked_div` is `None` only for `i32::MIN / -1`, whose quotient is above `i16::MAX`.
-    let Some(q) = n.checked_div(d) else {
-        return i16::MAX;
+    let negative = (n < 0) != (d < 0);
+    let saturated = if negative { i16::MIN } else { i16::MAX };
+    let num = n.unsigned_abs();
+    let den = d.unsigned_abs();
+    if (num >> 16) as u16 >= den {
+        return saturated;
+    }
+    // num < den * 2^16 <= 2^31 and den / 2 <= 2^14: the sum cannot overflow.
+    let Some(magnitude) = (num + (den >> 1) as u32).checked_div(den as u32) else {
+        return saturated;
     };
-    let r = n.wrapping_sub(q.wrapping_mul(d));
-    // |r| < |d| <= 32768, so doubling |r| cannot overflow.
-    let twice_r = r.unsigned_abs() * 2;
-    let q = if twice_r >= d.unsigned_abs() {
-        if (n < 0) != (d < 0) {
-            q.saturating_sub(1)
+    if negative {
+        if magnitude >= 0x8000 {
+            i16::MIN
         } else {
-            q.saturating_add(1)
+            0i16 - magnitude as i16
         }
+    } else if magnitude >= 0x7FFF {
+        i16::MAX
     } else {
-        q
-    };
-    sat16(q)
+        magnitude as i16
+    }
 }
 
 /// Linear interpolation in a table of equally spaced entries: `offset` is the distance from
@@ -281,4 +349,46 @@ pub fn atan2(y: i16, x: i16, table: &[i16], shift: u32, half_pi: i32, pi: i32) -
         angle = angle.saturating_neg();
     }
     angle
+}
+
+// The operations below are what the emitter uses where the range analysis proved that the
+// exact result fits its type, so that the saturating forms above would return the same
+// value; they are cheaper on a 16-bit CPU. Wrapping arithmetic keeps them free of panics
+// even if that proof were wrong (and the bit-exactness test against the interpreter, which
+// runs the saturating forms, would then fail).
+
+/// `a + b` where the compiler proved it fits `i32` (two's-complement wrap otherwise).
+#[inline]
+pub fn add32_exact(a: i32, b: i32) -> i32 {
+    a.wrapping_add(b)
+}
+
+/// `a − b` where the compiler proved it fits `i32` (two's-complement wrap otherwise).
+#[inline]
+pub fn sub32_exact(a: i32, b: i32) -> i32 {
+    a.wrapping_sub(b)
+}
+
+/// `−a` where the compiler proved it fits `i32` (`a ≠ i32::MIN`).
+#[inline]
+pub fn neg32_exact(a: i32) -> i32 {
+    a.wrapping_neg()
+}
+
+/// `x · 2^k` where the compiler proved it fits `i32` (`k < 32`).
+#[inline]
+pub fn shl32(x: i32, k: u32) -> i32 {
+    x.wrapping_shl(k)
+}
+
+/// `x` as `i16` where the compiler proved it fits (the low half otherwise).
+#[inline]
+pub fn narrow16(x: i32) -> i16 {
+    x as i16
+}
+
+/// [`shr_round32`] to `i16` where the compiler proved the result fits.
+#[inline]
+pub fn shr_round16(x: i32, k: u32) -> i16 {
+    shr_round32(x, k) as i16
 }

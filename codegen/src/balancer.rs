@@ -578,8 +578,9 @@ impl<'a> Emitter<'a> {
 
                     /// Runs one sample: sensors in, wheel torques out.
                     pub fn step(&mut self, readings: &SensorReadings) -> WheelTorques {
+                        let first_sample = !self.started;
                         // Encoder front end: wrapping counters to saturating accumulated counts.
-                        if !self.started {
+                        if first_sample {
                             // The counters read zero upright at the origin: the first reading
                             // is the wheel angle itself (sign-extended), not a baseline.
                             self.last_left = readings.encoder_left;
@@ -610,11 +611,18 @@ impl<'a> Emitter<'a> {
                             accel_z_code: readings.accel_z,
                             torque_prev: #torque_prev,
                         });
-                        let motion = odometry::step(&mut self.odometry, &odometry::Inputs {
+                        let motion_inputs = odometry::Inputs {
                             wheel_left: self.wheel_left,
                             wheel_right: self.wheel_right,
                             theta: #theta_for_odometry,
-                        });
+                        };
+                        let mut motion = odometry::step(&mut self.odometry, &motion_inputs);
+                        if first_sample {
+                            // Odometry differentiates from its previous sample: run it again on
+                            // the same sample, so that the rates start at zero rather than at
+                            // the first position over Ts.
+                            motion = odometry::step(&mut self.odometry, &motion_inputs);
+                        }
                         let (x, x_dot, delta, delta_dot) = (motion.x, motion.x_dot, motion.delta, motion.delta_dot);
                         self.x_last = x;
                         self.delta_last = delta;

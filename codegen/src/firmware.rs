@@ -565,6 +565,16 @@ impl Writer<'_> {
             let range = self.state_range(name);
             format!("clamp({value}, {:?}, {:?})", range.lo, range.hi)
         };
+        let clamp_rate = |_state: &str, rate: &str, difference: &str| {
+            let range = self.state_range(rate);
+            format!(
+                "clamp({difference}, {:?}, {:?})",
+                range.lo * ts,
+                range.hi * ts
+            )
+        };
+        let m_per_count = r * radians_per_count / 2.0;
+        let rad_per_count = r * radians_per_count / d;
         Program {
             name: "odometry".into(),
             doc: "Wheel counts (relative to the body) to position, heading and their rates: x = R·(φ_rel + θ), δ = R·(φ_R − φ_L)/D, rates by differencing over Ts.".into(),
@@ -578,16 +588,22 @@ impl Writer<'_> {
                 StateVariable { name: "x_prev".into(), range: x_range, initial: 0.0, bits: 32, unit: "m".into(), doc: "position at the previous step".into() },
                 StateVariable { name: "delta_prev".into(), range: delta_range, initial: 0.0, bits: 32, unit: "rad".into(), doc: "heading at the previous step".into() },
             ],
+            // Written as sums of exact 16×16 products (no sum is narrowed to 16 bits before
+            // a multiplication), and each rate as the clamped one-sample difference over Ts:
+            // clamp(Δ/Ts, lo, hi) = clamp(Δ, lo·Ts, hi·Ts)/Ts, so the difference is held to
+            // the few millimetres a sample can move instead of the whole position range, and
+            // the 1/Ts = 200 gain does not amplify a coarse format.
             bindings: vec![
-                binding("phi_rel", &format!("(wheel_left + wheel_right)*{:?}", radians_per_count / 2.0), "rad", "mean wheel angle relative to the body"),
-                binding("x_now", &clamp_state("x", &format!("{r:?}*(phi_rel + theta)")), "m", "position x = R·(φ_rel + θ)"),
-                binding("delta_now", &clamp_state("delta", &format!("(wheel_right - wheel_left)*{:?}", r * radians_per_count / d)), "rad", "heading δ = R·(φ_R − φ_L)/D"),
+                binding("x_now", &clamp_state("x", &format!("wheel_left*{m_per_count:?} + wheel_right*{m_per_count:?} + {r:?}*theta")), "m", "position x = R·(φ_rel + θ), φ_rel the mean wheel angle relative to the body"),
+                binding("delta_now", &clamp_state("delta", &format!("wheel_right*{rad_per_count:?} - wheel_left*{rad_per_count:?}")), "rad", "heading δ = R·(φ_R − φ_L)/D"),
+                binding("x_step", &clamp_rate("x", "x_dot", "x_now - x_prev"), "m", "position change over one sample, within the x_dot range times Ts"),
+                binding("delta_step", &clamp_rate("delta", "delta_dot", "delta_now - delta_prev"), "rad", "heading change over one sample, within the delta_dot range times Ts"),
             ],
             outputs: vec![
                 output("x", "x_now", "m", "position"),
-                output("x_dot", &clamp_state("x_dot", &format!("(x_now - x_prev)*{:?}", 1.0 / ts)), "m/s", "velocity by differencing"),
+                output("x_dot", &format!("x_step*{:?}", 1.0 / ts), "m/s", "velocity by differencing"),
                 output("delta", "delta_now", "rad", "heading"),
-                output("delta_dot", &clamp_state("delta_dot", &format!("(delta_now - delta_prev)*{:?}", 1.0 / ts)), "rad/s", "yaw rate by differencing"),
+                output("delta_dot", &format!("delta_step*{:?}", 1.0 / ts), "rad/s", "yaw rate by differencing"),
             ],
             updates: vec![
                 StateUpdate { state: "x_prev".into(), expr: expr("x_now") },
@@ -637,16 +653,24 @@ impl Writer<'_> {
         ));
         Ok(Program {
             name: "pole_placement".into(),
-            doc: "Full-state feedback C = −K·[θ − θ_ref, θ̇, x − x_ref, ẋ], K from Ackermann's formula for the requested poles, clamped to the torque limits.".into(),
+            doc: "Full-state feedback C = −K·[θ − θ_ref, θ̇, x − x_ref, ẋ], K from Ackermann's formula for the requested poles; its position part −K3·(x − x_ref) − K4·ẋ is clamped like the position loop (controllers.position.clamp_pct), the sum to the torque limits.".into(),
             origin: "controllers.pole_placement".into(),
             inputs,
             states: Vec::new(),
             bindings: Vec::new(),
             outputs: vec![output(
                 "torque",
-                &self.clamp_torque(&format!(
-                    "-({k0:?}*(theta - theta_ref) + {k1:?}*theta_dot + {k2:?}*x_error + {k3:?}*x_dot)"
-                )),
+                &self.clamp_torque(&match self.position_clamp() {
+                    // The position part is this law's position loop: it takes the same clamp
+                    // as the position PD of the other laws (the paper's clamped inner loop).
+                    Some(clamp) => format!(
+                        "-({k0:?}*(theta - theta_ref) + {k1:?}*theta_dot) + clamp(-({k2:?}*x_error + {k3:?}*x_dot), {:?}, {clamp:?})",
+                        -clamp
+                    ),
+                    None => format!(
+                        "-({k0:?}*(theta - theta_ref) + {k1:?}*theta_dot + {k2:?}*x_error + {k3:?}*x_dot)"
+                    ),
+                }),
                 "N*m",
                 "total wheel torque C",
             )],
@@ -655,15 +679,23 @@ impl Writer<'_> {
         })
     }
 
+    /// The position loop's torque clamp, ±clamp_pct of the rated torque of both wheels.
+    fn position_clamp(&self) -> Option<f64> {
+        self.spec
+            .controllers
+            .position
+            .as_ref()
+            .map(|p| p.clamp_torque(&self.spec.actuators))
+    }
+
     fn position(&self) -> Program {
-        let (kp, kd, clamp) = self
+        let (kp, kd) = self
             .spec
             .controllers
             .position
             .as_ref()
-            .map_or((0.0, 0.0, 0.0), |p| {
-                (p.kp, p.kd, p.clamp_torque(&self.spec.actuators))
-            });
+            .map_or((0.0, 0.0), |p| (p.kp, p.kd));
+        let clamp = self.position_clamp().unwrap_or(0.0);
         Program {
             name: "position".into(),
             doc: "Position PD C_X = −(kp·(x_ref − x) + kd·(0 − ẋ)), clamped to ±clamp_pct of the rated torque (the paper's \"wrong-way\" signs).".into(),

@@ -3,6 +3,8 @@
 pub mod check;
 pub mod design;
 pub mod generate;
+pub mod pil;
+pub mod verify;
 
 use std::path::Path;
 use std::process::ExitCode;

@@ -1,11 +1,12 @@
 //! Benchmark: one closed-loop run of 10 s at the spec's 200 Hz (2000 controller steps,
-//! 10 000 RK4 steps of the compiled nonlinear plant, sensors with noise) with each float
-//! reference controller on the bundled spec. The target is under 5 ms per run.
+//! 10 000 RK4 steps of the compiled nonlinear plant, sensors with noise) on the bundled
+//! spec, with each float reference controller and each controller of the linked
+//! fixed-point firmware. The target is under 5 ms per run.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use model_spec::Spec;
 use verify::report::ControllerSetup;
-use verify::{ControllerKind, Plant, RunOptions, run_scenario};
+use verify::{Controller, ControllerKind, FixedController, Plant, RunOptions, run_scenario};
 
 fn bench_closed_loop(c: &mut Criterion) {
     let spec = match Spec::bundled() {
@@ -27,16 +28,23 @@ fn bench_closed_loop(c: &mut Criterion) {
             Ok(plant) => plant,
             Err(error) => panic!("plant: {error}"),
         };
-        let mut controller = match ControllerSetup::nominal(kind).build(&spec, &design) {
+        let float = match ControllerSetup::nominal(kind).build(&spec, &design) {
             Ok(controller) => controller,
             Err(error) => panic!("{kind}: {error}"),
         };
-        group.bench_function(kind.name(), |b| {
-            b.iter(|| {
-                run_scenario(&spec, &mut plant, &mut controller, &scenario, 7, &options)
-                    .map(|run| run.series.len())
-            })
-        });
+        let Some(fixed) = FixedController::linked(kind) else {
+            panic!("the firmware has {kind}");
+        };
+        let controllers: [(&str, Box<dyn Controller>); 2] =
+            [("float", Box::new(float)), ("fixed", Box::new(fixed))];
+        for (side, mut controller) in controllers {
+            group.bench_function(format!("{side}/{}", kind.name()), |b| {
+                b.iter(|| {
+                    run_scenario(&spec, &mut plant, &mut *controller, &scenario, 7, &options)
+                        .map(|run| run.series.len())
+                })
+            });
+        }
     }
     group.finish();
 }

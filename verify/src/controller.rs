@@ -1,5 +1,5 @@
-//! The controller interface the closed loop runs, shared by the float reference and (later)
-//! the fixed-point firmware.
+//! The controller interface the closed loop runs, shared by the float reference and the
+//! fixed-point firmware.
 //!
 //! A [`Controller`] sees exactly what the firmware sees: the raw [`SensorReadings`] of one
 //! sample (ADC codes and encoder counters) and the operation in force, and answers the two

@@ -3,19 +3,24 @@
 //! - **Pitch.** The steady-state angle / gyro-bias Kalman filter of the design
 //!   ([`design::gains::KalmanDesign`]): predict `θ⁻ = θ̂ + Ts·(ω − b̂)`, `b⁻ = b̂`; correct with
 //!   the accelerometer angle `θ_acc = atan2(a_x, a_z)`, `θ̂ = θ⁻ + L_θ·(θ_acc − θ⁻)`,
-//!   `b̂ = b⁻ + L_b·(θ_acc − θ⁻)`. The first sample initializes `θ̂ = θ_acc`, `b̂ = 0`. The
-//!   pitch rate is `θ̇̂ = ω − b̂` with the current gyro sample.
+//!   `b̂ = b⁻ + L_b·(θ_acc − θ⁻)`. The pitch rate is `θ̇̂ = ω − b̂` with the current gyro sample.
 //! - **Accelerometer compensation** ([`Compensation::Model`], the default). An accelerometer
 //!   at the axle reads `θ_acc ≈ θ − ẍ/g`, and a balancing robot accelerates to recover: on
 //!   the bundled spec the linearized closed loop of pole placement with the plain filter
 //!   has a spectral radius of 1.006 (unstable), whatever the filter's tuning within reason.
 //!   So the base acceleration the model predicts from the torque commanded at the previous
 //!   sample, `ẍ̂ = F_ẋ(θ⁻, θ̇̂, x̂, ẋ̂, C_prev)` (the spec's `x_dot` equation), is added back
-//!   before the angle: `θ_acc = atan2(a_x + ẍ̂·cosθ⁻, a_z − ẍ̂·sinθ⁻)`, which restores the
-//!   pole-placement radius (0.995). At the first sample there is no prior: the angle that
-//!   reproduces itself, `θ = θ_acc(θ)`, is solved by the secant method from 0 and the plain
-//!   angle (a fixed-point iteration diverges: the map's slope is about `1 − A41/g ≈ 3`).
-//!   [`Compensation::Off`] is the plain filter.
+//!   before the angle: `θ_acc = atan2(a_x + ẍ̂·cosθ⁻, max(a_z − ẍ̂·sinθ⁻, 0.2·g))`, which
+//!   restores the pole-placement radius (0.995). The floor keeps atan2 away from its
+//!   singular point when a wild prediction would cancel gravity on the up axis (the design
+//!   decision in ARCHITECTURE.md; upright, `a_z ≈ g`, so it never binds in normal motion).
+//! - **First sample.** There is no prior: the filter starts from the angle that reproduces
+//!   itself at rest, `θ = θ_acc(θ)` with `θ̇ = 0` and no torque, found by six chord steps
+//!   from 0, `θ ← θ + (θ_acc(θ) − θ)/(1 − A41/g)`, with `A41 = ∂ẍ/∂θ` of the linearization
+//!   (a fixed-point iteration diverges: the map's slope is about `1 − A41/g ≈ 3`; the chord
+//!   with that slope converges in a few steps). The first sample is then filtered like any
+//!   other, from that prior with a zero bias. [`Compensation::Off`] is the plain filter,
+//!   which starts from the plain angle.
 //! - **Position.** The encoders count the wheel angle relative to the body, so
 //!   `x̂ = R·(φ̄_rel + θ̂)` with `φ̄_rel` the mean of both wheels. The counters are unwrapped
 //!   by wrapping differences; the first reading is taken as absolute (sign-extended), which
@@ -52,7 +57,18 @@ pub struct AccelerationModel {
     program: Program,
     layout: Layout,
     variables: Vec<f64>,
+    /// The floor of the compensated up-axis acceleration, `0.2·g`, m/s².
+    up_floor: f64,
+    /// The chord step's gain `1/(1 − A41/g)` of the first-sample solve.
+    chord_gain: f64,
 }
+
+/// The chord steps of the first-sample solve (the design's choice: converged well below
+/// the filter's own error from 20°).
+pub const INITIAL_CHORD_STEPS: usize = 6;
+
+/// The floor of the compensated up-axis acceleration, as a fraction of `g`.
+pub const UP_AXIS_FLOOR_G: f64 = 0.2;
 
 impl AccelerationModel {
     /// Compiles the spec's `x_dot` equation with the nominal parameters.
@@ -66,10 +82,27 @@ impl AccelerationModel {
             .collect();
         let x_ddot = spec.expand(&spec.states[layout.x_dot].derivative);
         let program = Program::compile(&[x_ddot], &names, &|name| spec.parameter(name))?;
+        let gravity = spec.parameter("g").unwrap_or(9.80665);
+        let a41 = spec
+            .linearize_upright()
+            .map_err(VerifyError::Design)?
+            .a
+            .get(layout.x_dot)
+            .and_then(|row| row.get(layout.theta))
+            .copied()
+            .unwrap_or(f64::NAN);
+        let chord_gain = 1.0 / (1.0 - a41 / gravity);
+        if !(chord_gain.is_finite() && gravity > 0.0) {
+            return Err(VerifyError::Design(format!(
+                "the first-sample solve needs 1 - A41/g != 0, got A41 = {a41}, g = {gravity}"
+            )));
+        }
         Ok(AccelerationModel {
             program,
             layout,
             variables: vec![0.0; names.len()],
+            up_floor: UP_AXIS_FLOOR_G * gravity,
+            chord_gain,
         })
     }
 
@@ -215,45 +248,28 @@ impl Estimator {
         let ax = self.decoding.accelerometer.decode(readings.accel_x);
         let az = self.decoding.accelerometer.decode(readings.accel_z);
         let (sin, cos) = around.theta.sin_cos();
-        let angle = (ax + x_ddot * cos + 0.0).atan2(az - x_ddot * sin);
+        let up = (az - x_ddot * sin).max(model.up_floor);
+        let angle = (ax + x_ddot * cos + 0.0).atan2(up);
         if angle.is_finite() { angle } else { plain }
     }
 
-    /// The first sample's angle: the root of `θ_acc(θ) − θ` by the secant method, or the
-    /// plain angle where it does not converge.
-    fn initial_angle(
-        &mut self,
-        readings: &SensorReadings,
-        around: &StateEstimate,
-        torques: (f64, f64),
-    ) -> f64 {
-        let plain = around.theta;
-        if self.compensation.is_none() {
+    /// The first sample's angle at rest: [`INITIAL_CHORD_STEPS`] chord steps on
+    /// `θ_acc(θ) − θ` from 0 with `θ̇ = 0` and no torque; the plain angle without a model.
+    fn initial_angle(&mut self, readings: &SensorReadings) -> f64 {
+        let plain = self.accelerometer_angle(readings);
+        let Some(gain) = self.compensation.as_ref().map(|model| model.chord_gain) else {
             return plain;
-        }
-        let residual = |theta: f64, this: &mut Estimator| {
-            let at = StateEstimate { theta, ..*around };
-            this.compensated_angle(readings, &at, torques) - theta
         };
-        let (mut a, mut b) = (0.0, plain);
-        let (mut fa, mut fb) = (residual(a, self), residual(b, self));
-        for _ in 0..20 {
-            if fb.abs() < 1e-12 {
-                break;
-            }
-            let slope = fb - fa;
-            if slope == 0.0 || !slope.is_finite() {
-                break;
-            }
-            let next = b - fb * (b - a) / slope;
-            if !next.is_finite() || next.abs() > std::f64::consts::FRAC_PI_2 {
-                return plain;
-            }
-            (a, fa) = (b, fb);
-            b = next;
-            fb = residual(b, self);
+        let mut theta = 0.0;
+        for _ in 0..INITIAL_CHORD_STEPS {
+            let at = StateEstimate {
+                theta,
+                ..StateEstimate::default()
+            };
+            let residual = self.compensated_angle(readings, &at, (0.0, 0.0)) - theta;
+            theta += gain * residual;
         }
-        if fb.abs() < 1e-6 { b } else { plain }
+        if theta.is_finite() { theta } else { plain }
     }
 
     /// One sample in, the estimate out; `torques` is `(C, Cd)` as commanded at the previous
@@ -262,32 +278,26 @@ impl Estimator {
         let encoders = self.decoding.encoders;
         let omega = self.decoding.gyro.decode(readings.gyro);
         let raw = [readings.encoder_left, readings.encoder_right];
-        if self.started {
-            let prior = self.theta + self.ts * (omega - self.bias);
-            let around = StateEstimate {
-                theta: prior,
-                theta_dot: omega - self.bias,
-                ..self.last
-            };
-            let theta_acc = self.compensated_angle(readings, &around, torques);
-            let innovation = theta_acc - prior;
-            self.theta = prior + self.gain[0] * innovation;
-            self.bias += self.gain[1] * innovation;
-            for (count, (&new, old)) in self.counts.iter_mut().zip(raw.iter().zip(self.raw)) {
-                *count += encoders.difference(new, old);
-            }
-        } else {
-            let plain = self.accelerometer_angle(readings);
-            let mut around = StateEstimate {
-                theta: plain,
-                theta_dot: omega,
-                ..StateEstimate::default()
-            };
-            around.theta = self.initial_angle(readings, &around, torques);
-            self.theta = around.theta;
+        if !self.started {
+            // The prior of the first sample; the sample itself is filtered below.
+            self.theta = self.initial_angle(readings);
             self.bias = 0.0;
             // Sign-extend the first reading: a small count read from a wrapped register.
             self.counts = raw.map(|value| encoders.difference(value, 0));
+            self.raw = raw;
+        }
+        let prior = self.theta + self.ts * (omega - self.bias);
+        let around = StateEstimate {
+            theta: prior,
+            theta_dot: omega - self.bias,
+            ..self.last
+        };
+        let theta_acc = self.compensated_angle(readings, &around, torques);
+        let innovation = theta_acc - prior;
+        self.theta = prior + self.gain[0] * innovation;
+        self.bias += self.gain[1] * innovation;
+        for (count, (&new, old)) in self.counts.iter_mut().zip(raw.iter().zip(self.raw)) {
+            *count += encoders.difference(new, old);
         }
         self.raw = raw;
         let per_count = encoders.radians_per_count();

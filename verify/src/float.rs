@@ -21,7 +21,8 @@
 //!   clamp = `clamp_pct`% of the rated torque of both wheels (from the design).
 //! - **Pole placement / LQR:** full-state `C = −K·(x̂ − x_ref)` with `K` from the design;
 //!   its position part `−K3·(x̂ − x_ref) − K4·ẋ̂` is this law's position loop and takes the
-//!   same clamp; it is dropped when the position loop is off.
+//!   same clamp (the paper: all four laws share the clamped inner position loop); it is
+//!   dropped when the position loop is off.
 //! - **PID multi-loop:** `C_T = −(kp·e + ki·z + kd·ė)`, `e = θr − θ̂`, `ė = −θ̇̂` (derivative on
 //!   the measurement, as the design's loop), `z ← z + Ts·e` after use (forward Euler);
 //!   gains from the design's PID loop `K = [−kp, −kd, −kpx, −kdx, ki]`. `C = C_T + C_X`.
@@ -38,13 +39,16 @@
 //!   `±torque_limit`. No anti-windup: the paper has none.
 //!
 //! # Operations
-//! - `balance`: `θr = 0`, position loop on, holding the position it held (after a
-//!   `goto`/`balance`/turn) or, coming from a free motion, the position at the command;
-//!   heading held.
+//! - `balance`: `θr = 0`, position loop on, holding the position and heading at the time of
+//!   the command (the last estimate before it; 0 at power-up).
 //! - `forward` / `backward`: `θr = ±theta`, position loop off, heading held.
-//! - `turn_left` / `turn_right`: `δ̇_ref = ±yaw_rate` with `δ_ref` integrated from the heading
-//!   at the command (δ > 0 turns left); position held as for `balance`.
+//! - `turn_left` / `turn_right`: a rate command, `δ̇_ref = ±yaw_rate` (δ > 0 turns left); the
+//!   heading reference follows the heading while turning, so only the rate is regulated;
+//!   position held as for `balance` (or, coming from a free motion, from the command on).
 //! - `goto`: `θr = 0`, position loop on with `x_ref = x`.
+//!
+//! Commands are clamped to the robot's command limits ([`COMMAND_LIMITS`]: lean, yaw rate,
+//! and the yaw error the yaw PD acts on), which are part of the firmware's interface.
 //!
 //! A step whose torque is not finite (a singular `g1`, a corrupted reading) outputs zero
 //! torque and flags a fault in [`StepInfo`].
@@ -60,6 +64,26 @@ use crate::controller::{Controller, StateEstimate, StepInfo};
 use crate::estimation::{AccelerationModel, Compensation, Estimator, SensorDecoding};
 use crate::plant::{Layout, WheelTorques};
 use crate::sensors::{Adc, EncoderGeometry, SensorReadings};
+
+/// The limits a command is held to.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct CommandLimits {
+    /// The largest lean a `forward`/`backward` may ask, rad.
+    pub lean: f64,
+    /// The largest yaw rate a turn may ask, rad/s.
+    pub yaw_rate: f64,
+    /// The largest heading error the yaw PD acts on, rad.
+    pub yaw_error: f64,
+}
+
+/// The robot's command limits: a lean of at most 0.1 rad (5.7°, inside every law's
+/// certified region), at most 2 rad/s of yaw rate, at most 1 rad of heading error. The
+/// firmware publishes the same (`balancer::LEAN_LIMIT`, `RATE_LIMIT`; a test holds them).
+pub const COMMAND_LIMITS: CommandLimits = CommandLimits {
+    lean: 0.1,
+    yaw_rate: 2.0,
+    yaw_error: 1.0,
+};
 
 /// The reference controllers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
@@ -439,41 +463,31 @@ impl FloatController {
         self
     }
 
-    /// Sets the references for an operation; called every step, acting on changes.
-    fn apply(&mut self, command: &Operation, estimate: &StateEstimate) {
+    /// Sets the references for an operation when it changes; `before` is the estimate of
+    /// the previous sample (the state at the time of the command).
+    fn apply(&mut self, command: &Operation, before: &StateEstimate) {
         if self.mode.last.as_ref() == Some(command) {
-            if self.mode.turning {
-                self.mode.delta_ref += self.mode.delta_rate_ref * self.ts;
-            }
             return;
         }
-        let first = self.mode.last.is_none();
+        let limits = COMMAND_LIMITS;
         let mode = &mut self.mode;
-        let hold_position = |mode: &mut Mode| {
-            if first || !mode.position_on {
-                mode.x_ref = estimate.x;
+        let hold_position_from_free_motion = |mode: &mut Mode| {
+            if !mode.position_on {
+                mode.x_ref = before.x;
             }
             mode.position_on = true;
         };
-        let hold_heading = |mode: &mut Mode| {
-            if first || mode.turning {
-                mode.delta_ref = estimate.delta;
-            }
+        let stop_turning = |mode: &mut Mode| {
             mode.turning = false;
             mode.delta_rate_ref = 0.0;
-        };
-        let turn = |mode: &mut Mode, rate: f64| {
-            if first || !mode.turning {
-                mode.delta_ref = estimate.delta;
-            }
-            mode.turning = true;
-            mode.delta_rate_ref = rate;
         };
         match *command {
             Operation::Balance => {
                 mode.theta_ref = 0.0;
-                hold_position(mode);
-                hold_heading(mode);
+                mode.position_on = true;
+                mode.x_ref = before.x;
+                mode.delta_ref = before.delta;
+                stop_turning(mode);
             }
             Operation::Forward { theta } | Operation::Backward { theta } => {
                 let sign = if matches!(command, Operation::Forward { .. }) {
@@ -481,9 +495,9 @@ impl FloatController {
                 } else {
                     -1.0
                 };
-                mode.theta_ref = sign * theta;
+                mode.theta_ref = sign * theta.clamp(0.0, limits.lean);
                 mode.position_on = false;
-                hold_heading(mode);
+                stop_turning(mode);
             }
             Operation::TurnLeft { yaw_rate } | Operation::TurnRight { yaw_rate } => {
                 let sign = if matches!(command, Operation::TurnLeft { .. }) {
@@ -492,14 +506,15 @@ impl FloatController {
                     -1.0
                 };
                 mode.theta_ref = 0.0;
-                hold_position(mode);
-                turn(mode, sign * yaw_rate);
+                hold_position_from_free_motion(mode);
+                mode.turning = true;
+                mode.delta_rate_ref = sign * yaw_rate.clamp(0.0, limits.yaw_rate);
             }
             Operation::Goto { x } => {
                 mode.theta_ref = 0.0;
                 mode.position_on = true;
                 mode.x_ref = x;
-                hold_heading(mode);
+                stop_turning(mode);
             }
         }
         mode.last = Some(command.clone());
@@ -580,7 +595,8 @@ impl FloatController {
     fn yaw_torque(&self, estimate: &StateEstimate) -> f64 {
         match self.yaw {
             Some([kp, kd]) => {
-                kp * (self.mode.delta_ref - estimate.delta)
+                let limit = COMMAND_LIMITS.yaw_error;
+                kp * (self.mode.delta_ref - estimate.delta).clamp(-limit, limit)
                     + kd * (self.mode.delta_rate_ref - estimate.delta_dot)
             }
             None => 0.0,
@@ -617,8 +633,13 @@ impl Controller for FloatController {
     }
 
     fn step(&mut self, sensors: &SensorReadings, command: &Operation) -> WheelTorques {
+        let before = self.estimator.last();
         let estimate = self.estimator.update(sensors, self.previous);
-        self.apply(command, &estimate);
+        self.apply(command, &before);
+        if self.mode.turning {
+            // A turn regulates the rate only: the heading reference follows the heading.
+            self.mode.delta_ref = estimate.delta;
+        }
         let total = self.total_torque(&estimate);
         let difference = self.yaw_torque(&estimate);
         self.info.theta_ref = self.mode.theta_ref;

@@ -1,9 +1,9 @@
-//! The verify stage: controllers in closed loop on the nonlinear plant.
+//! The verify stage: the fixed-point firmware against the float reference, in closed loop
+//! on the nonlinear plant (`twsbr verify`).
 //!
-//! This is the first half of issue 5: the plant, the sensors, the floating-point reference
-//! controllers, the scenario runner and its metrics. The fixed-point firmware plugs in
-//! later as another [`Controller`]: it gets the same raw readings and answers the same
-//! wheel torques, and [`compare`] measures it against the float reference.
+//! The firmware plugs in as another [`Controller`]: it gets the same raw readings and
+//! answers the same wheel torques, and [`compare`] measures it against the float
+//! reference.
 //!
 //! - [`compile`]: spec expressions compiled once into a flat register program.
 //! - [`plant`]: the spec's dynamics by RK4 under a zero-order hold, actuator limits.
@@ -11,9 +11,14 @@
 //! - [`controller`]: the [`Controller`] trait.
 //! - [`estimation`]: the float Kalman filter and encoder odometry.
 //! - [`float`]: the float reference controllers ([`FloatController`], [`ControllerKind`]).
+//! - [`fixed`]: any firmware with the Balancer API as a [`Controller`] ([`FixedController`],
+//!   [`Linked`] for the `generated` crate, [`firmware_adapter!`] for others).
 //! - [`runner`]: one scenario with one controller and one seed ([`run_scenario`]).
 //! - [`metrics`](mod@metrics): settling, overshoot, torque, saturation, pass/fail, run comparison.
 //! - [`report`]: controller × scenario matrices and the paper's claims.
+//! - [`suite`]: the whole suite, back to back, judged into one pass/fail.
+//! - [`monte_carlo`]: robustness draws, each reproducible from its seed.
+//! - [`figures`] and [`output`]: the report directory (Markdown, JSON, SVG and PNG).
 //!
 //! Nothing here panics: every failure is a [`VerifyError`] or a [`runner::Termination`] of
 //! the run.
@@ -21,21 +26,27 @@
 //! One deviation from the paper's filter, by necessity: the float reference compensates the
 //! accelerometer for the base's acceleration predicted from the previous torque
 //! ([`estimation::Compensation`]). The plain `atan2(a_x, a_z)` of an accelerometer that
-//! sees ẍ makes the sampled closed loop unstable on the bundled spec; the firmware must do
-//! the same to be comparable.
+//! sees ẍ makes the sampled closed loop unstable on the bundled spec; the firmware does
+//! the same.
 
 pub mod compile;
 pub mod controller;
 pub mod estimation;
+pub mod figures;
+pub mod fixed;
 pub mod float;
 pub mod metrics;
+pub mod monte_carlo;
+pub mod output;
 pub mod plant;
 pub mod report;
 pub mod runner;
 pub mod sensors;
+pub mod suite;
 
 pub use controller::{Controller, StateEstimate, StepInfo};
 pub use estimation::Compensation;
+pub use fixed::{Firmware, FixedController, Linked};
 pub use float::{ControllerKind, FloatController};
 pub use metrics::{Comparison, Metrics, Verdict, compare, judge, metrics};
 pub use plant::{Plant, WheelTorques};

@@ -1,5 +1,5 @@
 //! Metrics of a run, its verdict against the scenario's pass criteria, and the comparison of
-//! two runs (fixed point against float, later).
+//! two runs (fixed point against float).
 //!
 //! The references are the scenario's, not the controller's: the pitch reference is `±theta`
 //! under `forward`/`backward` and 0 otherwise; the position reference starts at the initial

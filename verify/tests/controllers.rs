@@ -136,16 +136,17 @@ fn forward_backward_and_turns_follow_the_commands() {
         assert!(moving.verdict.pass, "{kind}: {:?}", moving.verdict.failures);
         let s = &moving.run.series;
         let at = |t: f64| s.t.iter().position(|&u| u >= t - 1e-9).unwrap_or(0);
-        // Leaning forward drives forward; leaning back brakes; balance stops.
-        assert!(s.x_dot[at(3.9)] > 0.3, "{kind}: {}", s.x_dot[at(3.9)]);
-        assert!(s.x_dot[at(6.9)] < s.x_dot[at(3.9)], "{kind}");
+        // Leaning forward (1 to 2.5 s) drives forward; leaning back (2.5 to 5 s) brakes;
+        // balance stops.
+        assert!(s.x_dot[at(2.4)] > 0.3, "{kind}: {}", s.x_dot[at(2.4)]);
+        assert!(s.x_dot[at(4.9)] < s.x_dot[at(2.4)], "{kind}");
         let peak = s.x_dot.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(
             s.x_dot[s.len() - 1].abs() < 0.1 * peak,
             "{kind}: {}",
             s.x_dot[s.len() - 1]
         );
-        assert!(s.theta[at(3.9)] > 0.0 && s.theta[at(6.9)] < 0.0, "{kind}");
+        assert!(s.theta[at(2.4)] > 0.0 && s.theta[at(4.9)] < 0.0, "{kind}");
 
         let turning = common::run(ControllerSetup::nominal(kind), "turn", 1, &common::ideal());
         assert!(
@@ -164,9 +165,15 @@ fn forward_backward_and_turns_follow_the_commands() {
             "{kind}: {}",
             s.delta_dot[at(4.5)]
         );
+        // A turn regulates the rate only, so left then right comes back near the start
+        // (within a tenth of the 2 rad turned each way: the encoder's rate quantum
+        // integrates), and balance holds the heading it finds.
+        let end = s.delta[s.len() - 1];
+        assert!(end.abs() < 0.2, "{kind}: back near the heading ({end})");
         assert!(
-            s.delta[s.len() - 1].abs() < 0.05,
-            "{kind}: back to the heading"
+            (s.delta[at(6.0)] - end).abs() < 0.02,
+            "{kind}: heading held after the turn ({} then {end})",
+            s.delta[at(6.0)]
         );
         assert!(s.x.iter().all(|x| x.abs() < 0.05), "{kind}: turns in place");
     }

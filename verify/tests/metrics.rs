@@ -93,7 +93,9 @@ fn pitch_settling_overshoot_torque_and_saturation() {
 
 #[test]
 fn position_metrics_and_failures() {
-    let goto = scenario("goto_3m");
+    // The spec's scenario with a 5 cm position band (the numbers below are built for it).
+    let mut goto = scenario("goto_3m").clone();
+    goto.pass.final_position_error = Some(0.05);
     // Reaches 3.2 m at 5 s, back to 3.03 m at 8 s; within 5 cm of 3 m from 5 + 0.15·3/0.17 s.
     let x = |t: f64| {
         if t < 5.0 {

@@ -61,19 +61,36 @@ fn claims_on_the_bundled_spec() {
                 .chain(&claims.from_20deg)
                 .all(|s| s.passed == s.runs)
         );
-        // Erratum 1, as simulated: the printed form never settles the position.
+        // Erratum 1, as simulated: the printed form ends far from the target (with biased
+        // sensors its drift is a random walk that may pass through the band; with ideal
+        // sensors it never settles, asserted below).
+        let band = common::scenario("goto_3m")
+            .pass
+            .final_position_error
+            .unwrap_or(0.05);
         assert!(
             claims
                 .goto_3m
                 .iter()
                 .filter(|s| s.controller.ends_with("(printed)"))
-                .all(|s| s.position_settled == 0)
+                .all(|s| s
+                    .median_final_position_error
+                    .is_some_and(|e| e > 2.0 * band)),
+            "{:?}",
+            claims.goto_3m
         );
         // Backstepping settles fastest from both angles.
         assert_eq!(claims.from_5deg[0].controller, "backstepping");
         assert_eq!(claims.from_20deg[0].controller, "backstepping");
         if label == "ideal sensors" {
             assert!(claims.printed_fails_additive_tracks);
+            assert!(
+                claims
+                    .goto_3m
+                    .iter()
+                    .filter(|s| s.controller.ends_with("(printed)"))
+                    .all(|s| s.position_settled == 0)
+            );
         }
     }
 }

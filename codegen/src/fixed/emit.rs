@@ -137,6 +137,8 @@ impl Emitter<'_> {
         let lowered = self.module.lowered();
         let value = &lowered.values[id];
         let wide = value.format.bits == 32;
+        // The analysis proved the exact result fits: the plain operation does the same.
+        let exact = value.saturation_free;
         let e = |v: ValueId| self.expr(v);
         match value.op {
             Op::Input { index, .. } => {
@@ -195,35 +197,46 @@ impl Emitter<'_> {
             Op::ShiftRight { a, bits } => {
                 let a = e(a);
                 let k = uint(bits);
-                match (wide, bits) {
-                    (true, _) => quote! { fx::shr_round32(#a, #k) },
-                    (false, 0) => quote! { fx::sat16(#a) },
-                    (false, _) => quote! { fx::shr_round_sat16(#a, #k) },
+                match (wide, bits, exact) {
+                    (true, _, _) => quote! { fx::shr_round32(#a, #k) },
+                    (false, 0, false) => quote! { fx::sat16(#a) },
+                    (false, 0, true) => quote! { fx::narrow16(#a) },
+                    (false, _, false) => quote! { fx::shr_round_sat16(#a, #k) },
+                    (false, _, true) => quote! { fx::shr_round16(#a, #k) },
                 }
             }
             Op::ShiftLeft { a, bits } => {
                 let a = e(a);
                 let k = uint(bits);
-                if wide {
-                    quote! { fx::shl_sat32(#a, #k) }
-                } else {
-                    quote! { fx::shl_sat16(#a, #k) }
+                match (wide, exact) {
+                    (true, false) => quote! { fx::shl_sat32(#a, #k) },
+                    (true, true) => quote! { fx::shl32(#a, #k) },
+                    (false, false) => quote! { fx::shl_sat16(#a, #k) },
+                    (false, true) => quote! { fx::narrow16(fx::shl32(#a, #k)) },
                 }
             }
             Op::Add { a, b } => {
                 let (a, b) = (e(a), e(b));
-                quote! { fx::add32(#a, #b) }
+                if exact {
+                    quote! { fx::add32_exact(#a, #b) }
+                } else {
+                    quote! { fx::add32(#a, #b) }
+                }
             }
             Op::Sub { a, b } => {
                 let (a, b) = (e(a), e(b));
-                quote! { fx::sub32(#a, #b) }
+                if exact {
+                    quote! { fx::sub32_exact(#a, #b) }
+                } else {
+                    quote! { fx::sub32(#a, #b) }
+                }
             }
             Op::Neg { a } => {
                 let a = e(a);
-                if wide {
-                    quote! { fx::neg32(#a) }
-                } else {
-                    quote! { fx::neg16(#a) }
+                match (wide, exact) {
+                    (true, false) => quote! { fx::neg32(#a) },
+                    (true, true) => quote! { fx::neg32_exact(#a) },
+                    (false, _) => quote! { fx::neg16(#a) },
                 }
             }
             Op::Abs { a } => {

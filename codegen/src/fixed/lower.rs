@@ -280,6 +280,10 @@ pub struct Value {
     pub format: Format,
     /// The real quantity it approximates.
     pub(crate) node: NodeId,
+    /// Proven after the analysis ([`mark_saturation_free`]): the operation's exact integer
+    /// result always fits the result type, so its saturation (or wrap) never acts and the
+    /// emitter may use the plain operation.
+    pub(crate) saturation_free: bool,
 }
 
 /// The module as integer SSA: what the interpreter runs and the emitter prints.
@@ -559,6 +563,48 @@ pub(crate) fn value_error(
     }
 }
 
+/// Marks every value whose exact integer result provably fits its type on every piece,
+/// from the per-piece arithmetic error bounds `errors[piece][value]` (the same judgement as
+/// the lowering's overflow check: the real range widened by the error, intersected with
+/// the direct enclosure of the unsaturated operation).
+pub(crate) fn mark_saturation_free(
+    lowered: &mut LoweredProgram,
+    ranges: &Ranges,
+    errors: &[Vec<f64>],
+) {
+    let count = lowered.values.len();
+    let mut free = vec![!ranges.ranges.is_empty(); count];
+    for (piece, piece_errors) in ranges.ranges.iter().zip(errors) {
+        let mut fixed: Vec<Interval> = Vec::with_capacity(count);
+        for (id, value) in lowered.values.iter().enumerate() {
+            let error = piece_errors.get(id).copied().unwrap_or(f64::INFINITY);
+            let direct = direct_unsaturated(&lowered.values, &lowered.tables, &fixed, id);
+            let widened = match value.op {
+                Op::Const { .. } => direct,
+                _ => widen(piece[value.node], error),
+            };
+            let fits = error.is_finite()
+                && value
+                    .format
+                    .holds(widened.intersect(direct).unwrap_or(direct));
+            if !fits && let Some(flag) = free.get_mut(id) {
+                *flag = false;
+            }
+            fixed.push(settle(
+                &lowered.values,
+                &lowered.tables,
+                piece,
+                &fixed,
+                error,
+                id,
+            ));
+        }
+    }
+    for (value, free) in lowered.values.iter_mut().zip(free) {
+        value.saturation_free = free;
+    }
+}
+
 /// Per-piece error bounds of every value under `leaves`: `errors[piece][value]`, by the
 /// affine forms ([`propagate_forms`]).
 pub(crate) fn propagate(
@@ -776,7 +822,12 @@ impl Lowerer<'_> {
 
     fn push(&mut self, op: Op, format: Format, node: NodeId) -> ValueId {
         let id = self.values.len();
-        self.values.push(Value { op, format, node });
+        self.values.push(Value {
+            op,
+            format,
+            node,
+            saturation_free: false,
+        });
         for (piece, ranges) in self.ranges.ranges.iter().enumerate() {
             let form = value_form(
                 self.graph,
@@ -1132,6 +1183,9 @@ impl Lowerer<'_> {
         let Some((value, radius)) = self.graph.as_const(constant) else {
             return Ok(None);
         };
+        if self.options.narrow_gains.contains(&value.to_bits()) {
+            return Ok(None);
+        }
         let range = Interval {
             lo: value - radius,
             hi: value + radius,

@@ -146,10 +146,14 @@ pub struct CompileOptions {
     /// [`CompileOptions::lsb_target`].
     pub wide_constants: bool,
     /// The arithmetic error an output should stay within, in LSBs of its format. When a
-    /// module compiled with 16-bit constants misses it on some output and the same module
-    /// with 32-bit constants meets it on every output, [`compile`] returns the latter.
-    /// Default 1 (the linear laws' target); `None` never tries.
+    /// module compiled with 16-bit constants misses it on some output, [`compile`] compiles
+    /// it again with 32-bit constants and returns that version if it meets the target on
+    /// every output or at least halves the worst output's error in LSBs. Default 1 (the
+    /// linear laws' target); `None` never tries.
     pub lsb_target: Option<f64>,
+    /// Gains (by the bits of their f64 value) kept in 16 bits even with
+    /// [`CompileOptions::wide_constants`]: the ones [`compile`] found the target does not need.
+    pub(crate) narrow_gains: Vec<u64>,
 }
 
 impl Default for CompileOptions {
@@ -164,6 +168,7 @@ impl Default for CompileOptions {
             steady_iterations: 2000,
             wide_constants: false,
             lsb_target: Some(1.0),
+            narrow_gains: Vec::new(),
         }
     }
 }
@@ -371,27 +376,49 @@ pub fn compile(
     let Some(target) = options.lsb_target else {
         return Ok(module);
     };
-    // 32-bit constants only remove the constants' quantization: a module far from the
-    // target (tables, divisions) would pay two products per gain for nothing.
-    let worth_trying = !options.wide_constants
-        && !module.within_lsb(target)
-        && module.within_lsb(WIDE_CONSTANT_REACH * target);
-    if !worth_trying {
+    if options.wide_constants || module.within_lsb(target) || !module.has_inexact_gain() {
         return Ok(module);
     }
     let wide = CompileOptions {
         wide_constants: true,
         ..options.clone()
     };
-    match compile_with(program, &wide, &graph, &state_bits, &output_bits) {
-        Ok(precise) if precise.within_lsb(target) => Ok(precise),
-        _ => Ok(module),
+    // 32-bit constants remove only the gains' quantization: where tables or divisions
+    // dominate they change little, and two products per gain are not worth it.
+    let precise = match compile_with(program, &wide, &graph, &state_bits, &output_bits) {
+        Ok(precise) if precise.within_lsb(target) => precise,
+        Ok(precise) if precise.worst_lsb() * WIDE_CONSTANT_GAIN <= module.worst_lsb() => {
+            return Ok(precise);
+        }
+        _ => return Ok(module),
+    };
+    // It meets the target: give back to 16 bits, one by one, every gain the target does
+    // not need (each costs a product on the target).
+    let mut best = precise;
+    let mut options = wide;
+    for gain in best.wide_gains() {
+        options.narrow_gains.push(gain);
+        match compile_with(program, &options, &graph, &state_bits, &output_bits) {
+            Ok(cheaper) if cheaper.within_lsb(target) => best = cheaper,
+            _ => {
+                options.narrow_gains.pop();
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// The raw value of a constant (0 for other operations).
+fn raw_of(op: &Op) -> i32 {
+    match *op {
+        Op::Const { raw } => raw,
+        _ => 0,
     }
 }
 
-/// How far (in multiples of [`CompileOptions::lsb_target`]) a module compiled with 16-bit
-/// constants may miss the target for [`compile`] to try 32-bit constants.
-const WIDE_CONSTANT_REACH: f64 = 4.0;
+/// How much 32-bit constants must cut a module's worst arithmetic error (in LSBs) to be
+/// kept when they do not reach [`CompileOptions::lsb_target`].
+const WIDE_CONSTANT_GAIN: f64 = 2.0;
 
 fn compile_with(
     program: &Program,
@@ -538,6 +565,8 @@ fn compile_with(
             steady_error_bound: (!depends_on_unbounded(node)).then(|| max_over(&steady, value)),
         })
         .collect();
+    let mut lowered = lowered;
+    lower::mark_saturation_free(&mut lowered, &ranges, &arithmetic);
     let dead_free = lower::eliminate_dead(&lowered);
     let bindings: Vec<BindingInfo> = program
         .bindings
@@ -934,6 +963,46 @@ impl CompiledModule {
             .map(|v| v.format.bits as usize / 8)
             .sum();
         tables + constants
+    }
+
+    /// The gains multiplied in 32 bits ([`Op::MulWide`]), by the bits of their f64 value,
+    /// in program order.
+    fn wide_gains(&self) -> Vec<u64> {
+        let values = &self.lowered.values;
+        let mut gains = Vec::new();
+        for value in values {
+            if let Op::MulWide { b, .. } = value.op
+                && let Some((k, _)) = self.graph.as_const(values[b].node)
+                && !gains.contains(&k.to_bits())
+            {
+                gains.push(k.to_bits());
+            }
+        }
+        gains
+    }
+
+    /// The largest arithmetic error bound of an output, in LSBs of its format.
+    pub fn worst_lsb(&self) -> f64 {
+        self.outputs
+            .iter()
+            .map(|output| output.arithmetic_error_bound / output.format.lsb())
+            .fold(0.0, f64::max)
+    }
+
+    /// Whether some product multiplies by a constant that 16 bits do not hold exactly
+    /// (what [`CompileOptions::wide_constants`] would make 32 bits).
+    fn has_inexact_gain(&self) -> bool {
+        let values = &self.lowered.values;
+        values.iter().any(|value| match value.op {
+            Op::Mul { a, b } => [a, b].iter().any(|&v| match values[v].op {
+                Op::Const { .. } => {
+                    let (k, radius) = self.graph.as_const(values[v].node).unwrap_or((0.0, 0.0));
+                    radius > 0.0 || k != values[v].format.to_real(i64::from(raw_of(&values[v].op)))
+                }
+                _ => false,
+            }),
+            _ => false,
+        })
     }
 
     /// Whether every output's arithmetic error bound is within `lsb` LSBs of its format.

@@ -1,13 +1,14 @@
 /* Minimal MSP430 memory map for the PIL harness (mspdebug's simulator has 64 KiB of
  * plain RAM; peripherals such as the hwmult at 0x0130 live below 0x0200).
  *   RAM   0x0200..0x21FF  .data, .bss, then the stack (grows down from the top)
- *   ROM   0x4000..0xFFDF  .text (_start first), .rodata, .data load image
+ *   ROM   0x2200..0xFFDF  .text (_start first), .rodata, .data load image (the simulator's
+ *                         memory is flat, so code may start right above RAM: 55 KiB)
  *   RESET 0xFFFE          reset vector -> _start
  */
 MEMORY
 {
   RAM   (rwx) : ORIGIN = 0x0200, LENGTH = 0x2000
-  ROM   (rx)  : ORIGIN = 0x4000, LENGTH = 0xBFE0
+  ROM   (rx)  : ORIGIN = 0x2200, LENGTH = 0xDDE0
   RESET (r)   : ORIGIN = 0xFFFE, LENGTH = 2
 }
 

@@ -2,40 +2,103 @@
 //! MSP430 firmware (`verify/pil/firmware`) and natively into the host runner
 //! (`verify/pil/runner`), which compares the two bit for bit.
 //!
-//! # Plugging in a controller (e.g. a generated module)
-//! 1. Implement [`Controller`] for it (an adapter type is fine): `N_IN` input words are
-//!    read from each test vector, `N_OUT` output words are written per step. Internal
-//!    state (observers, integrators) lives in `self` and is reset by [`Controller::new`].
-//!    Generated code that is `#![no_std]` can be a path dependency of this crate.
-//! 2. Add the type to the list in [`pil_controllers!`]. Nothing else changes: the
-//!    firmware runs every listed controller over every vector and the runner checks
-//!    every one against its host execution.
+//! - [`asac2011`]: the committed generated firmware of the bundled robot, brought in as
+//!   source by `build.rs` (so every build tests the current committed copy);
+//!   [`generated`]: the adapters that plug each of its modules, and the `Balancer`, in.
+//! - [`baseline`]: the same laws written straightforwardly in f32 (soft-float on the
+//!   MSP430) and, for the linear ones, with the `fixed` crate, for the cost ratios.
+//! - [`standin`]: the minimal hand-written routine (four multiply-accumulates and a
+//!   clamp) and the harness's own overhead; [`selftest`]: the EABI helpers' self-test.
+//!
+//! # Plugging in a controller
+//! 1. Implement [`Controller`] for it (an adapter type is fine): [`Controller::INPUTS`]
+//!    gives the range of each input word, from which the vectors are generated (corners
+//!    first), `N_OUT` output words are written per step. Internal state (observers,
+//!    integrators) lives in `self`, is reset by [`Controller::new`] and carried from one
+//!    vector to the next: every controller runs its vectors as one sequence.
+//! 2. Add the type to the list in [`pil_controllers!`]. The firmware runs every listed
+//!    controller and the runner checks every output against its host execution.
 #![no_std]
 
+pub mod baseline;
+pub mod generated;
 pub mod selftest;
 pub mod standin;
 
-pub use pil_vectors::VEC_WORDS;
+pub use pil_vectors::{Range, VEC_WORDS};
+
+/// The committed generated firmware of the bundled robot (`generated/asac2011`), included
+/// as source; see `build.rs`.
+#[allow(clippy::all, missing_docs)]
+pub mod asac2011 {
+    include!(concat!(env!("OUT_DIR"), "/asac2011.rs"));
+}
 
 /// Largest number of output words a controller may produce per step.
 pub const MAX_OUT: usize = 8;
 
+/// Where a controller's input vectors come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// [`pil_vectors::vector`] over [`Controller::INPUTS`], generated on both sides.
+    Random,
+    /// The closed-loop sensor stream the runner recorded on the host and linked into the
+    /// firmware (`PIL_REPLAY`), in order.
+    Replay,
+}
+
+/// What a controller is in the report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The harness itself (overhead, helper self-test).
+    Harness,
+    /// A module of the generated firmware, or the whole `Balancer`.
+    Generated,
+    /// A comparison: hand-written, f32 or `fixed`-crate version of a generated law.
+    Baseline,
+}
+
+/// Firmware images (bit masks for [`Controller::IMAGES`]). All controllers together do not
+/// fit in the MSP430's 64 KiB, so the runner builds and runs one image per group.
+pub mod image {
+    /// The stand-ins, the helper self-test and the generated modules one by one.
+    pub const MODULES: u8 = 1;
+    /// The whole `Balancer`, once per pitch law and on the recorded stream.
+    pub const BALANCERS: u8 = 2;
+    /// The f32 and `fixed`-crate baselines.
+    pub const BASELINES: u8 = 4;
+    /// Every image (the overhead-measuring `Null`, which each image needs).
+    pub const ALL: u8 = MODULES | BALANCERS | BASELINES;
+    /// The images in the order the runner builds them.
+    pub const LIST: [u8; 3] = [MODULES, BALANCERS, BASELINES];
+}
+
 /// One controller as the harness sees it: `i16` words in, `i16` words out, one step
 /// per test vector.
 pub trait Controller {
-    /// Short name used in reports (no spaces).
+    /// Short name used in reports (no spaces). A baseline of generated module `m` is named
+    /// `m_f32` or `m_fixed_crate`.
     const NAME: &'static str;
-    /// Number of words of each test vector the controller reads (`<= VEC_WORDS`).
-    const N_IN: usize;
+    /// The range of each input word read from a vector (`len() <= VEC_WORDS`).
+    const INPUTS: &'static [Range];
     /// Number of output words per step (`<= MAX_OUT`).
     const N_OUT: usize;
+    /// What the controller is.
+    const ROLE: Role;
+    /// The firmware images it runs in (see [`image`]).
+    const IMAGES: u8 = image::MODULES;
+    /// Where its vectors come from.
+    const SOURCE: Source = Source::Random;
+    /// At most this many vectors are run (the run's count otherwise). The f32 baselines
+    /// take some 10^5 cycles per step, and only their cost is needed.
+    const MAX_VECTORS: u16 = u16::MAX;
     /// Whether the target output must equal the host output bit for bit. True for
     /// integer code (Rust integer semantics do not depend on the target); also true for
     /// IEEE f32 code without fused operations, which is checked the same way.
     const BIT_EXACT: bool = true;
     /// A controller in its initial state.
     fn new() -> Self;
-    /// One control step: read `x[..N_IN]`, write `u[..N_OUT]`.
+    /// One control step: read `x[..INPUTS.len()]`, write `u[..N_OUT]`.
     fn step(&mut self, x: &[i16; VEC_WORDS], u: &mut [i16; MAX_OUT]);
 }
 
@@ -43,7 +106,7 @@ pub trait Controller {
 /// the firmware and the runner both expand this, so they agree on order and slots.
 ///
 /// The first entry, [`standin::Null`], does no work: it measures the harness's own
-/// per-step overhead (call, marks, stores), which the runner subtracts. The second,
+/// per-step overhead (call, marks), which the runner subtracts. The second,
 /// [`selftest::AbiSelfTest`], exercises every integer EABI helper the firmware
 /// defines, so the bit-exact check covers the helpers themselves.
 #[macro_export]
@@ -54,8 +117,29 @@ macro_rules! pil_controllers {
             $crate::selftest::AbiSelfTest,
             $crate::standin::FixedDot,
             $crate::standin::FixedDotWide,
-            $crate::standin::F32Dot,
-            $crate::standin::FixedCrateDot,
+            $crate::generated::AccelAngle,
+            $crate::generated::KalmanInit,
+            $crate::generated::Kalman,
+            $crate::generated::Odometry,
+            $crate::generated::PolePlacement,
+            $crate::generated::Position,
+            $crate::generated::Pid,
+            $crate::generated::Backstepping,
+            $crate::generated::SlidingMode,
+            $crate::generated::Yaw,
+            $crate::generated::TorqueSplit,
+            $crate::generated::BalancerPolePlacement,
+            $crate::generated::BalancerPid,
+            $crate::generated::BalancerBackstepping,
+            $crate::generated::BalancerSlidingMode,
+            $crate::generated::BalancerReplay,
+            $crate::baseline::PolePlacementF32,
+            $crate::baseline::PidF32,
+            $crate::baseline::BacksteppingF32,
+            $crate::baseline::SlidingModeF32,
+            $crate::baseline::KalmanF32,
+            $crate::baseline::PolePlacementFixedCrate,
+            $crate::baseline::PidFixedCrate,
         }
     };
 }

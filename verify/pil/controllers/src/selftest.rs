@@ -4,7 +4,7 @@
 //! with the host checks the helpers (software and hardware-multiplier variants).
 
 use crate::standin::mul_wide;
-use crate::{Controller, MAX_OUT, VEC_WORDS};
+use crate::{Controller, MAX_OUT, Range, Role, VEC_WORDS};
 
 /// See the module documentation.
 pub struct AbiSelfTest;
@@ -31,8 +31,9 @@ fn fold32(v: i32) -> i16 {
 
 impl Controller for AbiSelfTest {
     const NAME: &'static str = "abi_selftest";
-    const N_IN: usize = 4;
+    const INPUTS: &'static [Range] = &[Range::FULL_I16; 4];
     const N_OUT: usize = 8;
+    const ROLE: Role = Role::Harness;
     fn new() -> Self {
         AbiSelfTest
     }

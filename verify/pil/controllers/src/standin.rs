@@ -1,9 +1,13 @@
-//! Stand-in controller: the shape of a pole-placement step, `u = -K x`, with four
-//! states in `i16`, gains in Q3.12, an `i32` saturating accumulator, a round-half-up
-//! shift back to `i16` and a clamp to the actuator range. The same law is written four
-//! ways, to compare their cost on a 16-bit MCU.
+//! The minimal hand-written routine a pole-placement step is compared with: `u = -K x`
+//! with four states in `i16`, gains in Q3.12, four multiply-accumulates into a saturating
+//! `i32`, a round-half-up shift back to `i16` and a clamp to the actuator range. Written
+//! two ways (the generic `i32` multiply and the 16x16->32 helper). Also [`Null`], the
+//! harness's own overhead.
 
-use crate::{Controller, MAX_OUT, VEC_WORDS};
+use crate::{Controller, MAX_OUT, Range, Role, VEC_WORDS, image};
+
+/// Four full-range `i16` inputs.
+const FOUR_WORDS: &[Range] = &[Range::FULL_I16; 4];
 
 /// Fractional bits of the gains.
 pub const SHIFT: u32 = 12;
@@ -19,8 +23,10 @@ pub struct Null;
 
 impl Controller for Null {
     const NAME: &'static str = "null";
-    const N_IN: usize = 1;
+    const INPUTS: &'static [Range] = &[Range::FULL_I16];
     const N_OUT: usize = 1;
+    const ROLE: Role = Role::Harness;
+    const IMAGES: u8 = image::ALL;
     fn new() -> Self {
         Null
     }
@@ -42,8 +48,9 @@ pub struct FixedDot;
 
 impl Controller for FixedDot {
     const NAME: &'static str = "fixed";
-    const N_IN: usize = 4;
+    const INPUTS: &'static [Range] = FOUR_WORDS;
     const N_OUT: usize = 1;
+    const ROLE: Role = Role::Baseline;
     fn new() -> Self {
         FixedDot
     }
@@ -81,8 +88,9 @@ pub struct FixedDotWide;
 
 impl Controller for FixedDotWide {
     const NAME: &'static str = "fixed_wide";
-    const N_IN: usize = 4;
+    const INPUTS: &'static [Range] = FOUR_WORDS;
     const N_OUT: usize = 1;
+    const ROLE: Role = Role::Baseline;
     fn new() -> Self {
         FixedDotWide
     }
@@ -92,79 +100,5 @@ impl Controller for FixedDotWide {
             acc = acc.saturating_add(mul_wide(K_Q12[i], x[i]));
         }
         u[0] = finish_i32(acc);
-    }
-}
-
-/// Gains as f32.
-const K_F32: [f32; 4] = [
-    K_Q12[0] as f32 / 4096.0,
-    K_Q12[1] as f32 / 4096.0,
-    K_Q12[2] as f32 / 4096.0,
-    K_Q12[3] as f32 / 4096.0,
-];
-
-/// The same law in f32 (software floating point on the MSP430): products and sum in
-/// f32, then the same round-half-up (floor(v + 0.5)) and clamp. Differs from the
-/// integer law only where f32's 24-bit mantissa rounds a product or a partial sum.
-pub struct F32Dot;
-
-impl Controller for F32Dot {
-    const NAME: &'static str = "f32";
-    const N_IN: usize = 4;
-    const N_OUT: usize = 1;
-    fn new() -> Self {
-        F32Dot
-    }
-    fn step(&mut self, x: &[i16; VEC_WORDS], u: &mut [i16; MAX_OUT]) {
-        let mut acc = 0.0f32;
-        for i in 0..4 {
-            acc += K_F32[i] * x[i] as f32;
-        }
-        let v = (-acc).clamp(U_MIN as f32, U_MAX as f32) + 0.5;
-        // floor() is not in core: truncate, then correct negative non-integers.
-        let t = v as i32;
-        let f = if (t as f32) > v { t - 1 } else { t };
-        u[0] = f as i16;
-    }
-}
-
-/// The same law with the `fixed` crate: gains `I4F12`, states `I16F0`, widening
-/// multiply to `I20F12`, saturating sum, round half up, clamp. Bit-exact with
-/// [`FixedDot`] by construction.
-pub struct FixedCrateDot;
-
-mod fx {
-    use fixed::types::{I4F12, I16F0, I20F12};
-
-    pub const K: [I4F12; 4] = [
-        I4F12::from_bits(super::K_Q12[0]),
-        I4F12::from_bits(super::K_Q12[1]),
-        I4F12::from_bits(super::K_Q12[2]),
-        I4F12::from_bits(super::K_Q12[3]),
-    ];
-    pub const HALF: I20F12 = I20F12::from_bits(1 << 11);
-    pub const LO: I20F12 = I20F12::from_bits((super::U_MIN as i32) << 12);
-    pub const HI: I20F12 = I20F12::from_bits((super::U_MAX as i32) << 12);
-
-    #[inline(always)]
-    pub fn step(x: &[i16]) -> i16 {
-        let mut acc = I20F12::ZERO;
-        for i in 0..4 {
-            acc = acc.saturating_add(K[i].wide_mul(I16F0::from_bits(x[i])));
-        }
-        let r = acc.saturating_neg().saturating_add(HALF).floor();
-        r.clamp(LO, HI).to_num::<i16>()
-    }
-}
-
-impl Controller for FixedCrateDot {
-    const NAME: &'static str = "fixed_crate";
-    const N_IN: usize = 4;
-    const N_OUT: usize = 1;
-    fn new() -> Self {
-        FixedCrateDot
-    }
-    fn step(&mut self, x: &[i16; VEC_WORDS], u: &mut [i16; MAX_OUT]) {
-        u[0] = fx::step(x);
     }
 }

@@ -8,10 +8,18 @@
 //!   - `hwmult`: the MPY16 peripheral at 0x0130 (MPY, MPYS, MAC, MACS, OP2, RESLO,
 //!     RESHI, SUMEXT), which is what mspdebug's `simio add hwmult` simulates (it has no
 //!     MPY32 at 0x0140). Interrupts are masked around each use, as on real parts.
+//!
+//!   `__mspabi_mpyl` (32x32) has a fast path in both variants for operands whose high
+//!   words are 0 or -1 (zero- or sign-extended 16-bit values, which is what the generated
+//!   `mul16`/`mul16x32` pass): the 16x16 product of the low words (16 unrolled
+//!   shift-and-add steps, or one MPY), with the high word corrected for a -1 high word;
+//!   both high words 0 skip the correction (and, on MPY16, the checks of the other path).
 //! * 32-bit variable shifts (`__mspabi_slll`, `srll`, `sral`): a loop of 1-bit shifts.
 //! * 16-bit division (`__mspabi_divi`, `divu`, `remi`, `remu`): shift-and-subtract.
 //! * `abort` (LLVM lowers `llvm.trap` to a call to it): marks the run as aborted.
-//! * f32 and 32-bit division helpers: a jump (`br #f`, 3 cycles) to the
+//! * `__mspabi_divul` (u32 / u32): 16 unrolled restoring steps when the divisor fits 16
+//!   bits and the quotient does (the generated `div32_16`'s case), else `__udivsi3`.
+//! * f32 and the other 32-bit division helpers: a jump (`br #f`, 3 cycles) to the
 //!   `compiler_builtins` function with the same semantics and calling convention.
 //!   (A linker-script `PROVIDE(__mspabi_addf = __addsf3)` would cost nothing, but lld
 //!   does not fetch archive members for symbols named in scripts: "symbol not found".)
@@ -83,6 +91,33 @@ __pil_udivmodhi:
 2:  dec r15
     jnz 1b
     ret
+
+    .section .text.__mspabi_divul,"ax",@progbits
+    .global __mspabi_divul
+    .type __mspabi_divul,@function
+; u32 R12:R13 / R14:R15 -> R12:R13. Fast path for a 16-bit divisor and a quotient that
+; fits 16 bits (dividend high word below the divisor): 16 unrolled restoring steps with
+; the remainder in R13 and the dividend, then the quotient, in R12 (a carry out of R13 is
+; a 17-bit remainder, which is at least the divisor). Otherwise compiler_builtins.
+__mspabi_divul:
+    tst r15
+    jnz 3f
+    cmp r14, r13
+    jhs 3f
+    mov #1, r11             ; quotient bit (a register: `bis r11` is one cycle)
+    .rept 16
+    rla r12
+    rlc r13
+    jc 1f
+    cmp r14, r13
+    jlo 2f
+1:  sub r14, r13
+    bis r11, r12
+2:
+    .endr
+    clr r13
+    ret
+3:  br #__udivsi3
 
     .section .text.__mspabi_divu,"ax",@progbits
     .global __mspabi_divu
@@ -173,7 +208,6 @@ jump_to_builtin! {
     "__mspabi_cmpf" => "__lesf2",
     // 32-bit division (EABI table 9)
     "__mspabi_divli" => "__divsi3",
-    "__mspabi_divul" => "__udivsi3",
     "__mspabi_remli" => "__modsi3",
     "__mspabi_remul" => "__umodsi3",
 }
@@ -236,9 +270,46 @@ __mspabi_mpysl:
     .section .text.__mspabi_mpyl,"ax",@progbits
     .global __mspabi_mpyl
     .type __mspabi_mpyl,@function
-; R12:R13 * R14:R15 -> R12:R13 (low 32 bits)
+; R12:R13 * R14:R15 -> R12:R13 (low 32 bits).
+; Fast path when both high words are 0 or -1 (sign- or zero-extended 16-bit values,
+; what `(a as i32) * (b as i32)` passes for i16/u16 operands; H is 0 or -1 iff H equals
+; its own high byte sign-extended, swpb + sxt). Then, with a = Ha*2^16 + La and the same
+; for b, the low 32 bits are La*Lb + ((Ha & Lb) + (Hb & La))*2^16 with H = -1 read as
+; -1: the unsigned 16x16 product of the low words in 16 unrolled shift-and-add steps (the
+; product shifts right through R15:R11, so no loop counter and no 32-bit multiplicand
+; shift), the high word minus (Ha & Lb) + (Hb & La). Otherwise the general loop below.
 __mspabi_mpyl:
-    push r10
+    tst r13
+    jnz 7f
+    tst r15
+    jz 8f                   ; both high words 0: correction (R13) and R15 are already 0
+7:  mov r13, r11
+    swpb r11
+    sxt r11                 ; = R13 iff R13 is 0 or -1
+    cmp r13, r11
+    jne 5f
+    mov r15, r11
+    swpb r11
+    sxt r11
+    cmp r15, r11
+    jne 5f
+    and r14, r13            ; Ha & Lb (Ha = 0 or -1)
+    and r12, r15            ; Hb & La
+    add r15, r13            ; high-word correction
+    clr r15                 ; product high word; R11 (low) is shifted out entirely
+8:
+    .rept 16
+    rra r14                 ; next multiplier bit -> C
+    jnc 6f
+    add r12, r15            ; C = carry out of the high word
+6:  rrc r15
+    rrc r11
+    .endr
+    sub r13, r15
+    mov r11, r12
+    mov r15, r13
+    ret
+5:  push r10
     clr r10                 ; product R10:R11
     clr r11
 1:  clrc
@@ -353,9 +424,48 @@ __mspabi_mpysl:
     .section .text.__mspabi_mpyl,"ax",@progbits
     .global __mspabi_mpyl
     .type __mspabi_mpyl,@function
-; R12:R13 * R14:R15 -> R12:R13: a0*b0 + ((a0*b1 + a1*b0) << 16)
+; R12:R13 * R14:R15 -> R12:R13: a0*b0 + ((a0*b1 + a1*b0) << 16).
+; Fast path when both high words are 0 or -1 (see the software variant): one unsigned
+; MPY of the low words, the high word minus (Ha & Lb) + (Hb & La).
 __mspabi_mpyl:
+    tst r13
+    jnz 7f
+    tst r15
+    jnz 7f
+    push sr                 ; both high words 0: one unsigned product
+    dint
+    nop
+    mov r12, &MPY
+    mov r14, &OP2
+    mov &RESLO, r12
+    mov &RESHI, r13
+    pop sr
+    ret
+7:  mov r13, r11
+    swpb r11
+    sxt r11                 ; = R13 iff R13 is 0 or -1
+    cmp r13, r11
+    jne 5f
+    mov r15, r11
+    swpb r11
+    sxt r11
+    cmp r15, r11
+    jne 5f
+    and r14, r13            ; Ha & Lb
+    and r12, r15            ; Hb & La
+    add r15, r13            ; high-word correction
     push sr
+    dint
+    nop
+    mov r12, &MPY
+    mov r14, &OP2
+    mov &RESLO, r12
+    mov &RESHI, r15
+    pop sr
+    sub r13, r15
+    mov r15, r13
+    ret
+5:  push sr
     dint
     nop
     mov r12, &MPY

@@ -2,7 +2,7 @@
 
 use core::arch::global_asm;
 
-/// Word the free stack is painted with before each controller runs.
+/// Word the stack window is painted with before each measured step.
 pub const STACK_PAINT: u16 = 0xA55A;
 
 // _start: set SP, stop the watchdog, copy .data, zero .bss, call pil_main.
@@ -35,38 +35,45 @@ _start:
     .section .reset_vector,"a",@progbits
     .word _start
 
-    ; pil_paint_stack() -> u16: paint [__ebss, SP) with STACK_PAINT; return SP.
-    .section .text.pil_paint_stack,"ax",@progbits
-    .global pil_paint_stack
-    .type pil_paint_stack,@function
-pil_paint_stack:
+    ; pil_paint_window(bytes) -> u16: paint [max(SP - bytes, __ebss), SP) with
+    ; STACK_PAINT; return SP.
+    .section .text.pil_paint_window,"ax",@progbits
+    .global pil_paint_window
+    .type pil_paint_window,@function
+pil_paint_window:
+    mov r1, r13
+    sub r12, r13
+    cmp #__ebss, r13
+    jhs 1f
     mov #__ebss, r13
-    mov r1, r12
-1:  cmp r12, r13
-    jhs 2f
+1:  mov r1, r12
+2:  cmp r12, r13
+    jhs 3f
     mov #0xa55a, 0(r13)
     incd r13
-    jmp 1b
-2:  ret
+    jmp 2b
+3:  ret
 "#
 );
 
 unsafe extern "C" {
-    fn pil_paint_stack() -> u16;
+    fn pil_paint_window(bytes: u16) -> u16;
     static __ebss: u16;
 }
 
-/// Paints the free stack; returns the stack pointer at the time.
-pub fn paint() -> u16 {
+/// Paints `bytes` of free stack below the stack pointer; returns the stack pointer.
+pub fn paint_window(bytes: u16) -> u16 {
     // SAFETY: writes only below the current stack pointer, above .bss.
-    unsafe { pil_paint_stack() }
+    unsafe { pil_paint_window(bytes) }
 }
 
-/// Bytes of stack used below `sp` since [`paint`] returned `sp`.
-pub fn peak_since(sp: u16) -> u16 {
-    // SAFETY: reads RAM between the end of .bss and `sp`.
+/// Bytes of stack used below `sp` since [`paint_window`]`(bytes)` returned `sp`. A
+/// result of `bytes` or more means the window was too small to see the peak.
+pub fn peak_since(sp: u16, bytes: u16) -> u16 {
+    // SAFETY: reads RAM between the bottom of the painted window and `sp`.
     unsafe {
-        let mut p = &raw const __ebss;
+        let ebss = &raw const __ebss as u16;
+        let mut p = sp.saturating_sub(bytes).max(ebss) as *const u16;
         while (p as u16) < sp && core::ptr::read_volatile(p) == STACK_PAINT {
             p = p.add(1);
         }

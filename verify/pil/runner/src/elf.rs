@@ -147,28 +147,6 @@ pub fn sections(tools: &LlvmTools, elf: &Path) -> Result<BTreeMap<String, u32>, 
     Ok(m)
 }
 
-/// Code-size class of a text symbol.
-pub fn class(name: &str) -> &'static str {
-    if name.contains("step_once::<") {
-        "controllers (step functions)"
-    } else if name.starts_with("__mspabi_") || name.starts_with("__pil_") || name == "abort" {
-        "EABI helpers (firmware)"
-    } else if name.contains("::float::")
-        || name.contains("float_traits")
-        || name.contains("f32")
-        || name.contains("sf2")
-        || name.contains("sf3")
-        || name.contains("sfsi")
-        || name.contains("sisf")
-    {
-        "compiler_builtins soft-float"
-    } else if name.contains("compiler_builtins") || name.starts_with("__") {
-        "compiler_builtins integer"
-    } else {
-        "harness"
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,10 +159,5 @@ mod tests {
         assert_eq!(m["__mspabi_slll"].size, 0xe);
         assert_eq!(m["foo::bar<u32 as x>::baz"].size, 0xe);
         assert_eq!(m["PIL_INFO"].addr, 0x200);
-        assert_eq!(class("__mspabi_mpyl"), "EABI helpers (firmware)");
-        assert_eq!(
-            class("compiler_builtins::float::mul::__mulsf3"),
-            "compiler_builtins soft-float"
-        );
     }
 }

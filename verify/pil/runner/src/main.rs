@@ -1,45 +1,66 @@
 //! Processor-in-the-loop runner for the MSP430 firmware (see verify/pil/README.md).
 //!
-//! For each multiplier variant (software shift-and-add, MPY16 hardware multiplier):
-//! builds the firmware, runs it in mspdebug's simulator with a breakpoint on every
-//! step, reads the tracer's instruction and cycle counters at each stop, dumps the
-//! outputs, and checks them bit for bit against the same controllers run natively
-//! (and the stand-in law against an independent reference). Prints a report; exits
-//! non-zero on any mismatch or failure.
+//! 1. Records the closed-loop scenario ([`plant`]) with the host's generated `Balancer`.
+//! 2. Builds the firmware images (`pil_controllers::image`) for each multiplier variant
+//!    (software shift-and-add, MPY16 hardware multiplier).
+//! 3. Runs them in mspdebug's simulator, one thread per variant: every output of every
+//!    step comes back through the `pil_flush` breakpoint, the cycle and instruction
+//!    counters of mspdebug's tracer are read around the sampled steps (`pil_mark`).
+//! 4. Checks every output bit for bit against the same controllers run natively, and the
+//!    acceptance targets (generated ≥ 10× cheaper than f32; pole placement within 2× of the
+//!    hand-written routine).
+//! 5. Builds the modules image once more with one generated constant changed and checks
+//!    that the comparison catches it.
+//!
+//! Prints a report, optionally writes JSON; exits non-zero on any failure.
 
 mod elf;
+mod plant;
 mod sim;
 
-use pil_controllers::{Controller, MAX_OUT, VEC_WORDS, pil_controllers, standin};
+use pil_controllers::{Controller, MAX_OUT, Role, Source, VEC_WORDS, image, pil_controllers};
+use pil_vectors::{Fletcher32, Vectors};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 const USAGE: &str = "\
 usage: pil-runner [options]
   --variant soft|hwmult|both   multiplier helpers to build and run (default both)
-  --vectors N                  test vectors (default 64, at most 256)
+  --vectors N                  vectors per controller (default 10000, at most 65535)
+  --samples N                  steps per controller whose cycles and stack are measured (default 64)
   --seed S                     vector seed, decimal or 0x.. (default pil_vectors::DEFAULT_SEED)
+  --perturb CONST              the generated constant the perturbation check changes
+                               (default pole_placement::TORQUE_K1); `none` skips the check
+  --perturb-vectors N          vectors of the perturbed run (default 1000)
   --no-build                   use the ELFs of a previous run (target/pil/*.elf)
   --json FILE                  also write the results as JSON
-  --timeout SECS               per simulator command (default 60)
+  --timeout SECS               per simulator command (default 120)
   --toolchain NAME             rustup toolchain for the firmware (default $PIL_TOOLCHAIN or nightly)
   --opt-level L                firmware opt-level (default: the release profile's, \"s\")
 ";
 
-/// The firmware's `PIL_INFO` header and per-controller layout (see firmware/src/main.rs).
+/// The firmware's `PIL_INFO` layout and `pil_mark` phases (see firmware/src/main.rs).
 const MAGIC: u16 = 0x9119;
 const STATUS_DONE: u16 = 2;
-const INFO_PER_CTRL: usize = 2;
-/// The outputs of all controllers must fit in the 8 KiB of RAM (13 words per vector now).
-const MAX_VECTORS: usize = 256;
+const INFO_HEADER: usize = 4;
+const INFO_PER_CTRL: usize = 5;
+const PHASE_BEGIN: u32 = 0;
+/// The firmware's stack window (bytes); a peak that reaches it is not a measurement.
+const STACK_WINDOW: u16 = 768;
+/// Acceptance targets on the MSP430.
+const MIN_F32_RATIO: f64 = 10.0;
+const MAX_HANDWRITTEN_RATIO: f64 = 2.0;
 
 struct Args {
     variants: Vec<Variant>,
     count: usize,
-    seed: u64,
+    samples: usize,
+    seed: u32,
+    perturb: Option<String>,
+    perturb_count: usize,
     build: bool,
     json: Option<PathBuf>,
     timeout: Duration,
@@ -74,14 +95,25 @@ fn parse_args() -> Result<Args, String> {
     let mut a = Args {
         variants: vec![Variant::Soft, Variant::HwMult],
         count: pil_vectors::DEFAULT_COUNT,
+        samples: 64,
         seed: pil_vectors::DEFAULT_SEED,
+        perturb: Some("pole_placement::TORQUE_K1".into()),
+        perturb_count: 1000,
         build: true,
         json: None,
-        timeout: Duration::from_secs(60),
+        timeout: Duration::from_secs(120),
         toolchain: std::env::var("PIL_TOOLCHAIN").unwrap_or_else(|_| "nightly".into()),
         opt_level: None,
     };
     let mut it = std::env::args().skip(1);
+    let count = |v: String, name: &str| -> Result<usize, String> {
+        let n: usize = v.parse().map_err(|e| format!("{name}: {e}"))?;
+        if (1..=65535).contains(&n) {
+            Ok(n)
+        } else {
+            Err(format!("{name} must be in 1..=65535"))
+        }
+    };
     while let Some(arg) = it.next() {
         let mut val = || it.next().ok_or(format!("{arg} needs a value\n{USAGE}"));
         match arg.as_str() {
@@ -93,15 +125,18 @@ fn parse_args() -> Result<Args, String> {
                     v => return Err(format!("unknown variant {v:?}\n{USAGE}")),
                 }
             }
-            "--vectors" => {
-                a.count = val()?.parse().map_err(|e| format!("--vectors: {e}"))?;
-                if !(1..=MAX_VECTORS).contains(&a.count) {
-                    return Err(format!(
-                        "--vectors must be in 1..={MAX_VECTORS} (RAM for the outputs); use several --seed runs for more"
-                    ));
-                }
+            "--vectors" => a.count = count(val()?, "--vectors")?,
+            "--samples" => a.samples = count(val()?, "--samples")?,
+            "--perturb-vectors" => a.perturb_count = count(val()?, "--perturb-vectors")?,
+            "--perturb" => {
+                let v = val()?;
+                a.perturb = (v != "none").then_some(v);
             }
-            "--seed" => a.seed = parse_u64(&val()?).ok_or("--seed: not a number")?,
+            "--seed" => {
+                a.seed = parse_u64(&val()?)
+                    .and_then(|s| u32::try_from(s).ok())
+                    .ok_or("--seed: not a 32-bit number")?
+            }
             "--no-build" => a.build = false,
             "--json" => a.json = Some(PathBuf::from(val()?)),
             "--timeout" => {
@@ -123,28 +158,66 @@ fn parse_args() -> Result<Args, String> {
             _ => return Err(format!("unknown argument {arg:?}\n{USAGE}")),
         }
     }
+    a.samples = a.samples.min(a.count);
     Ok(a)
+}
+
+/// What one run of a controller produced: outputs, and the checksum of its inputs.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+struct Run {
+    outputs: Vec<i16>,
+    inputs: [u16; 2],
+    vectors: usize,
+}
+
+/// The inputs of a run: the random vectors' seed and count, and the replay stream.
+struct Inputs<'a> {
+    seed: u32,
+    count: usize,
+    replay: &'a [[u16; 5]],
 }
 
 /// Host-side facts about one listed controller.
 struct Ctrl {
     name: &'static str,
     type_name: &'static str,
+    role: Role,
+    images: u8,
     n_out: usize,
-    bit_exact: bool,
-    /// Runs the controller natively over the vectors: `count * n_out` words.
-    host: fn(&[[i16; VEC_WORDS]]) -> Vec<i16>,
+    /// Runs the controller natively, exactly as the firmware does.
+    host: fn(&Inputs) -> Run,
 }
 
-fn host_run<C: Controller>(vectors: &[[i16; VEC_WORDS]]) -> Vec<i16> {
+fn host_run<C: Controller>(inputs: &Inputs) -> Run {
+    let n = match C::SOURCE {
+        Source::Random => inputs.count.min(C::MAX_VECTORS as usize),
+        Source::Replay => inputs.replay.len(),
+    };
+    let mut random = Vectors::new(inputs.seed, C::INPUTS);
+    let mut sum = Fletcher32::new();
     let mut c = C::new();
-    let mut out = Vec::with_capacity(vectors.len() * C::N_OUT);
-    for x in vectors {
+    let mut outputs = Vec::with_capacity(n * C::N_OUT);
+    for i in 0..n {
+        let x = match C::SOURCE {
+            Source::Random => random.next_vector(),
+            Source::Replay => {
+                let mut x = [0i16; VEC_WORDS];
+                for (w, &r) in x.iter_mut().zip(&inputs.replay[i]) {
+                    *w = r as i16;
+                }
+                x
+            }
+        };
+        sum.extend(&x[..C::INPUTS.len()]);
         let mut u = [0i16; MAX_OUT];
-        c.step(x, &mut u);
-        out.extend_from_slice(&u[..C::N_OUT]);
+        c.step(&x, &mut u);
+        outputs.extend_from_slice(&u[..C::N_OUT]);
     }
-    out
+    Run {
+        outputs,
+        inputs: sum.words(),
+        vectors: n,
+    }
 }
 
 macro_rules! ctrl_list {
@@ -152,29 +225,19 @@ macro_rules! ctrl_list {
         vec![$(Ctrl {
             name: <$c as Controller>::NAME,
             type_name: std::any::type_name::<$c>(),
+            role: <$c as Controller>::ROLE,
+            images: <$c as Controller>::IMAGES,
             n_out: <$c as Controller>::N_OUT,
-            bit_exact: <$c as Controller>::BIT_EXACT,
             host: host_run::<$c>,
         }),*]
     };
 }
 
-/// Independent reference for the stand-in law `u = clamp(round(-(K x) / 2^12))`, with
-/// a saturating i32 accumulator, written in i64 arithmetic.
-fn reference_law(x: &[i16; VEC_WORDS]) -> i16 {
-    let sat = |v: i64| v.clamp(i32::MIN as i64, i32::MAX as i64);
-    let mut acc = 0i64;
-    for (&k, &xi) in standin::K_Q12.iter().zip(x) {
-        acc = sat(acc + k as i64 * xi as i64);
-    }
-    let r = sat(sat(-acc) + (1 << (standin::SHIFT - 1))).div_euclid(1 << standin::SHIFT);
-    r.clamp(standin::U_MIN as i64, standin::U_MAX as i64) as i16
+/// Steps measured out of `n` with `samples` requested (the firmware's stride rule).
+fn sampled_steps(n: usize, samples: usize) -> usize {
+    let stride = (n / samples.max(1)).max(1);
+    n.div_ceil(stride)
 }
-
-/// Controllers whose outputs must equal [`reference_law`] exactly, and the one that
-/// approximates it (f32 rounding).
-const LAW_EXACT: &[&str] = &["fixed", "fixed_wide", "fixed_crate"];
-const LAW_APPROX: &[&str] = &["f32"];
 
 #[derive(Default, Clone)]
 struct Stats {
@@ -204,27 +267,50 @@ impl Stats {
     }
 }
 
+/// One controller's results in one variant.
 #[derive(Default, Clone)]
 struct CtrlResult {
+    /// The image it ran in (0: not run).
+    image: u8,
     cycles: Stats,
     instrs: Stats,
-    code_bytes: u32,
+    /// Harness overhead of the image (the `null` controller's mean), subtracted.
+    overhead_cycles: f64,
+    overhead_instrs: f64,
+    text_bytes: u32,
     state_bytes: u16,
     stack_bytes: u16,
+    vectors: usize,
+    outputs_compared: usize,
     mismatches: usize,
     first_mismatch: Option<String>,
-    law_mismatches: Option<usize>,
+    inputs_match: bool,
+}
+
+impl CtrlResult {
+    fn net_cycles(&self) -> f64 {
+        self.cycles.mean() - self.overhead_cycles
+    }
+    fn net_instrs(&self) -> f64 {
+        self.instrs.mean() - self.overhead_instrs
+    }
+    fn bit_exact(&self) -> bool {
+        self.image != 0 && self.mismatches == 0 && self.inputs_match
+    }
+}
+
+/// One image's facts in one variant.
+struct ImageResult {
+    image: u8,
+    sections: BTreeMap<String, u32>,
+    build_secs: f64,
+    sim_secs: f64,
 }
 
 struct VariantResult {
     variant: Variant,
-    elf: PathBuf,
-    sections: BTreeMap<String, u32>,
-    classes: BTreeMap<&'static str, u32>,
-    startup: sim::Trace,
+    images: Vec<ImageResult>,
     ctrls: Vec<CtrlResult>,
-    sim_secs: f64,
-    build_secs: f64,
     errors: Vec<String>,
 }
 
@@ -235,7 +321,31 @@ fn pil_root() -> PathBuf {
         .to_path_buf()
 }
 
-fn build_firmware(args: &Args, variant: Variant) -> Result<PathBuf, String> {
+/// What one firmware build is for.
+struct Build<'a> {
+    variant: Variant,
+    image: u8,
+    count: usize,
+    perturb: Option<&'a str>,
+    replay: &'a Path,
+}
+
+impl Build<'_> {
+    fn elf(&self) -> PathBuf {
+        let tag = if self.perturb.is_some() {
+            "-perturbed"
+        } else {
+            ""
+        };
+        pil_root().join(format!(
+            "target/pil/pil-firmware-{}-{}{tag}.elf",
+            self.variant.name(),
+            self.image
+        ))
+    }
+}
+
+fn build_firmware(args: &Args, b: &Build) -> Result<PathBuf, String> {
     let root = pil_root();
     let target_dir = root.join("target");
     let mut cmd = Command::new("cargo");
@@ -252,8 +362,12 @@ fn build_firmware(args: &Args, variant: Variant) -> Result<PathBuf, String> {
         ])
         .arg("--target-dir")
         .arg(&target_dir)
+        .env("PIL_IMAGE", b.image.to_string())
         .env("PIL_SEED", format!("{:#x}", args.seed))
-        .env("PIL_VECTORS", args.count.to_string());
+        .env("PIL_VECTORS", b.count.to_string())
+        .env("PIL_SAMPLES", args.samples.min(b.count).to_string())
+        .env("PIL_REPLAY", b.replay)
+        .env("PIL_PERTURB", b.perturb.unwrap_or(""));
     // Whatever the outer cargo/rustup set must not leak into the nightly build.
     for v in [
         "RUSTUP_TOOLCHAIN",
@@ -268,7 +382,7 @@ fn build_firmware(args: &Args, variant: Variant) -> Result<PathBuf, String> {
     ] {
         cmd.env_remove(v);
     }
-    if variant == Variant::HwMult {
+    if b.variant == Variant::HwMult {
         cmd.args(["--features", "hwmult"]);
     }
     if let Some(o) = &args.opt_level {
@@ -280,18 +394,25 @@ fn build_firmware(args: &Args, variant: Variant) -> Result<PathBuf, String> {
         cmd.arg("--config")
             .arg(format!("profile.release.opt-level={v}"));
     }
-    eprintln!("pil-runner: building firmware ({}) ...", variant.name());
+    eprintln!(
+        "pil-runner: building firmware ({}, image {}{}) ...",
+        b.variant.name(),
+        b.image,
+        b.perturb
+            .map(|p| format!(", {p} perturbed"))
+            .unwrap_or_default()
+    );
     let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
     if !status.success() {
         return Err(format!(
-            "firmware build ({}) failed; see the cargo output above",
-            variant.name()
+            "firmware build ({}, image {}) failed; see the cargo output above",
+            b.variant.name(),
+            b.image
         ));
     }
     let built = target_dir.join("msp430-none-elf/release/pil-firmware");
-    let dir = target_dir.join("pil");
-    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
-    let elf = dir.join(format!("pil-firmware-{}.elf", variant.name()));
+    let elf = b.elf();
+    std::fs::create_dir_all(elf.parent().unwrap()).map_err(|e| e.to_string())?;
     std::fs::copy(&built, &elf).map_err(|e| format!("copying {}: {e}", built.display()))?;
     Ok(elf)
 }
@@ -302,431 +423,673 @@ fn addr_of(syms: &BTreeMap<String, elf::Symbol>, name: &str) -> Result<u32, Stri
         .ok_or(format!("symbol {name} not in the ELF"))
 }
 
-fn run_variant(
+/// Code bytes of a controller: its `step_once` wrapper (where its step is inlined) plus
+/// the out-of-line functions it calls: the generated module's own (`asac2011::<name>::`),
+/// for a `Balancer` every generated function (`Balancer::step`, with the modules inlined).
+/// A baseline counts its wrapper only: the f32 helpers that stay out of line
+/// (`pitch_model`, `atan_unit`) are shared by several baselines.
+fn text_bytes(c: &Ctrl, syms: &BTreeMap<String, elf::Symbol>) -> u32 {
+    let is_balancer = c.name.starts_with("balancer");
+    let callee = match c.role {
+        _ if is_balancer => Some("pil_controllers::asac2011::".to_string()),
+        Role::Generated => Some(format!("pil_controllers::asac2011::{}::", c.name)),
+        Role::Baseline | Role::Harness => None,
+    };
+    let wrapper = format!("pil_firmware::step_once::<{}>", c.type_name);
+    // LLVM folds identical wrappers into one symbol (the four random-input Balancer
+    // adapters differ only in `new`): then the surviving one stands for all.
+    let folded = "pil_firmware::step_once::<pil_controllers::generated::Balancer";
+    let own = syms.get(&wrapper).map(|s| s.size).or_else(|| {
+        is_balancer
+            .then(|| {
+                syms.iter()
+                    .filter(|(n, _)| n.starts_with(folded))
+                    .map(|(_, s)| s.size)
+                    .max()
+            })
+            .flatten()
+    });
+    let callees: u32 = syms
+        .iter()
+        .filter(|(n, s)| {
+            s.kind.eq_ignore_ascii_case(&'t')
+                && !n.contains("step_once")
+                && callee
+                    .as_ref()
+                    .is_some_and(|p| n.trim_start_matches('<').starts_with(p))
+        })
+        .map(|(_, s)| s.size)
+        .sum();
+    own.unwrap_or(0) + callees
+}
+
+/// Simulates one image; fills the results of its controllers.
+#[allow(clippy::too_many_arguments)]
+fn run_image(
     args: &Args,
     variant: Variant,
+    image: u8,
+    elf: &Path,
     tools: &elf::LlvmTools,
     ctrls: &[Ctrl],
-    vectors: &[[i16; VEC_WORDS]],
-) -> Result<VariantResult, String> {
-    let t0 = Instant::now();
-    let elf = if args.build {
-        build_firmware(args, variant)?
-    } else {
-        pil_root().join(format!("target/pil/pil-firmware-{}.elf", variant.name()))
-    };
-    let build_secs = t0.elapsed().as_secs_f64();
-    let syms = elf::symbols(tools, &elf)?;
-    let sections = elf::sections(tools, &elf)?;
-    let mut classes = BTreeMap::new();
-    for (name, s) in &syms {
-        if s.kind.eq_ignore_ascii_case(&'t') {
-            *classes.entry(elf::class(name)).or_insert(0) += s.size;
-        }
-    }
+    host: &[Run],
+    res: &mut [CtrlResult],
+    errors: &mut Vec<String>,
+) -> Result<BTreeMap<String, u32>, String> {
+    let syms = elf::symbols(tools, elf)?;
+    let sections = elf::sections(tools, elf)?;
     let mark = addr_of(&syms, "pil_mark")?;
+    let flush = addr_of(&syms, "pil_flush")?;
     let done = addr_of(&syms, "done")?;
     let info_addr = addr_of(&syms, "PIL_INFO")?;
     let out_addr = addr_of(&syms, "PIL_OUT")?;
-    let vec_addr = addr_of(&syms, "PIL_VECTORS")?;
-    let count = vectors.len();
     let n_ctrl = ctrls.len();
+    let mut target_out: Vec<Vec<i16>> = vec![Vec::new(); n_ctrl];
 
-    let t1 = Instant::now();
     let mut sim = sim::Sim::start(args.timeout)?;
-    let result = (|| -> Result<VariantResult, String> {
+    let result = (|| -> Result<(), String> {
         sim.cmd_ok("simio add tracer tr")?;
         if variant == Variant::HwMult {
             sim.cmd_ok("simio add hwmult hw")?;
         }
-        sim.prog(&elf)?;
-        sim.cmd_ok("setbreak pil_mark")?;
-        sim.cmd_ok("setbreak done")?;
-        sim.cmd_ok("simio config tr clear")?;
-
-        let mut res = vec![CtrlResult::default(); n_ctrl];
-        let mut errors = Vec::new();
-        let mut startup = None;
-        let mut prev: Option<(usize, usize)> = None; // (slot, step) of the previous stop
-        let max_stops = n_ctrl * (count + 1) + 2;
-        for stop in 0.. {
-            if stop > max_stops {
-                return Err(format!(
-                    "more than {max_stops} breakpoint stops: marks out of order"
-                ));
-            }
+        sim.prog(elf)?;
+        for b in ["pil_mark", "pil_flush", "done"] {
+            sim.cmd_ok(&format!("setbreak {b}"))?;
+        }
+        loop {
             let out = sim.cmd("run")?;
             let pc = sim::parse_reg(&out, "PC")
                 .ok_or_else(|| format!("run did not stop at a breakpoint: {out}"))?;
-            let tr = sim::parse_trace(&sim.cmd_ok("simio info tr")?)
-                .ok_or("cannot parse `simio info tr`")?;
-            sim.cmd_ok("simio config tr clear")?;
-            if startup.is_none() {
-                startup = Some(tr);
-            }
-            if let Some((slot, step)) = prev.take()
-                && step < count
-            {
-                res[slot].cycles.push(tr.mclk);
-                res[slot].instrs.push(tr.instructions);
-            }
+            let reg = |r: &str| -> Result<usize, String> {
+                sim::parse_reg(&out, r)
+                    .map(|v| v as usize)
+                    .ok_or(format!("no {r} in the stop"))
+            };
             if pc == done {
                 break;
             }
-            if pc != mark {
-                return Err(format!("stopped at {pc:#06x}, neither pil_mark nor done"));
+            let slot = reg("R12")?;
+            if slot >= n_ctrl || ctrls[slot].images & image == 0 {
+                return Err(format!("stop with slot {slot}, not in image {image}"));
             }
-            let id = sim::parse_reg(&out, "R12").ok_or("no R12 in the stop")? as usize;
-            let (slot, step) = (id >> 12, id & 0xfff);
-            if slot >= n_ctrl || (step >= count && step != 0xfff) {
-                return Err(format!(
-                    "unexpected mark id {id:#06x} (an ELF built for other --vectors? drop --no-build)"
-                ));
+            if pc == mark {
+                if reg("R14")? as u32 == PHASE_BEGIN {
+                    sim.cmd_ok("simio config tr clear")?;
+                } else {
+                    let tr = sim::parse_trace(&sim.cmd_ok("simio info tr")?)
+                        .ok_or("cannot parse `simio info tr`")?;
+                    res[slot].cycles.push(tr.mclk);
+                    res[slot].instrs.push(tr.instructions);
+                }
+            } else if pc == flush {
+                let words = reg("R13")?;
+                let dump = sim.cmd_ok(&format!("md {out_addr:#x} {}", 2 * words))?;
+                let w = sim::words(&sim::parse_md(&dump, out_addr)?);
+                target_out[slot].extend(w.iter().map(|&w| w as i16));
+            } else {
+                return Err(format!("stopped at {pc:#06x}, not a harness breakpoint"));
             }
-            prev = Some((slot, step));
         }
-
-        // Results.
         let info = sim::words(&sim::parse_md(
             &sim.cmd_ok(&format!(
                 "md {info_addr:#x} {}",
-                2 * (4 + INFO_PER_CTRL * n_ctrl)
+                2 * (INFO_HEADER + INFO_PER_CTRL * n_ctrl)
             ))?,
             info_addr,
         )?);
-        if info.len() != 4 + INFO_PER_CTRL * n_ctrl || info[0] != MAGIC {
+        if info.len() != INFO_HEADER + INFO_PER_CTRL * n_ctrl || info[0] != MAGIC {
             return Err(format!("PIL_INFO header wrong: {info:04x?}"));
         }
         if info[1] != STATUS_DONE {
             errors.push(format!(
-                "firmware status {:#06x} (0xdead = panic, 0xab07 = abort)",
+                "{} image {image}: firmware status {:#06x} (0xdead = panic, 0xab07 = abort)",
+                variant.name(),
                 info[1]
             ));
         }
-        if info[2] as usize != n_ctrl || info[3] as usize != count {
-            errors.push(format!(
-                "firmware has {} controllers x {} vectors, runner expects {n_ctrl} x {count}",
-                info[2], info[3]
-            ));
-        }
-        let total_out: usize = ctrls.iter().map(|c| c.n_out * count).sum();
-        let outw = sim::words(&sim::parse_md(
-            &sim.cmd_ok(&format!("md {out_addr:#x} {}", 2 * total_out))?,
-            out_addr,
-        )?);
-        let vecw = sim::words(&sim::parse_md(
-            &sim.cmd_ok(&format!("md {vec_addr:#x} {}", 2 * VEC_WORDS * count))?,
-            vec_addr,
-        )?);
-        let host_vec: Vec<u16> = vectors.iter().flatten().map(|&w| w as u16).collect();
-        if vecw != host_vec {
-            errors.push(
-                "PIL_VECTORS in the target differ from the host's vectors (seed/count mismatch?)"
-                    .into(),
-            );
-        }
-
-        let mut off = 0;
         for (slot, c) in ctrls.iter().enumerate() {
+            if c.images & image == 0 {
+                continue;
+            }
             let r = &mut res[slot];
-            r.stack_bytes = info[4 + INFO_PER_CTRL * slot];
-            r.state_bytes = info[4 + INFO_PER_CTRL * slot + 1];
-            r.code_bytes = syms
-                .iter()
-                .find(|(n, _)| n.contains("step_once::<") && n.contains(c.type_name))
-                .map(|(_, s)| s.size)
-                .unwrap_or(0);
-            if r.cycles.n != count {
-                errors.push(format!(
-                    "{}: {} steps measured, expected {count}",
-                    c.name, r.cycles.n
+            let w = &info[INFO_HEADER + INFO_PER_CTRL * slot..][..INFO_PER_CTRL];
+            if c.images == image::ALL && r.image != 0 {
+                // `null` runs in every image; keep the first image's numbers.
+                continue;
+            }
+            r.image = image;
+            r.vectors = w[0] as usize;
+            r.stack_bytes = w[1];
+            r.state_bytes = w[2];
+            r.text_bytes = text_bytes(c, &syms);
+            let h = &host[slot];
+            let t = &target_out[slot];
+            r.inputs_match = [w[3], w[4]] == h.inputs && r.vectors == h.vectors;
+            r.outputs_compared = t.len().min(h.outputs.len());
+            r.mismatches = t.iter().zip(&h.outputs).filter(|(a, b)| a != b).count()
+                + t.len().abs_diff(h.outputs.len());
+            if let Some(k) = t.iter().zip(&h.outputs).position(|(a, b)| a != b) {
+                r.first_mismatch = Some(format!(
+                    "step {} out[{}]: target {}, host {}",
+                    k / c.n_out,
+                    k % c.n_out,
+                    t[k],
+                    h.outputs[k]
                 ));
             }
-            let n = c.n_out * count;
-            let target: Vec<i16> = outw[off..off + n].iter().map(|&w| w as i16).collect();
-            off += n;
-            let host = match std::panic::catch_unwind(|| (c.host)(vectors)) {
-                Ok(h) => h,
-                Err(_) => {
-                    errors.push(format!("{}: the host run panicked (see above)", c.name));
-                    continue;
-                }
-            };
-            for (k, (t, h)) in target.iter().zip(&host).enumerate() {
-                if t != h {
-                    r.mismatches += 1;
-                    if r.first_mismatch.is_none() {
-                        let (i, j) = (k / c.n_out, k % c.n_out);
-                        r.first_mismatch = Some(format!(
-                            "vector {i} {:?} out[{j}]: target {t}, host {h}",
-                            &vectors[i][..4]
-                        ));
-                    }
-                }
-            }
-            if c.bit_exact && r.mismatches > 0 {
+            let tag = format!("{}: {}", variant.name(), c.name);
+            if !r.inputs_match {
                 errors.push(format!(
-                    "{}: {} of {n} outputs differ from the host ({})",
-                    c.name,
+                    "{tag}: the target ran {} vectors with input checksum {:04x?}, the host {} with {:04x?}",
+                    r.vectors,
+                    [w[3], w[4]],
+                    h.vectors,
+                    h.inputs
+                ));
+            }
+            if r.mismatches > 0 {
+                errors.push(format!(
+                    "{tag}: {} of {} outputs differ from the host (first: {}; {} target words)",
                     r.mismatches,
-                    r.first_mismatch.as_deref().unwrap_or("")
+                    h.outputs.len(),
+                    r.first_mismatch.as_deref().unwrap_or("length"),
+                    t.len()
                 ));
             }
-            if LAW_EXACT.contains(&c.name) || LAW_APPROX.contains(&c.name) {
-                let bad = vectors
-                    .iter()
-                    .zip(&target)
-                    .filter(|(x, t)| reference_law(x) != **t)
-                    .count();
-                r.law_mismatches = Some(bad);
-                if LAW_EXACT.contains(&c.name) && bad > 0 {
-                    errors.push(format!(
-                        "{}: {bad} outputs differ from the independent reference law",
-                        c.name
-                    ));
-                }
+            let want = sampled_steps(h.vectors, args.samples);
+            if r.cycles.n != want {
+                errors.push(format!(
+                    "{tag}: {} steps measured, expected {want}",
+                    r.cycles.n
+                ));
+            }
+            if r.stack_bytes >= STACK_WINDOW {
+                errors.push(format!(
+                    "{tag}: the stack reached the bottom of the {STACK_WINDOW}-byte window"
+                ));
             }
         }
-        Ok(VariantResult {
-            variant,
-            elf: elf.clone(),
-            sections,
-            classes,
-            startup: startup.unwrap_or_default(),
-            ctrls: res,
-            sim_secs: 0.0,
-            build_secs,
-            errors,
-        })
+        Ok(())
     })();
     let log = elf.with_extension("log");
     let _ = std::fs::write(&log, &sim.transcript);
     drop(sim);
-    let mut r = result.map_err(|e| format!("{} (transcript: {})", e, log.display()))?;
-    r.sim_secs = t1.elapsed().as_secs_f64();
-    Ok(r)
+    result.map_err(|e| format!("{e} (transcript: {})", log.display()))?;
+    // This image's harness overhead: its own `null` run.
+    let null = ctrls.iter().position(|c| c.images == image::ALL).unwrap();
+    let (oc, oi) = (res[null].cycles.mean(), res[null].instrs.mean());
+    for (r, c) in res.iter_mut().zip(ctrls) {
+        if r.image == image && c.images != image::ALL {
+            r.overhead_cycles = oc;
+            r.overhead_instrs = oi;
+        }
+    }
+    Ok(sections)
 }
 
-fn report(args: &Args, ctrls: &[Ctrl], results: &[VariantResult], wall: f64) -> String {
+/// A built firmware image: its number, the ELF, the build time in seconds.
+type BuiltImage = (u8, PathBuf, f64);
+
+fn run_variant(
+    args: &Args,
+    variant: Variant,
+    elfs: &[BuiltImage],
+    tools: &elf::LlvmTools,
+    ctrls: &[Ctrl],
+    host: &[Run],
+) -> Result<VariantResult, String> {
+    let mut res = vec![CtrlResult::default(); ctrls.len()];
+    let mut errors = Vec::new();
+    let mut images = Vec::new();
+    for (image, elf, build_secs) in elfs {
+        let t = Instant::now();
+        let sections = run_image(
+            args,
+            variant,
+            *image,
+            elf,
+            tools,
+            ctrls,
+            host,
+            &mut res,
+            &mut errors,
+        )?;
+        images.push(ImageResult {
+            image: *image,
+            sections,
+            build_secs: *build_secs,
+            sim_secs: t.elapsed().as_secs_f64(),
+        });
+    }
+    for (c, r) in ctrls.iter().zip(&res) {
+        if r.image == 0 {
+            errors.push(format!("{}: {}: not run", variant.name(), c.name));
+        }
+    }
+    Ok(VariantResult {
+        variant,
+        images,
+        ctrls: res,
+        errors,
+    })
+}
+
+/// A comparison the report makes, and whether it is an acceptance target.
+struct Ratio {
+    variant: Variant,
+    what: String,
+    value: f64,
+    /// `Some((limit, holds))` for an acceptance target.
+    target: Option<(String, bool)>,
+}
+
+fn ratios(ctrls: &[Ctrl], results: &[VariantResult]) -> Vec<Ratio> {
+    let idx = |n: &str| ctrls.iter().position(|c| c.name == n);
+    let mut out = Vec::new();
+    for r in results {
+        let net = |i: usize| r.ctrls[i].net_cycles();
+        for (i, c) in ctrls.iter().enumerate() {
+            if c.role != Role::Generated {
+                continue;
+            }
+            if let Some(f) = idx(&format!("{}_f32", c.name)) {
+                let v = net(f) / net(i);
+                out.push(Ratio {
+                    variant: r.variant,
+                    what: format!("{}_f32 / {}", c.name, c.name),
+                    value: v,
+                    target: Some((format!(">= {MIN_F32_RATIO}"), v >= MIN_F32_RATIO)),
+                });
+            }
+            if let Some(f) = idx(&format!("{}_fixed_crate", c.name)) {
+                out.push(Ratio {
+                    variant: r.variant,
+                    what: format!("{}_fixed_crate / {}", c.name, c.name),
+                    value: net(f) / net(i),
+                    target: None,
+                });
+            }
+        }
+        if let (Some(pp), Some(fd), Some(fw)) =
+            (idx("pole_placement"), idx("fixed"), idx("fixed_wide"))
+        {
+            let v = net(pp) / net(fd);
+            out.push(Ratio {
+                variant: r.variant,
+                what: "pole_placement / fixed (hand-written: 4 MACs and a clamp)".into(),
+                value: v,
+                target: Some((
+                    format!("<= {MAX_HANDWRITTEN_RATIO}"),
+                    v <= MAX_HANDWRITTEN_RATIO,
+                )),
+            });
+            out.push(Ratio {
+                variant: r.variant,
+                what: "pole_placement / fixed_wide (same, 16x16 multiply helper)".into(),
+                value: net(pp) / net(fw),
+                target: None,
+            });
+        }
+    }
+    out
+}
+
+/// The perturbation check's outcome.
+struct Perturbation {
+    constant: String,
+    vectors: usize,
+    /// Per controller of the modules image: outputs that differ from the clean host run.
+    differing: Vec<(&'static str, usize)>,
+    detected: bool,
+}
+
+fn perturbation_check(
+    args: &Args,
+    constant: &str,
+    replay: &Path,
+    tools: &elf::LlvmTools,
+    ctrls: &[Ctrl],
+    host_inputs: &Inputs,
+) -> Result<Perturbation, String> {
+    let b = Build {
+        variant: Variant::Soft,
+        image: image::MODULES,
+        count: args.perturb_count,
+        perturb: Some(constant),
+        replay,
+    };
+    let elf = if args.build {
+        build_firmware(args, &b)?
+    } else {
+        b.elf()
+    };
+    let inputs = Inputs {
+        count: args.perturb_count,
+        ..*host_inputs
+    };
+    let host: Vec<Run> = ctrls
+        .iter()
+        .map(|c| {
+            if c.images & image::MODULES != 0 {
+                (c.host)(&inputs)
+            } else {
+                Run::default()
+            }
+        })
+        .collect();
+    let mut res = vec![CtrlResult::default(); ctrls.len()];
+    let mut errors = Vec::new();
+    run_image(
+        args,
+        Variant::Soft,
+        image::MODULES,
+        &elf,
+        tools,
+        ctrls,
+        &host,
+        &mut res,
+        &mut errors,
+    )?;
+    let module = constant.split("::").next().unwrap_or("");
+    let differing: Vec<(&'static str, usize)> = ctrls
+        .iter()
+        .zip(&res)
+        .filter(|(_, r)| r.image == image::MODULES)
+        .map(|(c, r)| (c.name, r.mismatches))
+        .collect();
+    // Caught: the perturbed module differs, and nothing else does (the check is specific).
+    let detected = differing
+        .iter()
+        .all(|&(name, n)| (name == module) == (n > 0));
+    Ok(Perturbation {
+        constant: constant.into(),
+        vectors: args.perturb_count,
+        differing,
+        detected,
+    })
+}
+
+fn fmt_ratio_table(s: &mut String, ratios: &[Ratio]) {
+    let _ = writeln!(s, "## ratios (net mean cycles per step)\n");
+    let _ = writeln!(s, "| variant | ratio | value | target |");
+    let _ = writeln!(s, "|---|---|---:|---|");
+    for r in ratios {
+        let target = match &r.target {
+            None => "-".to_string(),
+            Some((limit, holds)) => {
+                format!("{limit}: {}", if *holds { "holds" } else { "FAILS" })
+            }
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.2} | {target} |",
+            r.variant.name(),
+            r.what,
+            r.value
+        );
+    }
+}
+
+struct Report<'a> {
+    args: &'a Args,
+    ctrls: &'a [Ctrl],
+    results: &'a [VariantResult],
+    ratios: &'a [Ratio],
+    recording: &'a plant::Recording,
+    perturbation: Option<&'a Perturbation>,
+    errors: &'a [String],
+    wall: f64,
+}
+
+fn report(r: &Report) -> String {
     let mut s = String::new();
-    let null = 0; // slot of standin::Null
     let _ = writeln!(
         s,
-        "# MSP430 PIL report\n\nmspdebug simulator, {} vectors, seed {:#x}, firmware opt-level {}. Cycles are mspdebug's MCLK\n\
-         cycles per controller step, net of the harness overhead (the `null` controller's mean, shown as its raw\n\
-         count); instructions likewise. Stack: peak bytes of one step, return address included.\n",
-        args.count,
-        args.seed,
-        args.opt_level.as_deref().unwrap_or("s (release profile)")
+        "# MSP430 PIL report\n\nmspdebug simulator; {} vectors per controller (f32 baselines: {}), seed {:#x}, \
+         firmware opt-level {}. Every output of every step is compared with the host. Cycles and \
+         instructions: mspdebug's tracer over {} evenly spaced steps per controller, net of the harness \
+         overhead (the `null` controller's mean in the same image). Stack: peak bytes of one step over \
+         those steps, return address included. Text: the step function and its out-of-line callees.\n",
+        r.args.count,
+        r.args
+            .count
+            .min(pil_controllers::baseline::F32_VECTORS as usize),
+        r.args.seed,
+        r.args.opt_level.as_deref().unwrap_or("s (release profile)"),
+        r.args.samples
     );
-    for r in results {
-        let oh = r.ctrls[null].cycles.mean();
-        let oh_i = r.ctrls[null].instrs.mean();
+    for v in r.results {
+        let _ = writeln!(s, "## variant `{}`\n", v.variant.name());
         let _ = writeln!(
             s,
-            "## variant `{}` ({})\n",
-            r.variant.name(),
-            r.elf.display()
+            "| controller | image | vectors | vs host | cycles/step | min | max | instr/step | text B | state B | stack B |"
         );
-        let _ = writeln!(
-            s,
-            "| controller | cycles/step mean | min | max | instr/step | cycles/instr | step code B | state B | stack B | vs host | vs ref law |"
-        );
-        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|");
-        for (c, cr) in ctrls.iter().zip(&r.ctrls) {
-            let is_null = c.name == ctrls[null].name;
-            let (mean, min, max, ins) = if is_null {
-                (
-                    cr.cycles.mean(),
-                    cr.cycles.min as f64,
-                    cr.cycles.max as f64,
-                    cr.instrs.mean(),
-                )
-            } else {
-                (
-                    cr.cycles.mean() - oh,
-                    cr.cycles.min as f64 - oh,
-                    cr.cycles.max as f64 - oh,
-                    cr.instrs.mean() - oh_i,
-                )
-            };
-            let exact = if cr.mismatches == 0 {
+        let _ = writeln!(s, "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+        for (c, cr) in r.ctrls.iter().zip(&v.ctrls) {
+            let is_null = c.images == image::ALL;
+            let oh = if is_null { 0.0 } else { cr.overhead_cycles };
+            let exact = if cr.bit_exact() {
                 "bit-exact".to_string()
             } else {
                 format!("{} differ", cr.mismatches)
             };
-            let law = match cr.law_mismatches {
-                None => "-".to_string(),
-                Some(0) => "exact".to_string(),
-                Some(n) => format!("{n}/{} differ", args.count),
-            };
             let _ = writeln!(
                 s,
-                "| {}{} | {:.1} | {:.0} | {:.0} | {:.1} | {:.2} | {} | {} | {} | {} | {} |",
+                "| {}{} | {} | {} | {} | {:.1} | {:.0} | {:.0} | {:.1} | {} | {} | {} |",
                 c.name,
                 if is_null { " (raw overhead)" } else { "" },
-                mean,
-                min,
-                max,
-                ins,
-                if ins > 0.0 { mean / ins } else { 0.0 },
-                cr.code_bytes,
-                cr.state_bytes,
-                cr.stack_bytes,
+                cr.image,
+                cr.vectors,
                 exact,
-                law
+                cr.cycles.mean() - oh,
+                cr.cycles.min as f64 - oh,
+                cr.cycles.max as f64 - oh,
+                if is_null {
+                    cr.instrs.mean()
+                } else {
+                    cr.net_instrs()
+                },
+                cr.text_bytes,
+                cr.state_bytes,
+                cr.stack_bytes
             );
         }
-        let sec = |n: &str| r.sections.get(n).copied().unwrap_or(0);
-        let _ = writeln!(
-            s,
-            "\nImage: .text {} B, .rodata {} B ({} B of it test vectors), .data {} B, .bss {} B (RAM {} B, {} B of it the output buffer).",
-            sec(".text"),
-            sec(".rodata"),
-            args.count * VEC_WORDS * 2,
-            sec(".data"),
-            sec(".bss"),
-            sec(".data") + sec(".bss"),
-            ctrls
-                .iter()
-                .map(|c| c.n_out * args.count * 2)
-                .sum::<usize>()
-        );
-        let classes: Vec<String> = r
-            .classes
-            .iter()
-            .map(|(k, v)| format!("{k} {v} B"))
-            .collect();
-        let _ = writeln!(s, ".text by kind: {}.", classes.join(", "));
-        let _ = writeln!(
-            s,
-            "Start-up to the first step (data/bss init, stack paint): {} cycles. Build {:.1} s, simulation {:.1} s.\n",
-            r.startup.mclk, r.build_secs, r.sim_secs
-        );
-    }
-    // Ratios.
-    let idx = |n: &str| ctrls.iter().position(|c| c.name == n);
-    let net = |r: &VariantResult, i: usize| r.ctrls[i].cycles.mean() - r.ctrls[0].cycles.mean();
-    if let (Some(fx), Some(fw), Some(f32i), Some(fc)) = (
-        idx("fixed"),
-        idx("fixed_wide"),
-        idx("f32"),
-        idx("fixed_crate"),
-    ) {
-        let _ = writeln!(s, "## ratios (mean cycles per step)\n");
-        let _ = writeln!(
-            s,
-            "| variant | f32 / fixed | fixed_crate / fixed | fixed_wide / fixed | f32 / fixed_wide |"
-        );
-        let _ = writeln!(s, "|---|---:|---:|---:|---:|");
-        for r in results {
-            let f = net(r, fx);
+        let _ = writeln!(s);
+        for im in &v.images {
+            let sec = |n: &str| im.sections.get(n).copied().unwrap_or(0);
             let _ = writeln!(
                 s,
-                "| {} | {:.2} | {:.2} | {:.2} | {:.2} |",
-                r.variant.name(),
-                net(r, f32i) / f,
-                net(r, fc) / f,
-                net(r, fw) / f,
-                net(r, f32i) / net(r, fw)
+                "Image {}: .text {} B, .rodata {} B, .bss {} B; build {:.1} s, simulation {:.1} s.",
+                im.image,
+                sec(".text"),
+                sec(".rodata"),
+                sec(".bss"),
+                im.build_secs,
+                im.sim_secs
             );
         }
-        if let (Some(soft), Some(hw)) = (
-            results.iter().find(|r| r.variant == Variant::Soft),
-            results.iter().find(|r| r.variant == Variant::HwMult),
-        ) {
-            let _ = writeln!(s, "\nsoft / hwmult cycles:");
-            for (i, c) in ctrls.iter().enumerate().skip(1) {
-                let _ = write!(s, " {} {:.2};", c.name, net(soft, i) / net(hw, i));
+        let _ = writeln!(s);
+    }
+    fmt_ratio_table(&mut s, r.ratios);
+    let rec = r.recording;
+    let _ = writeln!(
+        s,
+        "\nClosed-loop replay: scenario `{}` recorded on the host ({} samples, the generated Balancer with \
+         {:?}); final pitch {:.5} rad, largest |pitch| over the last second {:.5} rad. The target's \
+         `balancer_replay` torque trajectory is compared sample by sample above.",
+        plant::SCENARIO,
+        rec.readings.len(),
+        pil_controllers::generated::REPLAY_LAW,
+        rec.final_theta,
+        rec.last_second_max_theta
+    );
+    if let Some(p) = r.perturbation {
+        let list: Vec<String> = p
+            .differing
+            .iter()
+            .map(|(n, k)| format!("{n} {k}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "\nPerturbation check: `{}` changed by one unit of its upper 16 bits in a copy of the generated \
+             code, modules image, soft, {} vectors: \
+             outputs differing from the clean host run: {}. {}",
+            p.constant,
+            p.vectors,
+            list.join(", "),
+            if p.detected {
+                "Detected (only the perturbed module differs)."
+            } else {
+                "NOT DETECTED as expected."
             }
-            let _ = writeln!(s);
-        }
+        );
     }
-    let errors: Vec<&String> = results.iter().flat_map(|r| &r.errors).collect();
-    let _ = writeln!(s, "\nTotal wall time {wall:.1} s.");
-    // One check per variant (the run: status, vectors) and one per controller and
-    // variant (steps measured, bit-exact with the host, reference law).
-    let (mut passed, mut failed) = (0, 0);
-    for r in results {
-        let of = |name: &str| r.errors.iter().any(|e| e.starts_with(&format!("{name}: ")));
-        let run_ok = r.errors.iter().all(|e| {
-            !ctrls
-                .iter()
-                .any(|c| e.starts_with(&format!("{}: ", c.name)))
-        });
-        for ok in std::iter::once(run_ok).chain(ctrls.iter().map(|c| !of(c.name))) {
-            if ok { passed += 1 } else { failed += 1 }
-        }
-    }
-    let _ = writeln!(s, "pil: {passed} passed, {failed} failed");
-    if errors.is_empty() {
+    let _ = writeln!(s, "\nTotal wall time {:.1} s.", r.wall);
+    if r.errors.is_empty() {
         let _ = writeln!(s, "PIL: all checks passed.");
     } else {
         let _ = writeln!(s, "PIL: FAILED:");
-        for e in errors {
+        for e in r.errors {
             let _ = writeln!(s, "  - {e}");
         }
     }
     s
 }
 
-fn json(args: &Args, ctrls: &[Ctrl], results: &[VariantResult], wall: f64) -> String {
+/// A JSON string literal.
+fn js(v: &str) -> String {
+    format!("{v:?}")
+}
+
+/// A finite JSON number (NaN and infinities, e.g. a ratio over nothing, become null).
+fn jn(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.3}")
+    } else {
+        "null".into()
+    }
+}
+
+fn json(r: &Report) -> String {
     let mut s = String::new();
     let _ = write!(
         s,
-        "{{\"vectors\":{},\"seed\":{},\"opt_level\":\"{}\",\"wall_secs\":{wall:.2},\"variants\":[",
-        args.count,
-        args.seed,
-        args.opt_level.as_deref().unwrap_or("s")
+        "{{\"vectors\":{},\"f32_vectors\":{},\"samples\":{},\"seed\":{},\"opt_level\":{},\"wall_secs\":{},\"variants\":[",
+        r.args.count,
+        r.args
+            .count
+            .min(pil_controllers::baseline::F32_VECTORS as usize),
+        r.args.samples,
+        r.args.seed,
+        js(r.args.opt_level.as_deref().unwrap_or("s")),
+        jn(r.wall)
     );
-    for (vi, r) in results.iter().enumerate() {
-        let oh = r.ctrls[0].cycles.mean();
-        let oh_i = r.ctrls[0].instrs.mean();
+    for (vi, v) in r.results.iter().enumerate() {
+        let images: Vec<String> = v
+            .images
+            .iter()
+            .map(|im| {
+                let secs: Vec<String> = im
+                    .sections
+                    .iter()
+                    .map(|(k, n)| format!("{}:{n}", js(k)))
+                    .collect();
+                format!(
+                    "{{\"image\":{},\"build_secs\":{},\"sim_secs\":{},\"sections\":{{{}}}}}",
+                    im.image,
+                    jn(im.build_secs),
+                    jn(im.sim_secs),
+                    secs.join(",")
+                )
+            })
+            .collect();
+        let ctrls: Vec<String> = r
+            .ctrls
+            .iter()
+            .zip(&v.ctrls)
+            .map(|(c, cr)| {
+                format!(
+                    "{{\"name\":{},\"role\":{},\"image\":{},\"vectors\":{},\"bit_exact\":{},\"mismatches\":{},\
+                     \"cycles_per_step\":{},\"cycles_min\":{},\"cycles_max\":{},\"instructions_per_step\":{},\
+                     \"raw_cycles_per_step\":{},\"steps_measured\":{},\"text_bytes\":{},\"state_bytes\":{},\"stack_bytes\":{}}}",
+                    js(c.name),
+                    js(match c.role {
+                        Role::Harness => "harness",
+                        Role::Generated => "generated",
+                        Role::Baseline => "baseline",
+                    }),
+                    cr.image,
+                    cr.vectors,
+                    cr.bit_exact(),
+                    cr.mismatches,
+                    jn(cr.net_cycles()),
+                    cr.cycles.min,
+                    cr.cycles.max,
+                    jn(cr.net_instrs()),
+                    jn(cr.cycles.mean()),
+                    cr.cycles.n,
+                    cr.text_bytes,
+                    cr.state_bytes,
+                    cr.stack_bytes
+                )
+            })
+            .collect();
         let _ = write!(
             s,
-            "{}{{\"variant\":\"{}\",\"build_secs\":{:.2},\"sim_secs\":{:.2},\"startup_cycles\":{},\"sections\":{{",
+            "{}{{\"variant\":{},\"images\":[{}],\"controllers\":[{}]}}",
             if vi > 0 { "," } else { "" },
-            r.variant.name(),
-            r.build_secs,
-            r.sim_secs,
-            r.startup.mclk
+            js(v.variant.name()),
+            images.join(","),
+            ctrls.join(",")
         );
-        let secs: Vec<String> = r
-            .sections
-            .iter()
-            .map(|(k, v)| format!("\"{k}\":{v}"))
-            .collect();
-        let _ = write!(s, "{}}},\"text_by_kind\":{{", secs.join(","));
-        let cls: Vec<String> = r
-            .classes
-            .iter()
-            .map(|(k, v)| format!("\"{k}\":{v}"))
-            .collect();
-        let _ = write!(s, "{}}},\"controllers\":[", cls.join(","));
-        for (i, (c, cr)) in ctrls.iter().zip(&r.ctrls).enumerate() {
+    }
+    let ratios: Vec<String> = r
+        .ratios
+        .iter()
+        .map(|x| {
+            let (target, holds) = match &x.target {
+                Some((t, h)) => (js(t), h.to_string()),
+                None => ("null".into(), "null".into()),
+            };
+            format!(
+                "{{\"variant\":{},\"ratio\":{},\"value\":{},\"target\":{target},\"holds\":{holds}}}",
+                js(x.variant.name()),
+                js(&x.what),
+                jn(x.value)
+            )
+        })
+        .collect();
+    let rec = r.recording;
+    let _ = write!(
+        s,
+        "],\"ratios\":[{}],\"replay\":{{\"scenario\":{},\"samples\":{},\"law\":{},\"final_theta\":{:.6},\"last_second_max_theta\":{:.6}}}",
+        ratios.join(","),
+        js(plant::SCENARIO),
+        rec.readings.len(),
+        js(&format!("{:?}", pil_controllers::generated::REPLAY_LAW)),
+        rec.final_theta,
+        rec.last_second_max_theta
+    );
+    match r.perturbation {
+        Some(p) => {
+            let diff: Vec<String> = p
+                .differing
+                .iter()
+                .map(|(n, k)| format!("{}:{k}", js(n)))
+                .collect();
             let _ = write!(
                 s,
-                "{}{{\"name\":\"{}\",\"raw_cycles_mean\":{:.2},\"cycles_mean\":{:.2},\"cycles_min\":{},\"cycles_max\":{},\"instructions_mean\":{:.2},\"code_bytes\":{},\"state_bytes\":{},\"stack_bytes\":{},\"host_mismatches\":{},\"law_mismatches\":{}}}",
-                if i > 0 { "," } else { "" },
-                c.name,
-                cr.cycles.mean(),
-                cr.cycles.mean() - if i == 0 { 0.0 } else { oh },
-                cr.cycles.min,
-                cr.cycles.max,
-                cr.instrs.mean() - if i == 0 { 0.0 } else { oh_i },
-                cr.code_bytes,
-                cr.state_bytes,
-                cr.stack_bytes,
-                cr.mismatches,
-                cr.law_mismatches
-                    .map(|n| n.to_string())
-                    .unwrap_or("null".into())
+                ",\"perturbation\":{{\"constant\":{},\"vectors\":{},\"detected\":{},\"differing_outputs\":{{{}}}}}",
+                js(&p.constant),
+                p.vectors,
+                p.detected,
+                diff.join(",")
             );
         }
-        let errs: Vec<String> = r.errors.iter().map(|e| format!("{e:?}")).collect();
-        let _ = write!(s, "],\"errors\":[{}]}}", errs.join(","));
+        None => s.push_str(",\"perturbation\":null"),
     }
-    s.push_str("]}\n");
+    let errs: Vec<String> = r.errors.iter().map(|e| js(e)).collect();
+    let _ = writeln!(s, ",\"errors\":[{}]}}", errs.join(","));
     s
 }
 
@@ -739,27 +1102,125 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let ctrls: Vec<Ctrl> = pil_controllers!(ctrl_list);
-    let vectors: Vec<[i16; VEC_WORDS]> = (0..args.count)
-        .map(|i| pil_vectors::vector(args.seed, i))
-        .collect();
     let fail = |e: String| -> ! {
         eprintln!("pil-runner: error: {e}");
         std::process::exit(1);
     };
-    let tools = elf::LlvmTools::find(&args.toolchain).unwrap_or_else(|e| fail(e));
-    let mut results = Vec::new();
-    for &v in &args.variants {
-        results.push(run_variant(&args, v, &tools, &ctrls, &vectors).unwrap_or_else(|e| fail(e)));
+    if let Some(p) = pil_controllers::asac2011::PERTURBED {
+        fail(format!(
+            "the runner's own copy of the generated code is perturbed ({p}): unset PIL_PERTURB and rebuild"
+        ));
     }
-    let wall = t0.elapsed().as_secs_f64();
-    print!("{}", report(&args, &ctrls, &results, wall));
+    let ctrls: Vec<Ctrl> = pil_controllers!(ctrl_list);
+    let tools = elf::LlvmTools::find(&args.toolchain).unwrap_or_else(|e| fail(e));
+
+    // The closed-loop stream, for the firmware build and the host reference.
+    let recording = plant::record();
+    let replay_path = pil_root().join("target/pil/replay.txt");
+    let replay_text: String = recording
+        .readings
+        .iter()
+        .map(|r| format!("{} {} {} {} {}\n", r[0], r[1], r[2], r[3], r[4]))
+        .collect();
+    std::fs::create_dir_all(replay_path.parent().unwrap())
+        .and_then(|_| std::fs::write(&replay_path, replay_text))
+        .unwrap_or_else(|e| fail(format!("writing {}: {e}", replay_path.display())));
+
+    let inputs = Inputs {
+        seed: args.seed,
+        count: args.count,
+        replay: &recording.readings,
+    };
+    let host: Vec<Run> = ctrls.iter().map(|c| (c.host)(&inputs)).collect();
+    let mut errors = Vec::new();
+    // The host's own Balancer produced the recorded torques; its replay must reproduce them.
+    if let Some(i) = ctrls.iter().position(|c| c.name == "balancer_replay") {
+        let recorded: Vec<i16> = recording.torques.iter().flatten().copied().collect();
+        if host[i].outputs != recorded {
+            errors.push("balancer_replay: the host replay differs from the recording".into());
+        }
+    }
+
+    // Builds first (cargo serializes them anyway), then the simulations in parallel.
+    let mut elfs: Vec<(Variant, Vec<BuiltImage>)> = Vec::new();
+    for &variant in &args.variants {
+        let mut list = Vec::new();
+        for im in image::LIST {
+            let b = Build {
+                variant,
+                image: im,
+                count: args.count,
+                perturb: None,
+                replay: &replay_path,
+            };
+            let t = Instant::now();
+            let elf = if args.build {
+                build_firmware(&args, &b).unwrap_or_else(|e| fail(e))
+            } else {
+                b.elf()
+            };
+            list.push((im, elf, t.elapsed().as_secs_f64()));
+        }
+        elfs.push((variant, list));
+    }
+    let results: Vec<VariantResult> = std::thread::scope(|scope| {
+        let handles: Vec<_> = elfs
+            .iter()
+            .map(|(variant, list)| {
+                let (args, tools, ctrls, host) = (&args, &tools, &ctrls, &host);
+                scope.spawn(move || run_variant(args, *variant, list, tools, ctrls, host))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err("a simulation thread panicked".into()))
+                    .unwrap_or_else(|e| fail(e))
+            })
+            .collect()
+    });
+    for v in &results {
+        errors.extend(v.errors.iter().cloned());
+    }
+    let ratios = ratios(&ctrls, &results);
+    for x in &ratios {
+        if let Some((limit, false)) = &x.target {
+            errors.push(format!(
+                "{}: target {} {limit} does not hold: {:.2}",
+                x.variant.name(),
+                x.what,
+                x.value
+            ));
+        }
+    }
+    let perturbation = args.perturb.as_ref().map(|constant| {
+        let p = perturbation_check(&args, constant, &replay_path, &tools, &ctrls, &inputs)
+            .unwrap_or_else(|e| fail(e));
+        if !p.detected {
+            errors.push(format!(
+                "perturbation check: changing {constant} was not detected as a mismatch of that module alone"
+            ));
+        }
+        p
+    });
+    let r = Report {
+        args: &args,
+        ctrls: &ctrls,
+        results: &results,
+        ratios: &ratios,
+        recording: &recording,
+        perturbation: perturbation.as_ref(),
+        errors: &errors,
+        wall: t0.elapsed().as_secs_f64(),
+    };
+    print!("{}", report(&r));
     if let Some(p) = &args.json
-        && let Err(e) = std::fs::write(p, json(&args, &ctrls, &results, wall))
+        && let Err(e) = std::fs::write(p, json(&r))
     {
         fail(format!("writing {}: {e}", p.display()));
     }
-    if results.iter().any(|r| !r.errors.is_empty()) {
+    if !errors.is_empty() {
         std::process::exit(1);
     }
 }
@@ -767,41 +1228,142 @@ fn main() {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use pil_controllers::standin;
+
+    /// Independent reference for the hand-written routine
+    /// `u = clamp(round(-(K x) / 2^12))` with a saturating i32 accumulator, in i64.
+    fn reference_law(x: &[i16; VEC_WORDS]) -> i16 {
+        let sat = |v: i64| v.clamp(i32::MIN as i64, i32::MAX as i64);
+        let mut acc = 0i64;
+        for (&k, &xi) in standin::K_Q12.iter().zip(x) {
+            acc = sat(acc + k as i64 * xi as i64);
+        }
+        let r = sat(sat(-acc) + (1 << (standin::SHIFT - 1))).div_euclid(1 << standin::SHIFT);
+        r.clamp(standin::U_MIN as i64, standin::U_MAX as i64) as i16
+    }
+
+    fn random_inputs(count: usize) -> Inputs<'static> {
+        Inputs {
+            seed: 7,
+            count,
+            replay: &[],
+        }
+    }
 
     #[test]
-    fn reference_law_matches_the_integer_standins_on_host() {
-        // The host runs of the integer stand-ins must agree with the independent
-        // reference (and so with each other) on many vectors, corner cases included.
-        let vectors: Vec<[i16; VEC_WORDS]> = (0..2000).map(|i| pil_vectors::vector(7, i)).collect();
+    fn the_hand_written_routines_compute_the_reference_law() {
         let ctrls: Vec<Ctrl> = pil_controllers!(ctrl_list);
-        for c in ctrls.iter().filter(|c| LAW_EXACT.contains(&c.name)) {
-            let out = (c.host)(&vectors);
-            for (x, u) in vectors.iter().zip(&out) {
+        let inputs = random_inputs(5000);
+        let mut vs = Vectors::new(inputs.seed, &[pil_vectors::Range::FULL_I16; 4]);
+        let vectors: Vec<_> = (0..inputs.count).map(|_| vs.next_vector()).collect();
+        for c in ctrls
+            .iter()
+            .filter(|c| ["fixed", "fixed_wide"].contains(&c.name))
+        {
+            let run = (c.host)(&inputs);
+            for (x, u) in vectors.iter().zip(&run.outputs) {
                 assert_eq!(*u, reference_law(x), "{} on {:?}", c.name, &x[..4]);
             }
         }
     }
 
+    /// Largest |baseline − generated| output over the vectors, in output LSBs.
+    fn deviation(base: &str, generated: &str, count: usize) -> i32 {
+        let ctrls: Vec<Ctrl> = pil_controllers!(ctrl_list);
+        let inputs = random_inputs(count);
+        let run = |n: &str| (ctrls.iter().find(|c| c.name == n).unwrap().host)(&inputs);
+        let (b, g) = (run(base), run(generated));
+        b.outputs
+            .iter()
+            .zip(&g.outputs)
+            .map(|(&b, &g)| (b as i32 - g as i32).abs())
+            .max()
+            .unwrap()
+    }
+
     #[test]
-    fn reference_law_corners() {
-        let mut x = [0i16; VEC_WORDS];
-        assert_eq!(reference_law(&x), 0);
-        x[..4].copy_from_slice(&[i16::MAX, i16::MIN, i16::MAX, i16::MAX]);
-        assert_eq!(reference_law(&x), standin::U_MIN);
-        // -(K x) exactly -0.5 LSB rounds up to 0; +0.5 rounds up to 1.
-        x[..4].copy_from_slice(&[0, 0, 0, 0]);
-        assert_eq!(reference_law(&x), 0);
+    fn the_baselines_compute_the_generated_laws() {
+        // Within a few output LSBs (the generated modules' error bounds are some LSBs;
+        // the nonlinear laws divide by g1, which amplifies both sides' rounding).
+        for (base, generated, lsb) in [
+            ("pole_placement_f32", "pole_placement", 4),
+            ("pole_placement_fixed_crate", "pole_placement", 8),
+            ("pid_f32", "pid", 8),
+            // I16F16's integral (2^-16 per step) drifts from the generated Q2.29 one.
+            ("pid_fixed_crate", "pid", 64),
+            ("backstepping_f32", "backstepping", 160),
+            ("sliding_mode_f32", "sliding_mode", 40),
+        ] {
+            let d = deviation(base, generated, 1000);
+            assert!(d <= lsb, "{base} vs {generated}: {d} LSB > {lsb}");
+        }
+    }
+
+    #[test]
+    fn the_f32_kalman_filter_tracks_the_generated_one_on_the_recorded_stream() {
+        // On random sensor codes the innovation saturates the filters differently; on a
+        // real sensor stream they must agree closely.
+        let rec = plant::record();
+        // The Kalman filter's inputs: gyro, accel_x, accel_z and the previous total torque
+        // (in the filter's Q3.12), from the recording.
+        let mut prev = 0i32;
+        let mut f32_filter = pil_controllers::baseline::KalmanF32::new();
+        let mut fixed_filter = pil_controllers::generated::Kalman::new();
+        let mut worst = 0i32;
+        for (r, t) in rec.readings.iter().zip(&rec.torques) {
+            let mut x = [0i16; VEC_WORDS];
+            x[..3].copy_from_slice(&[r[0] as i16, r[1] as i16, r[2] as i16]);
+            x[3] = prev as i16;
+            let (mut a, mut b) = ([0i16; MAX_OUT], [0i16; MAX_OUT]);
+            f32_filter.step(&x, &mut a);
+            fixed_filter.step(&x, &mut b);
+            worst = worst.max((a[0] as i32 - b[0] as i32).abs());
+            // The total torque C = left + right, from Q2.13 wheel torques to Q3.12.
+            prev = (t[0] as i32 + t[1] as i32) >> 1;
+        }
+        // θ in Q0.15: 33 LSB = 1e-3 rad.
+        assert!(worst <= 33, "theta differs by {worst} LSB");
     }
 
     #[test]
     fn list_is_consistent() {
         let ctrls: Vec<Ctrl> = pil_controllers!(ctrl_list);
         assert_eq!(ctrls[0].name, "null");
+        assert_eq!(ctrls[0].images, image::ALL);
         let mut names: Vec<_> = ctrls.iter().map(|c| c.name).collect();
         names.sort();
         names.dedup();
         assert_eq!(names.len(), ctrls.len(), "controller names must be unique");
         assert!(ctrls.iter().all(|c| c.n_out <= MAX_OUT));
+        assert!(
+            ctrls
+                .iter()
+                .all(|c| image::LIST.iter().any(|&i| c.images & i != 0))
+        );
+    }
+
+    #[test]
+    fn sampling_matches_the_firmware_rule() {
+        // The firmware's countdown: a sample at step 0, then every `stride` steps.
+        let firmware = |n: usize, samples: usize| {
+            let stride = (n / samples).max(1);
+            let (mut until, mut count) = (0, 0);
+            for _ in 0..n {
+                if until == 0 {
+                    until = stride;
+                    count += 1;
+                }
+                until -= 1;
+            }
+            count
+        };
+        for (n, samples) in [(10_000, 64), (1000, 64), (10, 64), (1200, 64), (65535, 7)] {
+            assert_eq!(
+                sampled_steps(n, samples),
+                firmware(n, samples),
+                "{n} {samples}"
+            );
+        }
     }
 
     #[test]

@@ -1,0 +1,228 @@
+//! The report directory: `report.md`, `report.json` and `figures/` (SVG and PNG of every
+//! scenario).
+//!
+//! The directory is written in full next to its final place (`<DIR>.partial-<pid>`) and
+//! only then renamed over it, so a failed or interrupted run never leaves a half-written
+//! report (a previous report at `DIR` is replaced only once the new one is complete).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::figures::{Trace, write_figure, write_scenario_figure};
+use crate::suite::{BackToBack, SuiteResult};
+
+/// The markdown report.
+pub fn markdown(result: &SuiteResult, figures: &[String]) -> String {
+    let mut out = String::new();
+    let verdict = if result.passed { "PASS" } else { "FAIL" };
+    let _ = writeln!(out, "# twsbr verify: {verdict}\n");
+    let _ = writeln!(
+        out,
+        "Spec `{}`; back-to-back sensor seed {}; Monte Carlo {} draws from base seed {}.\n",
+        result.spec, result.options.seed, result.monte_carlo.runs, result.monte_carlo.base_seed
+    );
+    if !result.failures.is_empty() {
+        let _ = writeln!(out, "## Failed checks ({})\n", result.failures.len());
+        for failure in &result.failures {
+            let _ = writeln!(out, "- {failure}");
+        }
+        out.push('\n');
+    }
+    let _ = writeln!(
+        out,
+        "## Back to back: float reference vs fixed-point firmware\n\n| controller | scenario | passed | float settle (s) | fixed settle (s) | float final x err (m) | fixed final x err (m) | float peak C (N·m) | fixed peak C (N·m) | fixed sat (s) | max abs dtheta (deg) | max abs dx (m) | max abs dtorque (N·m) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let opt =
+        |v: Option<f64>, digits: usize| v.map_or("—".to_string(), |v| format!("{v:.digits$}"));
+    for r in &result.runs {
+        let (f, x) = (&r.float.metrics, &r.fixed.metrics);
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.4} | {:.4} | {:.4} |",
+            r.controller,
+            r.scenario,
+            if r.passed { "pass" } else { "FAIL" },
+            opt(f.pitch_settling_time, 2),
+            opt(x.pitch_settling_time, 2),
+            opt(f.final_position_error, 3),
+            opt(x.final_position_error, 3),
+            f.peak_total_torque,
+            x.peak_total_torque,
+            x.saturation_time,
+            r.deviation.theta_deg,
+            r.deviation.x_m,
+            r.deviation.torque_nm
+        );
+    }
+    let _ = writeln!(out, "\n## The paper's claims (float reference)\n");
+    let _ = writeln!(
+        out,
+        "| claim | holds | counts toward pass | evidence |\n|---|---|---|---|"
+    );
+    for c in &result.paper_claims {
+        let _ = writeln!(
+            out,
+            "| {}: {} | {} | {} | {} |",
+            c.name,
+            c.statement,
+            if c.holds { "yes" } else { "no" },
+            if c.checked { "yes" } else { "no (finding)" },
+            c.evidence
+        );
+    }
+    let mc = &result.monte_carlo;
+    let _ = writeln!(
+        out,
+        "\n## Monte Carlo\n\n{} draws on `{}`: every parameter with a declared uncertainty uniform in its range, sensor noise and biases from the draw's seed, θ0 uniform in ±{:.1}°. Firmware upright overall: {:.1}%.\n",
+        mc.runs,
+        mc.scenario,
+        mc.theta0_max_deg,
+        100.0 * mc.upright_fraction
+    );
+    let _ = writeln!(
+        out,
+        "| controller | float upright | float settled | fixed upright | fixed settled | passed |\n|---|---|---|---|---|---|"
+    );
+    for c in &mc.per_controller {
+        let _ = writeln!(
+            out,
+            "| {} | {:.1}% | {:.1}% | {:.1}% | {:.1}% | {} |",
+            c.controller,
+            100.0 * c.float.upright_fraction,
+            100.0 * c.float.settled_fraction,
+            100.0 * c.fixed.upright_fraction,
+            100.0 * c.fixed.settled_fraction,
+            if c.passed { "pass" } else { "FAIL" }
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nWorst firmware runs (failures first, then the slowest to settle); each seed reproduces its draw (`verify::monte_carlo::Draw::from_seed`):\n\n| controller | seed | θ0 (deg) | settle (s) | max abs θ (deg) | settled | failures |\n|---|---|---|---|---|---|---|"
+    );
+    for c in &mc.per_controller {
+        for w in &c.fixed.worst {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {:.2} | {} | {:.2} | {} | {} |",
+                c.controller,
+                w.draw.seed,
+                w.draw.theta0.to_degrees(),
+                opt(w.outcome.pitch_settling_time, 2),
+                w.outcome.max_abs_theta_deg,
+                w.outcome.settled,
+                w.outcome.failures.join("; ")
+            );
+        }
+    }
+    if !figures.is_empty() {
+        let _ = writeln!(out, "\n## Figures\n");
+        for name in figures {
+            let _ = writeln!(out, "### {name}\n\n![{name}](figures/{name}.svg)\n");
+        }
+    }
+    out
+}
+
+/// The pairs of each scenario, in spec order.
+fn by_scenario(runs: &[BackToBack]) -> Vec<(String, Vec<&BackToBack>)> {
+    let mut out: Vec<(String, Vec<&BackToBack>)> = Vec::new();
+    for run in runs {
+        match out.iter_mut().find(|(name, _)| *name == run.scenario) {
+            Some((_, pairs)) => pairs.push(run),
+            None => out.push((run.scenario.clone(), vec![run])),
+        }
+    }
+    out
+}
+
+/// Writes the report into `directory` (see the module doc); returns the files.
+pub fn write_report(result: &SuiteResult, directory: &Path) -> Result<Vec<PathBuf>, String> {
+    let name = directory
+        .file_name()
+        .ok_or_else(|| format!("{} is not a directory name", directory.display()))?;
+    let parent = directory
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+    let staging = parent.join(format!(
+        "{}.partial-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let outcome = write_into(result, &staging);
+    let files = match outcome {
+        Ok(files) => files,
+        Err(error) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(error);
+        }
+    };
+    if directory.exists() {
+        std::fs::remove_dir_all(directory).map_err(|e| {
+            let _ = std::fs::remove_dir_all(&staging);
+            format!("{}: {e}", directory.display())
+        })?;
+    }
+    std::fs::rename(&staging, directory).map_err(|e| {
+        let _ = std::fs::remove_dir_all(&staging);
+        format!("{}: {e}", directory.display())
+    })?;
+    Ok(files
+        .into_iter()
+        .filter_map(|f| f.strip_prefix(&staging).ok().map(|r| directory.join(r)))
+        .collect())
+}
+
+fn write_into(result: &SuiteResult, staging: &Path) -> Result<Vec<PathBuf>, String> {
+    if staging.exists() {
+        std::fs::remove_dir_all(staging).map_err(|e| format!("{}: {e}", staging.display()))?;
+    }
+    let figures_dir = staging.join("figures");
+    std::fs::create_dir_all(&figures_dir).map_err(|e| format!("{}: {e}", figures_dir.display()))?;
+    let mut files = Vec::new();
+    let mut names = Vec::new();
+    for (scenario, pairs) in by_scenario(&result.runs) {
+        files.extend(write_scenario_figure(&figures_dir, &scenario, &pairs)?);
+        names.push(scenario);
+    }
+    if !result.erratum_runs.is_empty() {
+        // Backstepping and sliding mode keep their colours of the scenario figures.
+        let colour = |name: &str| {
+            if name.starts_with("backstepping") {
+                2
+            } else {
+                3
+            }
+        };
+        let traces: Vec<Trace> = result
+            .erratum_runs
+            .iter()
+            .map(|run| {
+                let printed = run.controller.ends_with("(printed)");
+                Trace {
+                    label: (!printed).then(|| run.controller.clone()),
+                    colour: colour(&run.controller),
+                    dashed: printed,
+                    series: &run.series,
+                }
+            })
+            .collect();
+        let name = "erratum1_goto_3m";
+        files.extend(write_figure(
+            &figures_dir,
+            name,
+            "erratum 1 on goto_3m (ideal sensors): additive position loop (solid) vs printed (dashed)",
+            &traces,
+        )?);
+        names.push(name.to_string());
+    }
+    let json = serde_json::to_string_pretty(result).map_err(|e| e.to_string())?;
+    let md = markdown(result, &names);
+    for (file, text) in [("report.json", json), ("report.md", md)] {
+        let path = staging.join(file);
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        files.push(path);
+    }
+    Ok(files)
+}
