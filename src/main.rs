@@ -1,4 +1,4 @@
-//! The `twsbr` command line: `check`, `design`, and the stages still to come.
+//! The `twsbr` command line: `check`, `design`, `generate`, `verify` and `pil`.
 //!
 //! Exit codes are part of the interface: 0 when the command did what was asked and every
 //! check held, 1 when something failed (a certificate, a verification), 2 for invalid
