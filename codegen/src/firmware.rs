@@ -565,7 +565,7 @@ impl Writer<'_> {
             let range = self.state_range(name);
             format!("clamp({value}, {:?}, {:?})", range.lo, range.hi)
         };
-        let clamp_rate = |_state: &str, rate: &str, difference: &str| {
+        let clamp_rate = |rate: &str, difference: &str| {
             let range = self.state_range(rate);
             format!(
                 "clamp({difference}, {:?}, {:?})",
@@ -596,8 +596,8 @@ impl Writer<'_> {
             bindings: vec![
                 binding("x_now", &clamp_state("x", &format!("wheel_left*{m_per_count:?} + wheel_right*{m_per_count:?} + {r:?}*theta")), "m", "position x = R·(φ_rel + θ), φ_rel the mean wheel angle relative to the body"),
                 binding("delta_now", &clamp_state("delta", &format!("wheel_right*{rad_per_count:?} - wheel_left*{rad_per_count:?}")), "rad", "heading δ = R·(φ_R − φ_L)/D"),
-                binding("x_step", &clamp_rate("x", "x_dot", "x_now - x_prev"), "m", "position change over one sample, within the x_dot range times Ts"),
-                binding("delta_step", &clamp_rate("delta", "delta_dot", "delta_now - delta_prev"), "rad", "heading change over one sample, within the delta_dot range times Ts"),
+                binding("x_step", &clamp_rate("x_dot", "x_now - x_prev"), "m", "position change over one sample, within the x_dot range times Ts"),
+                binding("delta_step", &clamp_rate("delta_dot", "delta_now - delta_prev"), "rad", "heading change over one sample, within the delta_dot range times Ts"),
             ],
             outputs: vec![
                 output("x", "x_now", "m", "position"),

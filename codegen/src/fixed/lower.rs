@@ -563,6 +563,29 @@ pub(crate) fn value_error(
     }
 }
 
+/// Whether value `id`'s exact integer result fits its format on one piece: its real range
+/// widened by its `error`, intersected with the direct enclosure of the operation before
+/// saturation (`fixed` holds the piece's fixed-point ranges of at least its operands).
+fn exact_result_fits(
+    values: &[Value],
+    tables: &[Table],
+    piece: &[Interval],
+    fixed: &[Interval],
+    error: f64,
+    id: ValueId,
+) -> bool {
+    let value = &values[id];
+    let direct = direct_unsaturated(values, tables, fixed, id);
+    let widened = match value.op {
+        // A constant's enclosure is its own value.
+        Op::Const { .. } => direct,
+        _ => widen(piece[value.node], error),
+    };
+    value
+        .format
+        .holds(widened.intersect(direct).unwrap_or(direct))
+}
+
 /// Marks every value whose exact integer result provably fits its type on every piece,
 /// from the per-piece arithmetic error bounds `errors[piece][value]` (the same judgement as
 /// the lowering's overflow check: the real range widened by the error, intersected with
@@ -576,17 +599,10 @@ pub(crate) fn mark_saturation_free(
     let mut free = vec![!ranges.ranges.is_empty(); count];
     for (piece, piece_errors) in ranges.ranges.iter().zip(errors) {
         let mut fixed: Vec<Interval> = Vec::with_capacity(count);
-        for (id, value) in lowered.values.iter().enumerate() {
+        for id in 0..count {
             let error = piece_errors.get(id).copied().unwrap_or(f64::INFINITY);
-            let direct = direct_unsaturated(&lowered.values, &lowered.tables, &fixed, id);
-            let widened = match value.op {
-                Op::Const { .. } => direct,
-                _ => widen(piece[value.node], error),
-            };
             let fits = error.is_finite()
-                && value
-                    .format
-                    .holds(widened.intersect(direct).unwrap_or(direct));
+                && exact_result_fits(&lowered.values, &lowered.tables, piece, &fixed, error, id);
             if !fits && let Some(flag) = free.get_mut(id) {
                 *flag = false;
             }
@@ -801,7 +817,6 @@ impl Lowerer<'_> {
     }
 
     fn fits(&self, id: ValueId) -> bool {
-        let format = self.values[id].format;
         // Saturation would clip a value outside its format, so "fits" is judged on the
         // error-widened real range, not on the (saturated) direct enclosure.
         self.ranges
@@ -810,13 +825,7 @@ impl Lowerer<'_> {
             .zip(&self.errors)
             .zip(&self.fixed)
             .all(|((ranges, errors), fixed)| {
-                let value = &self.values[id];
-                let widened = match value.op {
-                    Op::Const { .. } => fixed[id],
-                    _ => widen(ranges[value.node], errors[id]),
-                };
-                let direct = direct_unsaturated(&self.values, &self.tables, fixed, id);
-                format.holds(widened.intersect(direct).unwrap_or(direct))
+                exact_result_fits(&self.values, &self.tables, ranges, fixed, errors[id], id)
             })
     }
 

@@ -408,14 +408,6 @@ pub fn compile(
     Ok(best)
 }
 
-/// The raw value of a constant (0 for other operations).
-fn raw_of(op: &Op) -> i32 {
-    match *op {
-        Op::Const { raw } => raw,
-        _ => 0,
-    }
-}
-
 /// How much 32-bit constants must cut a module's worst arithmetic error (in LSBs) to be
 /// kept when they do not reach [`CompileOptions::lsb_target`].
 const WIDE_CONSTANT_GAIN: f64 = 2.0;
@@ -995,9 +987,9 @@ impl CompiledModule {
         let values = &self.lowered.values;
         values.iter().any(|value| match value.op {
             Op::Mul { a, b } => [a, b].iter().any(|&v| match values[v].op {
-                Op::Const { .. } => {
+                Op::Const { raw } => {
                     let (k, radius) = self.graph.as_const(values[v].node).unwrap_or((0.0, 0.0));
-                    radius > 0.0 || k != values[v].format.to_real(i64::from(raw_of(&values[v].op)))
+                    radius > 0.0 || k != values[v].format.to_real(i64::from(raw))
                 }
                 _ => false,
             }),
