@@ -13,6 +13,13 @@
 //! `+inf`) for shifts and round-half-away-from-zero for division; both err by at most half
 //! an LSB of the result.
 
+/// The two's-complement reading of a 32-bit pattern (an unsigned raw code as the `i32` the
+/// module computes with).
+#[inline]
+pub fn i32_of_bits(x: u32) -> i32 {
+    x as i32
+}
+
 /// Saturates an `i32` to the `i16` range.
 ///
 /// Written on the two 16-bit halves (`x` fits an `i16` exactly when its high half is the

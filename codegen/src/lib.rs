@@ -7,9 +7,11 @@
 //! - [`cost`]: a static HCS12X cycle estimate from the IR's operation counts.
 //! - [`generate`]: the whole pipeline, and the standalone crate `twsbr generate` writes.
 //! - [`fixed`]: the fixed-point compiler: formats, range and error analysis, lowering to
-//!   16/32-bit integer operations, and emission as Rust tokens.
+//!   16/32-bit integer operations.
+//! - [`emit`]: the lowered modules as Rust tokens or as C99 source.
 pub mod balancer;
 pub mod cost;
+pub mod emit;
 pub mod firmware;
 pub mod fixed;
 pub mod generate;

@@ -54,7 +54,7 @@ pub(crate) fn run(
                         unsigned: false, ..
                     } => fx::clamp32(raw, lo as i32, hi as i32),
                     InputKind::RawCode { unsigned: true, .. } => {
-                        fx::clamp_u32(raw as u32, lo as u32, hi as u32) as i32
+                        fx::i32_of_bits(fx::clamp_u32(raw as u32, lo as u32, hi as u32))
                     }
                 }
             }

@@ -11,7 +11,7 @@
 //!    `|fixed − real|` for every value on every piece. The module docs of `lower.rs` list
 //!    the policy (i16 storage, exact 16×16→32 products, i32 sums, round-to-nearest
 //!    requantization, 32/16 division, tables) and every error rule.
-//! 4. **Emission** (`emit.rs`): a `pub mod` of `no_std` Rust (i16/i32/u16/u32 only, no
+//! 4. **Emission** ([`crate::emit`]): a `pub mod` of `no_std` Rust (or a C99 module) (i16/i32/u16/u32 only, no
 //!    panics, no `unsafe`, no loops) that calls the runtime [`runtime`] module, which
 //!    [`runtime_module`] splices into the generated crate. The [`CompiledModule::run`]
 //!    interpreter calls the same runtime functions, so it is bit-exact with the firmware.
@@ -37,7 +37,6 @@
 //! 32 for accumulators and filter states whose small increments must not round away), or in
 //! 32 bits when named in [`CompileOptions::wide`].
 
-mod emit;
 mod format;
 mod graph;
 mod interp;
@@ -52,7 +51,9 @@ pub mod runtime;
 use model_spec::interval::Interval;
 use proc_macro2::TokenStream;
 
-pub use emit::runtime_module;
+pub use crate::emit::rust::runtime_module;
+pub(crate) use format::short as short_number;
+pub(crate) use tables::{ATAN_FRAC, atan_constants};
 pub use format::{Format, FormatError, MAX_FRAC, MIN_FRAC};
 pub use lower::{LoweredProgram, Op, Value, ValueId};
 pub use tables::{Table, TableFunction};
@@ -1111,11 +1112,11 @@ impl CompiledModule {
 
     /// The emitted module as tokens: `pub mod <name> { ... }`.
     pub fn tokens(&self) -> TokenStream {
-        emit::module(self)
+        crate::emit::rust::module(self)
     }
 
     /// The emitted module as formatted source text (prettyplease).
     pub fn source(&self) -> String {
-        emit::source(self.tokens())
+        crate::emit::rust::source(self.tokens())
     }
 }

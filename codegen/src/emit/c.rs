@@ -1,0 +1,1 @@
+//! A compiled module as C99 (in progress).
