@@ -1,0 +1,25 @@
+/**
+ * @file avr_main.c
+ * @brief The ATmega2560 entry point for the C harnesses under simavr: the report through
+ * USART0 (simavr prints it), then sleep with interrupts off, which ends the simulation.
+ */
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/sleep.h>
+#include "module_harness.h"
+
+void harness_put(char c)
+{
+    while ((UCSR0A & (1 << UDRE0)) == 0) {
+    }
+    UDR0 = (uint8_t)c;
+}
+
+int main(void)
+{
+    UCSR0B = (uint8_t)(1 << TXEN0);
+    harness_run();
+    cli();
+    sleep_mode();
+    return 0;
+}
