@@ -87,3 +87,180 @@ fn a_c_build_with_one_constant_changed_is_caught() {
         "only pole placement changes: {problems:?}"
     );
 }
+
+/// The special values of `fx_harness.c`'s draws.
+const SPECIAL32: [i32; 18] = [
+    0,
+    1,
+    -1,
+    2,
+    -2,
+    32767,
+    -32768,
+    32768,
+    -32769,
+    65535,
+    65536,
+    -65536,
+    i32::MAX,
+    i32::MIN,
+    i32::MAX - 1,
+    i32::MIN + 1,
+    1 << 30,
+    -(1 << 30),
+];
+
+fn arg32(rng: &mut VectorRng) -> i32 {
+    let h = rng.next_bits();
+    if h & 7 == 0 {
+        SPECIAL32[((h >> 3) % 18) as usize]
+    } else {
+        rng.next_bits() as i32
+    }
+}
+
+fn arg16(rng: &mut VectorRng) -> i16 {
+    arg32(rng) as i16
+}
+
+/// The counts and hashes `fx_harness.c` prints, computed with the Rust runtime.
+fn runtime_report() -> Vec<(String, u32, u32)> {
+    use codegen::fixed::runtime as fx;
+    let mut report = Vec::new();
+    let mut rng = VectorRng::new(0x2011_B0B0);
+    let table65: Vec<i16> = (0..65).map(|_| arg16(&mut rng)).collect();
+    let table33: Vec<i16> = (0..33).map(|i| (i * 804) as i16).collect();
+    let mut section = |name: &str, cases: &mut dyn FnMut(&mut dyn FnMut(i32))| {
+        let (mut count, mut h) = (0u32, HASH_START);
+        cases(&mut |word| {
+            count += 1;
+            h = hash(h, word);
+        });
+        report.push((name.to_string(), count, h));
+    };
+    let all16 = || (i16::MIN..=i16::MAX).map(i32::from);
+    section("neg16", &mut |fold| all16().for_each(|a| fold(i32::from(fx::neg16(a as i16)))));
+    section("abs16", &mut |fold| all16().for_each(|a| fold(i32::from(fx::abs16(a as i16)))));
+    section("i16_of_bits", &mut |fold| {
+        (0..=u16::MAX).for_each(|b| fold(i32::from(b as i16)))
+    });
+    section("unary32", &mut |fold| {
+        for _ in 0..1_000_000 {
+            let x = arg32(&mut rng);
+            fold(i32::from(fx::sat16(x)));
+            fold(i32::from(fx::narrow16(x)));
+            fold(fx::neg32(x));
+            fold(fx::abs32(x));
+            fold(fx::neg32_exact(x));
+            fold(fx::i32_of_bits(x as u32));
+        }
+    });
+    section("binary16", &mut |fold| {
+        for _ in 0..16 {
+            let (lo, hi, b) = (arg16(&mut rng), arg16(&mut rng), arg16(&mut rng));
+            for x in i16::MIN..=i16::MAX {
+                fold(i32::from(fx::clamp16(x, lo, hi)));
+                fold(i32::from(fx::clamp_u16(x as u16, lo as u16, hi as u16)));
+                fold(i32::from(fx::min16(x, b)));
+                fold(i32::from(fx::max16(x, b)));
+                fold(fx::mul16(x, b));
+                fold(fx::mul16x32(x, arg32(&mut rng)));
+                fold(i32::from(fx::div32_16(arg32(&mut rng), x)));
+            }
+        }
+    });
+    section("binary32", &mut |fold| {
+        for _ in 0..1_000_000 {
+            let (x, y, z) = (arg32(&mut rng), arg32(&mut rng), arg32(&mut rng));
+            fold(fx::clamp32(x, y, z));
+            fold(fx::i32_of_bits(fx::clamp_u32(x as u32, y as u32, z as u32)));
+            fold(fx::min32(x, y));
+            fold(fx::max32(x, y));
+            fold(fx::add32(x, y));
+            fold(fx::sub32(x, y));
+            fold(fx::add32_exact(x, y));
+            fold(fx::sub32_exact(x, y));
+            fold(fx::mul16x32(z as i16, y));
+            fold(i32::from(fx::div32_16(x, z as i16)));
+        }
+    });
+    section("shifts", &mut |fold| {
+        for _ in 0..1_000_000 {
+            let x = arg32(&mut rng);
+            let k = rng.next_bits() % 40;
+            fold(fx::shr_round32(x, k));
+            fold(i32::from(fx::shr_round_sat16(x, k)));
+            fold(i32::from(fx::shr_round16(x, k)));
+            fold(fx::shl_sat32(x, k));
+            fold(i32::from(fx::shl_sat16(x, k)));
+            fold(fx::shl32(x, k));
+        }
+    });
+    section("lookup", &mut |fold| {
+        for shift in [0, 3, 9, 15, 20] {
+            for x0 in [-32768, -1000, 0, 5000] {
+                for x in i16::MIN..=i16::MAX {
+                    fold(i32::from(fx::lookup(&table65, x, x0, shift)));
+                }
+            }
+        }
+    });
+    section("interpolate", &mut |fold| {
+        for i in 0..1_000_000u32 {
+            let offset = arg32(&mut rng);
+            let shift = rng.next_bits() % 21;
+            let length = match i % 3 {
+                0 => 65,
+                1 => 1,
+                _ => 0,
+            };
+            fold(fx::interpolate(&table65[..length], offset, shift));
+        }
+    });
+    section("atan2", &mut |fold| {
+        for _ in 0..16 {
+            let x = arg16(&mut rng);
+            for a in i16::MIN..=i16::MAX {
+                fold(fx::atan2(a, x, &table33, 10, 51472, 102_944));
+                fold(fx::atan2(x, a, &table33, 10, 51472, 102_944));
+            }
+        }
+        for _ in 0..1_000_000 {
+            let y = arg16(&mut rng);
+            let x = arg16(&mut rng);
+            fold(fx::atan2(y, x, &table33, 10, 51472, 102_944));
+        }
+    });
+    report
+}
+
+#[test]
+fn fx_h_is_bit_exact_with_fx_rs_helper_by_helper() {
+    let directory = scratch("c_host_fx");
+    write(&directory, "fx.h", codegen::emit::c::RUNTIME_HEADER);
+    write(&directory, "vectors.h", &harness_file("vectors.h"));
+    write(&directory, "fx_harness.c", &harness_file("fx_harness.c"));
+    let mut args: Vec<&str> = HOST_FLAGS.to_vec();
+    args.extend(["-O2", "fx_harness.c", "-o", "fx_harness"]);
+    let (ok, _, errors) = run(&directory, "cc", &args);
+    assert!(ok, "fx_harness.c does not build with the host flags:\n{errors}");
+    let (ok, output, errors) = run(&directory, "./fx_harness", &[]);
+    assert!(ok && output.ends_with("END\n"), "fx_harness failed:\n{errors}");
+    let got: Vec<(String, u32, u32)> = output
+        .lines()
+        .filter_map(|line| {
+            let fields: Vec<&str> = line.strip_prefix("F ")?.split_whitespace().collect();
+            Some((
+                fields.first()?.to_string(),
+                fields.get(1)?.parse().ok()?,
+                fields.get(2)?.parse().ok()?,
+            ))
+        })
+        .collect();
+    let expected = runtime_report();
+    assert_eq!(got.len(), expected.len(), "sections: {got:?}");
+    for (c, rust) in got.iter().zip(&expected) {
+        assert_eq!(c, rust, "fx.h vs fx.rs (name, cases, hash)");
+        println!("{}: {} cases bit-exact", c.0, c.1);
+    }
+}
