@@ -316,12 +316,16 @@ fn module_header(module: &CompiledModule) -> String {
     text
 }
 
-/// A `static const` definition.
+/// The indentation of the step function's body.
+const INDENT: &str = "    ";
+
+/// A `static const` definition inside the step function (each constant and table is used
+/// by that function only, so it is defined at block scope, as MISRA C:2012 rule 8.9 asks).
 fn constant(dialect: &CDialect, lines: &[String], name: &str, format: Format, raw: i64) -> String {
-    let mut text = comment(lines, "");
+    let mut text = comment(lines, INDENT);
     let _ = writeln!(
         text,
-        "static const {} {} = {};",
+        "{INDENT}static const {} {} = {};",
         c_type(format),
         dialect.constant(name),
         literal(raw, format)
@@ -333,15 +337,15 @@ fn constant(dialect: &CDialect, lines: &[String], name: &str, format: Format, ra
 fn table_definition(dialect: &CDialect, table: &Table) -> String {
     let name = dialect.constant(&table.name);
     let length = table.entries.len();
-    let mut text = comment(&doc::table(table), "");
-    let _ = writeln!(text, "static const int16_t {name}[{length}] = {{");
+    let mut text = comment(&doc::table(table), INDENT);
+    let _ = writeln!(text, "{INDENT}static const int16_t {name}[{length}] = {{");
     for row in table.entries.chunks(10) {
         let row: Vec<String> = row.iter().map(|v| v.to_string()).collect();
-        let _ = writeln!(text, "    {},", row.join(", "));
+        let _ = writeln!(text, "{INDENT}    {},", row.join(", "));
     }
-    text += "};\n";
-    text += &comment(&[format!("The number of entries of `{name}`.")], "");
-    let _ = writeln!(text, "static const uint16_t {name}_LENGTH = {length}u;");
+    let _ = writeln!(text, "{INDENT}}};");
+    text += &comment(&[format!("The number of entries of `{name}`.")], INDENT);
+    let _ = writeln!(text, "{INDENT}static const uint16_t {name}_LENGTH = {length}u;");
     let [x0, shift] = table_constant_names(&table.name);
     if table.function != TableFunction::Atan {
         text += &constant(
@@ -352,18 +356,43 @@ fn table_definition(dialect: &CDialect, table: &Table) -> String {
             i64::from(table.x0),
         );
     }
-    text += &comment(&doc::table_shift(table), "");
+    text += &comment(&doc::table_shift(table), INDENT);
     let _ = writeln!(
         text,
-        "static const uint32_t {} = {}u;",
+        "{INDENT}static const uint32_t {} = {}u;",
         dialect.constant(&shift),
         table.shift
     );
     text
 }
 
-/// `<module>_step`: one `const` local per local of the plan, the state updates, the outputs.
-fn step_function(dialect: &CDialect, plan: &Plan) -> String {
+/// The step's coefficients, tables and `atan2` constants, at block scope.
+fn constants(dialect: &CDialect, plan: &Plan) -> String {
+    let mut text = String::new();
+    for coefficient in &plan.coefficients {
+        text += &constant(
+            dialect,
+            &coefficient.doc,
+            &coefficient.name,
+            coefficient.format,
+            i64::from(coefficient.raw),
+        );
+    }
+    for table in &plan.module.lowered().tables {
+        text += &table_definition(dialect, table);
+    }
+    if plan.has_atan2() {
+        let (half_pi, pi, error) = atan_constants();
+        let [half_doc, pi_doc] = doc::atan2_constants(dialect, error);
+        text += &constant(dialect, &half_doc, "ATAN2_HALF_PI", Format::i32(15), i64::from(half_pi));
+        text += &constant(dialect, &pi_doc, "ATAN2_PI", Format::i32(15), i64::from(pi));
+    }
+    text
+}
+
+/// `<module>_step`: its constants, one `const` local per local of the plan, the state
+/// updates, the outputs.
+fn step_function(dialect: &CDialect, plan: &Plan, constants: &str) -> String {
     let module = plan.module;
     let lowered = module.lowered();
     let name = dialect.module;
@@ -372,6 +401,7 @@ fn step_function(dialect: &CDialect, plan: &Plan) -> String {
         text,
         "void {name}_step({name}_state *state, const {name}_inputs *inputs, {name}_outputs *outputs)\n{{"
     );
+    text += constants;
     if module.states().is_empty() {
         text += "    (void)state;\n";
     }
@@ -518,27 +548,8 @@ fn module_source(module: &CompiledModule) -> String {
     let dialect = CDialect { module: name };
     let plan = Plan::new(module, RESERVED);
     let mut text = format!("/* ---- {name} ---- */\n\n");
-    for coefficient in &plan.coefficients {
-        text += &constant(
-            &dialect,
-            &coefficient.doc,
-            &coefficient.name,
-            coefficient.format,
-            i64::from(coefficient.raw),
-        );
-    }
-    for table in &module.lowered().tables {
-        text += &table_definition(&dialect, table);
-    }
-    if plan.has_atan2() {
-        let (half_pi, pi, error) = atan_constants();
-        let [half_doc, pi_doc] = doc::atan2_constants(&dialect, error);
-        text += &constant(&dialect, &half_doc, "ATAN2_HALF_PI", Format::i32(15), i64::from(half_pi));
-        text += &constant(&dialect, &pi_doc, "ATAN2_PI", Format::i32(15), i64::from(pi));
-    }
-    text += "\n";
     text += &init_function(module);
-    text += &step_function(&dialect, &plan);
+    text += &step_function(&dialect, &plan, &constants(&dialect, &plan));
     text += &harness_function(module);
     text
 }

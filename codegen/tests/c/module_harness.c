@@ -35,10 +35,16 @@ static void put_decimal(int32_t value)
     }
 }
 
+/* Shifts by constants only: a variable 32-bit shift is a runtime call on a 16-bit CPU. */
 static uint32_t corner_count(uint16_t inputs)
 {
     const uint16_t words = (inputs < 5u) ? inputs : 5u;
-    return (uint32_t)1u << (2u * words);
+    uint32_t count = 1u;
+    uint16_t k;
+    for (k = 0u; k < words; k++) {
+        count <<= 2;
+    }
+    return count;
 }
 
 void harness_run(void)
@@ -53,6 +59,7 @@ void harness_run(void)
         uint32_t hash = VECTOR_HASH_START;
         const uint32_t corners = corner_count(module->inputs);
         uint32_t v;
+        uint32_t digits;
         uint16_t j;
         for (j = 0u; j < module->states; j++) {
             state[j] = module->initial_states[j];
@@ -63,9 +70,11 @@ void harness_run(void)
                     state[j] = vector_word(&rng, &module->state_ranges[j]);
                 }
             }
+            digits = v;
             for (j = 0u; j < module->inputs; j++) {
                 if ((v < corners) && (j < 5u)) {
-                    inputs[j] = vector_corner(&module->input_ranges[j], (v >> (2u * j)) & 3u);
+                    inputs[j] = vector_corner(&module->input_ranges[j], digits & 3u);
+                    digits >>= 2;
                 } else {
                     inputs[j] = vector_word(&rng, &module->input_ranges[j]);
                 }

@@ -120,6 +120,8 @@ pub fn write_module_harness(directory: &Path, modules: &[CompiledModule], source
         "module_harness.c",
         "host_main.c",
         "avr_main.c",
+        "msp430_main.c",
+        "msp430.ld",
         "fx_harness.c",
     ] {
         write(directory, name, &harness_file(name));
@@ -334,11 +336,17 @@ fn c_ranges(ranges: &[WordRange]) -> String {
 
 /// `modules.c`: the harness's table of every module.
 pub fn module_table(stem: &str, modules: &[CompiledModule], count: u32) -> String {
+    let all: Vec<(usize, &CompiledModule)> = modules.iter().enumerate().collect();
+    module_subset_table(stem, &all, count)
+}
+
+/// The harness's table of some modules, each with its index in the firmware (its seed).
+pub fn module_subset_table(stem: &str, modules: &[(usize, &CompiledModule)], count: u32) -> String {
     let mut text = format!(
         "/* The module table of the C harness, written by the Rust test. */\n#include \"{stem}.h\"\n#include \"module_harness.h\"\n\n"
     );
     let mut entries = Vec::new();
-    for (index, module) in modules.iter().enumerate() {
+    for &(index, module) in modules {
         let name = &module.program().name;
         let states = state_ranges(module);
         let inputs = input_ranges(module);
