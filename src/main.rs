@@ -38,13 +38,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Generate a standalone no_std firmware crate for a spec.
+    /// Generate the firmware for a spec: a standalone no_std crate, or C99 modules.
     Generate {
         /// The spec (TOML). Defaults to the bundled spec.
         spec: Option<PathBuf>,
-        /// The directory to write the crate into.
+        /// The directory to write the crate (or the C files) into.
         #[arg(long)]
         out: PathBuf,
+        /// The output language: `rust` (a crate) or `c` (`<robot>.h`, `<robot>.c`, `fx.h`).
+        #[arg(long, value_enum, default_value_t = commands::generate::Language::Rust)]
+        lang: commands::generate::Language,
     },
     /// Processor-in-the-loop: run the committed generated firmware on a simulated 16-bit MCU
     /// (MSP430), check it bit for bit against the host, measure its cost, estimate the HCS12X.
@@ -79,7 +82,9 @@ fn main() -> ExitCode {
     let outcome = match cli.command {
         Command::Check { spec, json } => commands::check::run(spec.as_deref(), json),
         Command::Design { spec, json } => commands::design::run(spec.as_deref(), json),
-        Command::Generate { spec, out } => commands::generate::run(spec.as_deref(), &out),
+        Command::Generate { spec, out, lang } => {
+            commands::generate::run(spec.as_deref(), &out, lang)
+        }
         Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
         Command::Verify {
             spec,

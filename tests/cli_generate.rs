@@ -118,3 +118,50 @@ fn an_invalid_spec_writes_nothing_and_exits_2() {
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn lang_c_writes_a_header_a_source_and_the_runtime_that_build_warning_free() {
+    let out = scratch("lang-c");
+    let output = twsbr(&["generate", "--lang", "c", "--out", &out.display().to_string()]);
+    assert_eq!(
+        output.status.code(),
+        Some(0),
+        "generate --lang c failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let mut written: Vec<String> = std::fs::read_dir(&out)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+                .collect()
+        })
+        .unwrap_or_default();
+    written.sort();
+    assert_eq!(written, ["asac2011.c", "asac2011.h", "fx.h"]);
+    let header = std::fs::read_to_string(out.join("asac2011.h")).unwrap_or_default();
+    assert!(header.contains("void pole_placement_step(pole_placement_state *state"));
+    let build = Command::new("cc")
+        .args([
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-Wconversion",
+            "-Wsign-conversion",
+            "-pedantic",
+            "-Werror",
+            "-c",
+            "asac2011.c",
+            "-o",
+            "asac2011.o",
+        ])
+        .current_dir(&out)
+        .output();
+    match build {
+        Ok(build) => assert!(
+            build.status.success(),
+            "the generated C does not build:\n{}",
+            String::from_utf8_lossy(&build.stderr)
+        ),
+        Err(error) => panic!("cannot run cc: {error}"),
+    }
+}

@@ -1,5 +1,6 @@
 //! The whole pipeline for one spec: design, firmware programs, fixed-point compilation, and
-//! the emitted `no_std` crate (for `twsbr generate`) or items (for the proc-macro).
+//! the emitted `no_std` crate (for `twsbr generate`) or items (for the proc-macro), or the
+//! C99 modules (`twsbr generate --lang c`).
 //!
 //! Output is deterministic: the same spec text gives byte-identical code. The module header
 //! records the spec's SHA-256, so a firmware image can be traced to the spec it came from.
@@ -255,33 +256,76 @@ impl GeneratedFirmware {
     /// place and renamed over it, so an interrupted run leaves no half-written file behind.
     pub fn write_crate(&self, directory: &Path) -> Result<Vec<PathBuf>, String> {
         let library = self.library_source().map_err(|error| error.to_string())?;
-        let files = [
+        write_staged(vec![
             (directory.join("Cargo.toml"), self.cargo_manifest()),
             (directory.join("src").join("lib.rs"), library),
-        ];
-        let mut staged = Vec::new();
-        for (path, contents) in &files {
-            let Some(parent) = path.parent() else {
-                return Err(format!("{} has no parent directory", path.display()));
-            };
-            std::fs::create_dir_all(parent)
-                .map_err(|error| format!("cannot create {}: {error}", parent.display()))?;
-            let temporary = path.with_extension("twsbr-tmp");
-            if let Err(error) = std::fs::write(&temporary, contents) {
-                for (staged_path, _) in &staged {
-                    let _ = std::fs::remove_file(staged_path);
-                }
-                let _ = std::fs::remove_file(&temporary);
-                return Err(format!("cannot write {}: {error}", temporary.display()));
-            }
-            staged.push((temporary, path.clone()));
-        }
-        for (temporary, path) in &staged {
-            std::fs::rename(temporary, path)
-                .map_err(|error| format!("cannot move {} into place: {error}", path.display()))?;
-        }
-        Ok(files.into_iter().map(|(path, _)| path).collect())
+        ])
     }
+
+    /// The C99 output: `<robot>.h`, `<robot>.c` and the runtime `fx.h`, as (file name,
+    /// contents).
+    pub fn c_sources(&self) -> Vec<(String, String)> {
+        let provenance = crate::emit::c::Provenance {
+            robot: &self.robot,
+            spec_path: &self.spec_path,
+            spec_sha256: &self.spec_sha256,
+        };
+        let stem = crate::emit::c::file_stem(&self.robot);
+        vec![
+            (
+                format!("{stem}.h"),
+                crate::emit::c::header(&provenance, &self.modules),
+            ),
+            (
+                format!("{stem}.c"),
+                crate::emit::c::source(&provenance, &self.modules),
+            ),
+            (
+                crate::emit::c::RUNTIME_FILE.to_string(),
+                crate::emit::c::RUNTIME_HEADER.to_string(),
+            ),
+        ]
+    }
+
+    /// Writes the C99 output into `directory`, staged like [`GeneratedFirmware::write_crate`].
+    pub fn write_c(&self, directory: &Path) -> Result<Vec<PathBuf>, String> {
+        write_staged(
+            self.c_sources()
+                .into_iter()
+                .map(|(name, text)| (directory.join(name), text))
+                .collect(),
+        )
+    }
+}
+
+/// Writes every file next to its final place, then renames each over it, so an
+/// interrupted run leaves no half-written file behind.
+fn write_staged(files: Vec<(PathBuf, String)>) -> Result<Vec<PathBuf>, String> {
+    let mut staged = Vec::new();
+    for (path, contents) in &files {
+        let Some(parent) = path.parent() else {
+            return Err(format!("{} has no parent directory", path.display()));
+        };
+        std::fs::create_dir_all(parent)
+            .map_err(|error| format!("cannot create {}: {error}", parent.display()))?;
+        // The whole name stays in the temporary's: `x.h` and `x.c` must not share one.
+        let mut temporary_name = path.file_name().unwrap_or_default().to_os_string();
+        temporary_name.push(".twsbr-tmp");
+        let temporary = path.with_file_name(temporary_name);
+        if let Err(error) = std::fs::write(&temporary, contents) {
+            for (staged_path, _) in &staged {
+                let _ = std::fs::remove_file(staged_path);
+            }
+            let _ = std::fs::remove_file(&temporary);
+            return Err(format!("cannot write {}: {error}", temporary.display()));
+        }
+        staged.push((temporary, path.clone()));
+    }
+    for (temporary, path) in &staged {
+        std::fs::rename(temporary, path)
+            .map_err(|error| format!("cannot move {} into place: {error}", path.display()))?;
+    }
+    Ok(files.into_iter().map(|(path, _)| path).collect())
 }
 
 /// A crate name from a robot name: lowercase ASCII letters, digits and `_`.

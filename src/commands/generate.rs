@@ -1,12 +1,23 @@
-//! `twsbr generate`: write a standalone `no_std` firmware crate for a spec.
+//! `twsbr generate`: write a standalone `no_std` firmware crate, or the C99 modules, for a
+//! spec.
 
 use std::path::Path;
 
 use super::{Outcome, load_spec};
 
-/// Runs `twsbr generate [SPEC] --out DIR`: exit 0 when the crate is written, 1 when the
-/// design does not certify or the firmware cannot be compiled, 2 for an invalid spec.
-pub fn run(path: Option<&Path>, out: &Path) -> Outcome {
+/// The output language of `twsbr generate`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Language {
+    /// A standalone `no_std` crate (`Cargo.toml`, `src/lib.rs`).
+    Rust,
+    /// C99 modules: `<robot>.h`, `<robot>.c` and the runtime `fx.h`.
+    C,
+}
+
+/// Runs `twsbr generate [SPEC] --out DIR [--lang rust|c]`: exit 0 when the files are
+/// written, 1 when the design does not certify or the firmware cannot be compiled, 2 for an
+/// invalid spec.
+pub fn run(path: Option<&Path>, out: &Path, language: Language) -> Outcome {
     let spec = match load_spec(path) {
         Ok(spec) => spec,
         Err(outcome) => return outcome,
@@ -18,7 +29,11 @@ pub fn run(path: Option<&Path>, out: &Path) -> Outcome {
             return Outcome::Failed;
         }
     };
-    match generated.write_crate(out) {
+    let written = match language {
+        Language::Rust => generated.write_crate(out),
+        Language::C => generated.write_c(out),
+    };
+    match written {
         Ok(files) => {
             for file in files {
                 println!("wrote {}", file.display());
@@ -41,10 +56,16 @@ pub fn run(path: Option<&Path>, out: &Path) -> Outcome {
                 let verdict = if certificate.holds { "holds" } else { "FAILS" };
                 println!("\n{}: {verdict} ({})", certificate.name, certificate.detail);
             }
-            println!(
-                "\nbuild it with: (cd {} && cargo build --release)",
-                out.display()
-            );
+            match language {
+                Language::Rust => println!(
+                    "\nbuild it with: (cd {} && cargo build --release)",
+                    out.display()
+                ),
+                Language::C => println!(
+                    "\nadd the .c to your firmware's build and {} to its include path (C99, <stdint.h>)",
+                    out.display()
+                ),
+            }
             Outcome::Success
         }
         Err(error) => {
