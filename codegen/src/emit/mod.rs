@@ -296,7 +296,7 @@ impl<'a> Plan<'a> {
                 depth[id] = depth[a];
                 continue;
             }
-            if names[id].is_some() || uses[id] == 0 {
+            if uses[id] == 0 {
                 continue;
             }
             for operand in value.op.operands() {
@@ -305,6 +305,9 @@ impl<'a> Plan<'a> {
                     temporary[operand] = true;
                     depth[operand] = 0;
                 }
+            }
+            if names[id].is_some() {
+                continue;
             }
             if uses[id] > 1 {
                 temporary[id] = true;

@@ -1,0 +1,215 @@
+//! What the emitted Rust and C say and how they read, on the bundled firmware: every
+//! printed error bound is at least the proven one (bounds are rounded up) and close to it;
+//! no expression nests deeper than `emit::MAX_DEPTH` calls and no local is a pure alias;
+//! the C uses exact-width integer types only (no floats, no 64-bit types, no heap, no
+//! loops, no mutable globals), and documents every item.
+
+mod c_common;
+
+use codegen::emit::MAX_DEPTH;
+use codegen::fixed::{CompiledModule, StateErrorBound};
+use c_common::{c_files, firmware};
+
+/// The cells of the doc table row that starts with `` | `name` | `` in `text`, from the
+/// first such row after `after` (the module's own docs).
+fn row<'a>(text: &'a str, after: &str, name: &str) -> Vec<&'a str> {
+    let start = text.find(after).unwrap_or(0);
+    let needle = format!("| `{name}` |");
+    let Some(line) = text[start..].lines().find(|l| l.contains(&needle)) else {
+        panic!("no row for `{name}` after `{after}`")
+    };
+    let row = &line[line.find('|').unwrap_or(0)..];
+    row.trim_matches('|').split('|').map(str::trim).collect()
+}
+
+fn printed(cell: &str) -> f64 {
+    match cell.parse::<f64>() {
+        Ok(value) => value,
+        Err(_) if cell == "unbounded" => f64::INFINITY,
+        Err(_) => panic!("`{cell}` is not a printed bound"),
+    }
+}
+
+/// Every proven bound of `module` against the cell its docs print for it.
+fn check_bounds(text: &str, module: &CompiledModule, anchor: &str) -> usize {
+    let mut checked = 0;
+    let mut check = |what: String, cell: &str, proven: f64| {
+        let shown = printed(cell);
+        assert!(
+            shown >= proven,
+            "{what}: printed {cell} is below the proven {proven:e}"
+        );
+        assert!(
+            shown <= proven * 1.002 || proven == 0.0 && shown == 0.0 || shown.is_infinite(),
+            "{what}: printed {cell} is far above the proven {proven:e}"
+        );
+        checked += 1;
+    };
+    for info in module.outputs() {
+        let cells = row(text, anchor, &info.name);
+        let name = format!("{anchor}: output {}", info.name);
+        check(format!("{name} one step"), cells[3], info.error_bound);
+        check(format!("{name} arithmetic"), cells[4], info.arithmetic_error_bound);
+        if let Some(steady) = info.steady_error_bound {
+            check(format!("{name} trajectory"), cells[5], steady);
+        }
+    }
+    let states_table = &text[text.find(anchor).unwrap_or(0)..];
+    for info in module.states() {
+        let cells = row(states_table, "| state | format |", &info.name);
+        let name = format!("{anchor}: state {}", info.name);
+        if let Some(update) = info.update_error {
+            check(format!("{name} update"), cells[2], update);
+        }
+        if let StateErrorBound::Invariant(e) = info.trajectory {
+            check(format!("{name} trajectory"), cells[3], e);
+        }
+    }
+    checked
+}
+
+#[test]
+fn every_printed_bound_is_at_least_the_proven_one_in_both_languages() {
+    let firmware = firmware();
+    let (_, header, _) = c_files(firmware);
+    let mut checked = 0;
+    for module in &firmware.modules {
+        let rust = module.source();
+        checked += check_bounds(&rust, module, "# Error bounds");
+        let anchor = format!("Spec entry: `{}`", module.program().origin);
+        let start = header.find(&anchor).unwrap_or(0);
+        checked += check_bounds(&header[start..], module, "# Error bounds");
+    }
+    println!("{checked} printed bounds checked");
+    assert!(checked > 40);
+}
+
+/// The depth of nested calls in a Rust expression.
+fn depth(expr: &syn::Expr) -> usize {
+    match expr {
+        syn::Expr::Call(call) => 1 + call.args.iter().map(depth).max().unwrap_or(0),
+        syn::Expr::Paren(inner) => depth(&inner.expr),
+        syn::Expr::Reference(inner) => depth(&inner.expr),
+        _ => 0,
+    }
+}
+
+#[test]
+fn the_emitted_rust_nests_shallowly_and_binds_no_aliases() {
+    let firmware = firmware();
+    let mut deepest = 0;
+    for module in &firmware.modules {
+        let source = module.source();
+        let file: syn::File = match syn::parse_str(&source) {
+            Ok(file) => file,
+            Err(error) => panic!("{}: {error}", module.program().name),
+        };
+        let Some(syn::Item::Mod(item)) = file.items.first() else {
+            panic!("no module")
+        };
+        let Some((_, items)) = &item.content else { panic!("empty module") };
+        for item in items {
+            let syn::Item::Fn(function) = item else { continue };
+            if function.sig.ident != "step" {
+                continue;
+            }
+            for statement in &function.block.stmts {
+                let exprs: Vec<&syn::Expr> = match statement {
+                    syn::Stmt::Local(local) => {
+                        let Some(init) = &local.init else { continue };
+                        assert!(
+                            !matches!(&*init.expr, syn::Expr::Path(_)),
+                            "{}: a pure alias: {}",
+                            module.program().name,
+                            quote::quote!(#local)
+                        );
+                        vec![&init.expr]
+                    }
+                    syn::Stmt::Expr(syn::Expr::Struct(outputs), _) => {
+                        outputs.fields.iter().map(|f| &f.expr).collect()
+                    }
+                    syn::Stmt::Expr(syn::Expr::Assign(assign), _) => vec![&assign.right],
+                    _ => continue,
+                };
+                for expr in exprs {
+                    let d = depth(expr);
+                    deepest = deepest.max(d);
+                    assert!(
+                        d <= MAX_DEPTH,
+                        "{}: nested {d} deep: {}",
+                        module.program().name,
+                        quote::quote!(#expr)
+                    );
+                }
+            }
+        }
+    }
+    println!("deepest expression: {deepest} calls (limit {MAX_DEPTH})");
+}
+
+#[test]
+fn the_c_uses_exact_width_integers_only_and_documents_every_item() {
+    let firmware = firmware();
+    let (_, header, source) = c_files(firmware);
+    let runtime = codegen::emit::c::RUNTIME_HEADER;
+    for (name, text) in [("header", &header), ("source", &source), ("fx.h", &runtime.to_string())] {
+        // Code only: comments removed.
+        let mut code = String::new();
+        let mut rest = text.as_str();
+        while let Some(start) = rest.find("/*") {
+            code.push_str(&rest[..start]);
+            let end = rest[start..].find("*/").map_or(rest.len(), |e| start + e + 2);
+            rest = &rest[end..];
+        }
+        code.push_str(rest);
+        let words: Vec<&str> = code
+            .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+            .filter(|w| !w.is_empty())
+            .collect();
+        for banned in [
+            "float", "double", "long", "int64_t", "uint64_t", "malloc", "calloc", "realloc",
+            "free", "for", "while", "do", "goto", "int", "short", "char", "unsigned", "signed",
+        ] {
+            assert!(
+                !words.contains(&banned),
+                "{name} uses `{banned}`"
+            );
+        }
+        // No literal needs more than 32 bits.
+        for word in &words {
+            if let Ok(value) = word.trim_end_matches('u').parse::<u64>() {
+                assert!(value <= u64::from(u32::MAX), "{name}: literal {word}");
+            }
+        }
+        // Every definition and declaration at file scope is documented, and none is a
+        // mutable object.
+        let lines: Vec<&str> = text.lines().collect();
+        for (k, line) in lines.iter().enumerate() {
+            let item = line.starts_with("#define ")
+                || line.starts_with("static ")
+                || line.starts_with("    static const ")
+                || line.starts_with("typedef ")
+                || line.starts_with("void ")
+                || name == "header"
+                    && (line.starts_with("    int") || line.starts_with("    uint"))
+                    && line.ends_with(';');
+            if !item || line.starts_with("#define TWSBR_FX_H") || line.contains("_H\n") {
+                continue;
+            }
+            if line.starts_with("#define ") && line.trim_end().ends_with("_H") {
+                continue;
+            }
+            let previous = lines[..k].iter().rev().find(|l| !l.trim().is_empty()).copied().unwrap_or("");
+            assert!(
+                previous.trim_end().ends_with("*/") || previous.starts_with("#if defined(TWSBR_HARNESS)"),
+                "{name}: `{line}` has no doc comment"
+            );
+            if line.starts_with("static ") {
+                assert!(
+                    line.starts_with("static inline ") || line.starts_with("static const "),
+                    "{name}: a mutable global: `{line}`"
+                );
+            }
+        }
+    }
+}
