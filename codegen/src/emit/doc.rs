@@ -120,9 +120,38 @@ pub fn expression_text(text: &str) -> String {
     }
 }
 
-/// `` `[lo, hi]` `` for a declared or proven range.
+/// `x` with at most seven significant digits, rounded towards `+inf` (`up`) or `-inf`, so
+/// that a printed range never claims less than the proven one.
+pub fn directed(x: f64, up: bool) -> String {
+    if x == 0.0 || !x.is_finite() || (x.fract() == 0.0 && x.abs() < 1e9) {
+        return number(x);
+    }
+    let nearest = format!("{x:.6e}");
+    let Some((mantissa, exponent)) = nearest.split_once('e') else {
+        return nearest;
+    };
+    let (Ok(value), Ok(mantissa), Ok(exponent)) = (
+        nearest.parse::<f64>(),
+        mantissa.parse::<f64>(),
+        exponent.parse::<i32>(),
+    ) else {
+        return nearest;
+    };
+    let wrong_side = if up { value < x } else { value > x };
+    if !wrong_side {
+        return number(value);
+    }
+    // One unit in the seventh digit, in the direction asked.
+    let step = if up { 1e-6 } else { -1e-6 };
+    let moved: f64 = format!("{:.6}e{exponent}", mantissa + step)
+        .parse()
+        .unwrap_or(value);
+    number(moved)
+}
+
+/// `` `[lo, hi]` `` for a declared or proven range, rounded outwards.
 pub fn range(lo: f64, hi: f64) -> String {
-    format!("`[{}, {}]`", number(lo), number(hi))
+    format!("`[{}, {}]`", directed(lo, false), directed(hi, true))
 }
 
 /// The documentation of a coefficient constant.
@@ -136,13 +165,17 @@ pub fn coefficient(
 ) -> Vec<String> {
     let held = format.to_real(i64::from(raw));
     let error = (real - held).abs() + radius;
+    let error = if error == 0.0 {
+        "exact".to_string()
+    } else {
+        format!("error ≤ {}", bound_up(error))
+    };
     vec![
         format!(
-            "The constant {} (from `{}` in `{item}`) as {format}: raw {raw} {}, error ≤ {}.",
+            "The constant {} (from `{}` in `{item}`) as {format}: raw {raw} {}, {error}.",
             number(real),
             expression_text(origin),
-            approx(held),
-            bound_up(error)
+            approx(held)
         ),
         String::new(),
         format!("{}.", format.describe()),
@@ -480,10 +513,30 @@ mod tests {
     }
 
     #[test]
+    fn ranges_are_rounded_outwards() {
+        let cases: &[(f64, f64, &str)] = &[
+            (-1.471127674304, 1.470933920915, "`[-1.471128, 1.470934]`"),
+            (-0.6, 0.6, "`[-0.6, 0.6]`"),
+            (-19.6, 19.56171875, "`[-19.6, 19.56172]`"),
+            (0.0, 5.0, "`[0, 5]`"),
+        ];
+        for &(lo, hi, expected) in cases {
+            assert_eq!(range(lo, hi), expected);
+        }
+        let mut x = 1.234_567_891e-7;
+        for _ in 0..2000 {
+            let up: f64 = directed(x, true).parse().unwrap_or(f64::NAN);
+            let down: f64 = directed(-x, false).parse().unwrap_or(f64::NAN);
+            assert!(up >= x && down <= -x, "{x}: {up} {down}");
+            x *= 1.0173;
+        }
+    }
+
+    #[test]
     fn numbers_lose_float_noise_only() {
         let cases: &[(f64, &str)] = &[
             (-0.42600000000000027, "-0.426"),
-            (-6.682317857142859, "-6.682317857143"),
+            (-6.682317857142859, "-6.68231785714"),
             (0.75, "0.75"),
             (-5.0, "-5"),
             (1.5e-7, "1.5e-7"),
