@@ -8,4 +8,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-c-tools.sh
-TWSBR_C_TOOLS=1 cargo test --release -p codegen --test c_targets -- --ignored --nocapture --test-threads=1
+TWSBR_C_TOOLS=1 cargo test -p codegen --test c_targets -- --ignored --nocapture --test-threads=1

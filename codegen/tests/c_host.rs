@@ -86,6 +86,22 @@ fn a_c_build_with_one_constant_changed_is_caught() {
         problems.iter().all(|p| p.starts_with("pole_placement")),
         "only pole placement changes: {problems:?}"
     );
+    let index = firmware
+        .modules
+        .iter()
+        .position(|m| m.program().name == "pole_placement")
+        .unwrap_or(0);
+    let differing = expected[index]
+        .words
+        .iter()
+        .zip(&parsed[index].words)
+        .filter(|(a, b)| a != b)
+        .count();
+    println!(
+        "perturbed build: {differing} of {} pole_placement outputs differ",
+        expected[index].words.len()
+    );
+    assert!(differing > 0);
 }
 
 /// The special values of `fx_harness.c`'s draws.

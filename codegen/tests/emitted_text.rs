@@ -213,3 +213,29 @@ fn the_c_uses_exact_width_integers_only_and_documents_every_item() {
         }
     }
 }
+
+#[test]
+fn no_c_function_calls_itself() {
+    let firmware = firmware();
+    let (_, _, source) = c_files(firmware);
+    for text in [codegen::emit::c::RUNTIME_HEADER, source.as_str()] {
+        let definitions: Vec<(usize, String)> = text
+            .match_indices("\n{")
+            .filter_map(|(end, _)| {
+                let signature = text[..end].lines().last()?;
+                let name = signature.split('(').next()?.split_whitespace().last()?;
+                Some((end, name.to_string()))
+            })
+            .collect();
+        for (k, (start, name)) in definitions.iter().enumerate() {
+            let end = definitions.get(k + 1).map_or(text.len(), |d| d.0);
+            let body = &text[*start..end];
+            let body = &body[..body.find("\n}").unwrap_or(body.len())];
+            assert!(
+                !body.contains(&format!("{name}(")),
+                "`{name}` calls itself"
+            );
+        }
+        assert!(definitions.len() > 10);
+    }
+}
