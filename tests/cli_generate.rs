@@ -122,7 +122,13 @@ fn an_invalid_spec_writes_nothing_and_exits_2() {
 #[test]
 fn lang_c_writes_a_header_a_source_and_the_runtime_that_build_warning_free() {
     let out = scratch("lang-c");
-    let output = twsbr(&["generate", "--lang", "c", "--out", &out.display().to_string()]);
+    let output = twsbr(&[
+        "generate",
+        "--lang",
+        "c",
+        "--out",
+        &out.display().to_string(),
+    ]);
     assert_eq!(
         output.status.code(),
         Some(0),

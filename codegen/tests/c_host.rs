@@ -50,9 +50,16 @@ fn the_c_modules_build_warning_free_and_are_bit_exact_with_the_interpreter_on_th
     let count = vectors();
     let expected = expected_reports(&firmware.modules, count);
     let problems = compare(&expected, &parsed, true);
-    assert!(problems.is_empty(), "C on the host vs the interpreter:\n{}", problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "C on the host vs the interpreter:\n{}",
+        problems.join("\n")
+    );
     for module in &parsed {
-        println!("{}: {} vectors bit-exact (hash {:08x})", module.name, module.count, module.hash);
+        println!(
+            "{}: {} vectors bit-exact (hash {:08x})",
+            module.name, module.count, module.hash
+        );
     }
 }
 
@@ -67,7 +74,12 @@ fn a_c_build_with_one_constant_changed_is_caught() {
     };
     let end = start + source[start..].find(';').unwrap_or(0);
     let value: i64 = source[start..end].parse().unwrap_or(0);
-    let perturbed = format!("{}{}{}", &source[..start], value + value / 100, &source[end..]);
+    let perturbed = format!(
+        "{}{}{}",
+        &source[..start],
+        value + value / 100,
+        &source[end..]
+    );
     assert_ne!(perturbed, source);
     let directory = scratch("c_host_perturbed");
     let stem = write_module_harness(&directory, &firmware.modules, Some(&perturbed));
@@ -79,7 +91,9 @@ fn a_c_build_with_one_constant_changed_is_caught() {
     let problems = compare(&expected, &parsed, true);
     println!("{}", problems.join("\n"));
     assert!(
-        problems.iter().any(|p| p.starts_with("pole_placement: hash")),
+        problems
+            .iter()
+            .any(|p| p.starts_with("pole_placement: hash")),
         "the perturbed constant was not caught: {problems:?}"
     );
     assert!(
@@ -155,8 +169,12 @@ fn runtime_report() -> Vec<(String, u32, u32)> {
         report.push((name.to_string(), count, h));
     };
     let all16 = || (i16::MIN..=i16::MAX).map(i32::from);
-    section("neg16", &mut |fold| all16().for_each(|a| fold(i32::from(fx::neg16(a as i16)))));
-    section("abs16", &mut |fold| all16().for_each(|a| fold(i32::from(fx::abs16(a as i16)))));
+    section("neg16", &mut |fold| {
+        all16().for_each(|a| fold(i32::from(fx::neg16(a as i16))))
+    });
+    section("abs16", &mut |fold| {
+        all16().for_each(|a| fold(i32::from(fx::abs16(a as i16))))
+    });
     section("i16_of_bits", &mut |fold| {
         (0..=u16::MAX).for_each(|b| fold(i32::from(b as i16)))
     });
@@ -259,9 +277,15 @@ fn fx_h_is_bit_exact_with_fx_rs_helper_by_helper() {
     let mut args: Vec<&str> = HOST_FLAGS.to_vec();
     args.extend(["-O2", "fx_harness.c", "-o", "fx_harness"]);
     let (ok, _, errors) = run(&directory, "cc", &args);
-    assert!(ok, "fx_harness.c does not build with the host flags:\n{errors}");
+    assert!(
+        ok,
+        "fx_harness.c does not build with the host flags:\n{errors}"
+    );
     let (ok, output, errors) = run(&directory, "./fx_harness", &[]);
-    assert!(ok && output.ends_with("END\n"), "fx_harness failed:\n{errors}");
+    assert!(
+        ok && output.ends_with("END\n"),
+        "fx_harness failed:\n{errors}"
+    );
     let got: Vec<(String, u32, u32)> = output
         .lines()
         .filter_map(|line| {

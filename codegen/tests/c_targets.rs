@@ -29,7 +29,10 @@ fn require_tools() {
 
 fn require(directory: &Path, tool: &str) {
     let (ok, _, errors) = run(directory, tool, &["--version"]);
-    assert!(ok, "{tool} is not installed ({errors}); run scripts/install-c-tools.sh");
+    assert!(
+        ok,
+        "{tool} is not installed ({errors}); run scripts/install-c-tools.sh"
+    );
 }
 
 const MSP430_FLAGS: &[&str] = &["--target=msp430", "-O2", "-ffreestanding"];
@@ -63,7 +66,12 @@ fn text_size(directory: &Path, tool: &str, object: &str) -> String {
     let columns: Vec<u64> = output
         .lines()
         .nth(1)
-        .map(|line| line.split_whitespace().take(2).filter_map(|t| t.parse().ok()).collect())
+        .map(|line| {
+            line.split_whitespace()
+                .take(2)
+                .filter_map(|t| t.parse().ok())
+                .collect()
+        })
         .unwrap_or_default();
     match columns.as_slice() {
         [text, data] => format!("text {text} B, data {data} B"),
@@ -80,8 +88,18 @@ fn the_c_builds_and_links_for_msp430_with_a_16_bit_int() {
     require(&directory, "clang");
     let stem = write_module_harness(&directory, &firmware.modules, None);
     let source = format!("{stem}.c");
-    compile(&directory, "clang", MSP430_FLAGS, &["-c", &source, "-o", "library.o"]);
-    for file in [source.as_str(), "modules.c", "module_harness.c", "msp430_main.c"] {
+    compile(
+        &directory,
+        "clang",
+        MSP430_FLAGS,
+        &["-c", &source, "-o", "library.o"],
+    );
+    for file in [
+        source.as_str(),
+        "modules.c",
+        "module_harness.c",
+        "msp430_main.c",
+    ] {
         let object = file.replace(".c", ".harness.o");
         compile(
             &directory,
@@ -91,7 +109,12 @@ fn the_c_builds_and_links_for_msp430_with_a_16_bit_int() {
         );
     }
     let linker = lld(&directory);
-    let objects = [source.replace(".c", ".harness.o"), "modules.harness.o".into(), "module_harness.harness.o".into(), "msp430_main.harness.o".into()];
+    let objects = [
+        source.replace(".c", ".harness.o"),
+        "modules.harness.o".into(),
+        "module_harness.harness.o".into(),
+        "msp430_main.harness.o".into(),
+    ];
     let mut args = vec!["-T", "msp430.ld", "-o", "harness.elf"];
     args.extend(objects.iter().map(String::as_str));
     let (ok, _, errors) = run(&directory, &linker, &args);
@@ -136,7 +159,11 @@ fn avr_reports(directory: &Path, source: Option<&str>) -> Vec<ParsedModule> {
                 &elf,
             ],
         );
-        let (ok, _, console) = run(directory, "simavr", &["-m", "atmega2560", "-f", "16000000", &elf]);
+        let (ok, _, console) = run(
+            directory,
+            "simavr",
+            &["-m", "atmega2560", "-f", "16000000", &elf],
+        );
         assert!(ok, "simavr {elf} failed:\n{console}");
         // simavr prints the UART's lines in colour, each ending in '.'.
         let cleaned: String = console
@@ -163,17 +190,35 @@ fn the_c_modules_are_bit_exact_on_avr_in_simavr() {
     let parsed = avr_reports(&directory, None);
     let expected = expected_reports(&firmware.modules, vectors());
     let problems = compare(&expected, &parsed, false);
-    assert!(problems.is_empty(), "C on AVR vs the interpreter:\n{}", problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "C on AVR vs the interpreter:\n{}",
+        problems.join("\n")
+    );
     for module in &parsed {
-        println!("avr: {}: {} vectors bit-exact (hash {:08x})", module.name, module.count, module.hash);
+        println!(
+            "avr: {}: {} vectors bit-exact (hash {:08x})",
+            module.name, module.count, module.hash
+        );
     }
     let stem = c_files(firmware).0;
     let library = format!("{stem}.c");
-    compile(&directory, "avr-gcc", AVR_FLAGS, &["-c", &library, "-o", "library.o"]);
-    println!("avr (avr-gcc -O2): the modules: {}", text_size(&directory, "avr-size", "library.o"));
+    compile(
+        &directory,
+        "avr-gcc",
+        AVR_FLAGS,
+        &["-c", &library, "-o", "library.o"],
+    );
+    println!(
+        "avr (avr-gcc -O2): the modules: {}",
+        text_size(&directory, "avr-size", "library.o")
+    );
     let host = format!("{stem}.c");
     compile(&directory, "cc", &[], &["-O2", "-c", &host, "-o", "host.o"]);
-    println!("host (cc -O2): the modules: {}", text_size(&directory, "size", "host.o"));
+    println!(
+        "host (cc -O2): the modules: {}",
+        text_size(&directory, "size", "host.o")
+    );
 }
 
 #[test]
@@ -188,7 +233,12 @@ fn a_c_build_with_one_constant_changed_is_caught_on_avr() {
     };
     let end = start + source[start..].find(';').unwrap_or(0);
     let value: i64 = source[start..end].parse().unwrap_or(0);
-    let perturbed = format!("{}{}{}", &source[..start], value + value / 100, &source[end..]);
+    let perturbed = format!(
+        "{}{}{}",
+        &source[..start],
+        value + value / 100,
+        &source[end..]
+    );
     let directory = scratch("c_avr_perturbed");
     let parsed = avr_reports(&directory, Some(&perturbed));
     let expected = expected_reports(&firmware.modules, vectors());
@@ -199,7 +249,10 @@ fn a_c_build_with_one_constant_changed_is_caught_on_avr() {
         1,
         "exactly pole placement's hash differs: {problems:?}"
     );
-    assert!(problems[0].starts_with("pole_placement: hash"), "{problems:?}");
+    assert!(
+        problems[0].starts_with("pole_placement: hash"),
+        "{problems:?}"
+    );
 }
 
 #[test]
@@ -212,7 +265,11 @@ fn cppcheck_misra_finds_only_the_unused_frac_macros() {
     let (stem, header, source) = c_files(firmware);
     write(&directory, &format!("{stem}.h"), &header);
     write(&directory, &format!("{stem}.c"), &source);
-    write(&directory, codegen::emit::c::RUNTIME_FILE, codegen::emit::c::RUNTIME_HEADER);
+    write(
+        &directory,
+        codegen::emit::c::RUNTIME_FILE,
+        codegen::emit::c::RUNTIME_HEADER,
+    );
     let library = format!("{stem}.c");
     let (ok, _, findings) = run(
         &directory,
@@ -230,14 +287,26 @@ fn cppcheck_misra_finds_only_the_unused_frac_macros() {
         let rule = rule.trim_end_matches(']');
         let code = lines.get(k + 1).copied().unwrap_or("");
         let is_frac_macro = code.starts_with("#define ")
-            && code.split_whitespace().nth(1).is_some_and(|m| m.ends_with("_FRAC"));
+            && code
+                .split_whitespace()
+                .nth(1)
+                .is_some_and(|m| m.ends_with("_FRAC"));
         if rule == "2.5" && is_frac_macro {
             frac_macros += 1;
         } else {
             unexpected.push(format!("{line}\n    {code}"));
         }
     }
-    println!("cppcheck --addon=misra: {frac_macros} findings, all rule 2.5 on `_FRAC` macros (API for callers)");
-    assert!(unexpected.is_empty(), "MISRA findings:\n{}", unexpected.join("\n"));
-    assert!(frac_macros > 0 || !findings.contains("misra"), "the addon did not run:\n{findings}");
+    println!(
+        "cppcheck --addon=misra: {frac_macros} findings, all rule 2.5 on `_FRAC` macros (API for callers)"
+    );
+    assert!(
+        unexpected.is_empty(),
+        "MISRA findings:\n{}",
+        unexpected.join("\n")
+    );
+    assert!(
+        frac_macros > 0 || !findings.contains("misra"),
+        "the addon did not run:\n{findings}"
+    );
 }

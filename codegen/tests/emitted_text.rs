@@ -6,9 +6,9 @@
 
 mod c_common;
 
+use c_common::{c_files, firmware};
 use codegen::emit::MAX_DEPTH;
 use codegen::fixed::{CompiledModule, StateErrorBound};
-use c_common::{c_files, firmware};
 
 /// The cells of the doc table row that starts with `` | `name` | `` in `text`, from the
 /// first such row after `after` (the module's own docs).
@@ -49,7 +49,11 @@ fn check_bounds(text: &str, module: &CompiledModule, anchor: &str) -> usize {
         let cells = row(text, anchor, &info.name);
         let name = format!("{anchor}: output {}", info.name);
         check(format!("{name} one step"), cells[3], info.error_bound);
-        check(format!("{name} arithmetic"), cells[4], info.arithmetic_error_bound);
+        check(
+            format!("{name} arithmetic"),
+            cells[4],
+            info.arithmetic_error_bound,
+        );
         if let Some(steady) = info.steady_error_bound {
             check(format!("{name} trajectory"), cells[5], steady);
         }
@@ -107,9 +111,13 @@ fn the_emitted_rust_nests_shallowly_and_binds_no_aliases() {
         let Some(syn::Item::Mod(item)) = file.items.first() else {
             panic!("no module")
         };
-        let Some((_, items)) = &item.content else { panic!("empty module") };
+        let Some((_, items)) = &item.content else {
+            panic!("empty module")
+        };
         for item in items {
-            let syn::Item::Fn(function) = item else { continue };
+            let syn::Item::Fn(function) = item else {
+                continue;
+            };
             if function.sig.ident != "step" {
                 continue;
             }
@@ -152,13 +160,19 @@ fn the_c_uses_exact_width_integers_only_and_documents_every_item() {
     let firmware = firmware();
     let (_, header, source) = c_files(firmware);
     let runtime = codegen::emit::c::RUNTIME_HEADER;
-    for (name, text) in [("header", &header), ("source", &source), ("fx.h", &runtime.to_string())] {
+    for (name, text) in [
+        ("header", &header),
+        ("source", &source),
+        ("fx.h", &runtime.to_string()),
+    ] {
         // Code only: comments removed.
         let mut code = String::new();
         let mut rest = text.as_str();
         while let Some(start) = rest.find("/*") {
             code.push_str(&rest[..start]);
-            let end = rest[start..].find("*/").map_or(rest.len(), |e| start + e + 2);
+            let end = rest[start..]
+                .find("*/")
+                .map_or(rest.len(), |e| start + e + 2);
             rest = &rest[end..];
         }
         code.push_str(rest);
@@ -170,10 +184,7 @@ fn the_c_uses_exact_width_integers_only_and_documents_every_item() {
             "float", "double", "long", "int64_t", "uint64_t", "malloc", "calloc", "realloc",
             "free", "for", "while", "do", "goto", "int", "short", "char", "unsigned", "signed",
         ] {
-            assert!(
-                !words.contains(&banned),
-                "{name} uses `{banned}`"
-            );
+            assert!(!words.contains(&banned), "{name} uses `{banned}`");
         }
         // No literal needs more than 32 bits.
         for word in &words {
@@ -199,9 +210,15 @@ fn the_c_uses_exact_width_integers_only_and_documents_every_item() {
             if line.starts_with("#define ") && line.trim_end().ends_with("_H") {
                 continue;
             }
-            let previous = lines[..k].iter().rev().find(|l| !l.trim().is_empty()).copied().unwrap_or("");
+            let previous = lines[..k]
+                .iter()
+                .rev()
+                .find(|l| !l.trim().is_empty())
+                .copied()
+                .unwrap_or("");
             assert!(
-                previous.trim_end().ends_with("*/") || previous.starts_with("#if defined(TWSBR_HARNESS)"),
+                previous.trim_end().ends_with("*/")
+                    || previous.starts_with("#if defined(TWSBR_HARNESS)"),
                 "{name}: `{line}` has no doc comment"
             );
             if line.starts_with("static ") {
@@ -231,10 +248,7 @@ fn no_c_function_calls_itself() {
             let end = definitions.get(k + 1).map_or(text.len(), |d| d.0);
             let body = &text[*start..end];
             let body = &body[..body.find("\n}").unwrap_or(body.len())];
-            assert!(
-                !body.contains(&format!("{name}(")),
-                "`{name}` calls itself"
-            );
+            assert!(!body.contains(&format!("{name}(")), "`{name}` calls itself");
         }
         assert!(definitions.len() > 10);
     }

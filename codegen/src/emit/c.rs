@@ -210,7 +210,11 @@ fn format_macros(dialect: &CDialect, module: &CompiledModule) -> String {
 }
 
 /// One struct typedef with documented fields.
-fn struct_typedef(name: &str, doc_line: String, fields: Vec<(Vec<String>, &str, String)>) -> String {
+fn struct_typedef(
+    name: &str,
+    doc_line: String,
+    fields: Vec<(Vec<String>, &str, String)>,
+) -> String {
     let mut text = comment(&[doc_line], "");
     text += "typedef struct {\n";
     if fields.is_empty() {
@@ -302,12 +306,15 @@ fn module_header(module: &CompiledModule) -> String {
         "void {name}_step({name}_state *state, const {name}_inputs *inputs, {name}_outputs *outputs);\n"
     );
     let _ = writeln!(text, "#if defined(TWSBR_HARNESS)");
-    text += &comment(&[format!(
-        "`{name}_step` on raw words (with `TWSBR_HARNESS`), for test benches: `state` holds {} words, `inputs` {} and `outputs` {}, each field as an `int32_t` in struct order; the state words are updated in place.",
-        module.states().len(),
-        module.inputs().len(),
-        module.outputs().len()
-    )], "");
+    text += &comment(
+        &[format!(
+            "`{name}_step` on raw words (with `TWSBR_HARNESS`), for test benches: `state` holds {} words, `inputs` {} and `outputs` {}, each field as an `int32_t` in struct order; the state words are updated in place.",
+            module.states().len(),
+            module.inputs().len(),
+            module.outputs().len()
+        )],
+        "",
+    );
     let _ = writeln!(
         text,
         "void {name}_step_words(int32_t state[], const int32_t inputs[], int32_t outputs[]);"
@@ -345,7 +352,10 @@ fn table_definition(dialect: &CDialect, table: &Table) -> String {
     }
     let _ = writeln!(text, "{INDENT}}};");
     text += &comment(&[format!("The number of entries of `{name}`.")], INDENT);
-    let _ = writeln!(text, "{INDENT}static const uint16_t {name}_LENGTH = {length}u;");
+    let _ = writeln!(
+        text,
+        "{INDENT}static const uint16_t {name}_LENGTH = {length}u;"
+    );
     let [x0, shift] = table_constant_names(&table.name);
     if table.function != TableFunction::Atan {
         text += &constant(
@@ -384,7 +394,13 @@ fn constants(dialect: &CDialect, plan: &Plan) -> String {
     if plan.has_atan2() {
         let (half_pi, pi, error) = atan_constants();
         let [half_doc, pi_doc] = doc::atan2_constants(dialect, error);
-        text += &constant(dialect, &half_doc, "ATAN2_HALF_PI", Format::i32(15), i64::from(half_pi));
+        text += &constant(
+            dialect,
+            &half_doc,
+            "ATAN2_HALF_PI",
+            Format::i32(15),
+            i64::from(half_pi),
+        );
         text += &constant(dialect, &pi_doc, "ATAN2_PI", Format::i32(15), i64::from(pi));
     }
     text
@@ -485,9 +501,7 @@ fn harness_function(module: &CompiledModule) -> String {
     let name = &module.program().name;
     let mut text = String::from("#if defined(TWSBR_HARNESS)\n");
     text += &comment(
-        &[format!(
-            "`{name}_step` on raw words (see the header)."
-        )],
+        &[format!("`{name}_step` on raw words (see the header).")],
         "",
     );
     let _ = writeln!(
@@ -608,7 +622,10 @@ pub fn header(provenance: &Provenance, modules: &[CompiledModule]) -> String {
         ],
         "",
     );
-    let _ = writeln!(text, "#ifndef {guard}\n#define {guard}\n\n#include <stdint.h>\n");
+    let _ = writeln!(
+        text,
+        "#ifndef {guard}\n#define {guard}\n\n#include <stdint.h>\n"
+    );
     for module in modules {
         text += &module_header(module);
     }
@@ -627,7 +644,9 @@ pub fn source(provenance: &Provenance, modules: &[CompiledModule]) -> String {
                 provenance.robot, provenance.spec_sha256
             ),
             String::new(),
-            format!("The API and every item's format, range and error bound: `{stem}.h`. The arithmetic: `{RUNTIME_FILE}`."),
+            format!(
+                "The API and every item's format, range and error bound: `{stem}.h`. The arithmetic: `{RUNTIME_FILE}`."
+            ),
         ],
         "",
     );

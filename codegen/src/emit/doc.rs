@@ -507,7 +507,10 @@ mod tests {
         let mut x = 1.234_567e-9;
         for _ in 0..2000 {
             let printed: f64 = bound_up(x).parse().unwrap_or(f64::NAN);
-            assert!(printed > x && printed <= x * 1.0021, "{x} printed {printed}");
+            assert!(
+                printed > x && printed <= x * 1.0021,
+                "{x} printed {printed}"
+            );
             x *= 1.013_7;
         }
     }

@@ -428,8 +428,14 @@ impl<'a> Plan<'a> {
                     (false, true) => call("narrow16", vec![shifted("shl32")]),
                 }
             }
-            Op::Add { a, b } => call(if exact { "add32_exact" } else { "add32" }, vec![r(a), r(b)]),
-            Op::Sub { a, b } => call(if exact { "sub32_exact" } else { "sub32" }, vec![r(a), r(b)]),
+            Op::Add { a, b } => call(
+                if exact { "add32_exact" } else { "add32" },
+                vec![r(a), r(b)],
+            ),
+            Op::Sub { a, b } => call(
+                if exact { "sub32_exact" } else { "sub32" },
+                vec![r(a), r(b)],
+            ),
             Op::Neg { a } => {
                 let name = match (wide, exact) {
                     (true, false) => "neg32",

@@ -154,8 +154,24 @@ fn limit_constants(
 ) -> TokenStream {
     let [frac, min, max] = limit_names(field).map(|n| ident(&n));
     let frac_doc = docs(&doc::frac(&RustDialect, owner, field, format));
-    let min_doc = docs(&doc::limit(&RustDialect, owner, field, format, "Smallest", raw.0, declared.0));
-    let max_doc = docs(&doc::limit(&RustDialect, owner, field, format, "Largest", raw.1, declared.1));
+    let min_doc = docs(&doc::limit(
+        &RustDialect,
+        owner,
+        field,
+        format,
+        "Smallest",
+        raw.0,
+        declared.0,
+    ));
+    let max_doc = docs(&doc::limit(
+        &RustDialect,
+        owner,
+        field,
+        format,
+        "Largest",
+        raw.1,
+        declared.1,
+    ));
     let t = ty(format);
     let (frac_value, lo, hi) = (int(i64::from(format.frac)), int(raw.0), int(raw.1));
     quote! {
@@ -200,7 +216,12 @@ fn format_constants(module: &CompiledModule) -> TokenStream {
         seen.push(prefix);
         let [frac, _, _] = limit_names(&info.field);
         let frac = ident(&frac);
-        let frac_doc = docs(&doc::frac(&RustDialect, Owner::Outputs, &info.field, info.format));
+        let frac_doc = docs(&doc::frac(
+            &RustDialect,
+            Owner::Outputs,
+            &info.field,
+            info.format,
+        ));
         let value = int(i64::from(info.format.frac));
         Some(quote! { #frac_doc pub const #frac: i32 = #value; })
     });
@@ -259,21 +280,33 @@ fn atan2_constants(plan: &Plan) -> TokenStream {
 /// The `Inputs`, `Outputs` and `State` structs and `State::INIT`.
 fn structs(module: &CompiledModule) -> TokenStream {
     let program = module.program();
-    let input_fields = module.inputs().iter().zip(&program.inputs).map(|(info, input)| {
-        let doc = docs(&doc::input_field(&RustDialect, info, input));
-        let (field, t) = (ident(&info.field), ty(info.format));
-        quote! { #doc pub #field: #t }
-    });
-    let output_fields = module.outputs().iter().zip(&program.outputs).map(|(info, output)| {
-        let doc = docs(&doc::output_field(info, output));
-        let (field, t) = (ident(&info.field), ty(info.format));
-        quote! { #doc pub #field: #t }
-    });
-    let state_fields = module.states().iter().zip(&program.states).map(|(info, state)| {
-        let doc = docs(&doc::state_field(&RustDialect, info, state));
-        let (field, t) = (ident(&info.field), ty(info.format));
-        quote! { #doc pub #field: #t }
-    });
+    let input_fields = module
+        .inputs()
+        .iter()
+        .zip(&program.inputs)
+        .map(|(info, input)| {
+            let doc = docs(&doc::input_field(&RustDialect, info, input));
+            let (field, t) = (ident(&info.field), ty(info.format));
+            quote! { #doc pub #field: #t }
+        });
+    let output_fields = module
+        .outputs()
+        .iter()
+        .zip(&program.outputs)
+        .map(|(info, output)| {
+            let doc = docs(&doc::output_field(info, output));
+            let (field, t) = (ident(&info.field), ty(info.format));
+            quote! { #doc pub #field: #t }
+        });
+    let state_fields = module
+        .states()
+        .iter()
+        .zip(&program.states)
+        .map(|(info, state)| {
+            let doc = docs(&doc::state_field(&RustDialect, info, state));
+            let (field, t) = (ident(&info.field), ty(info.format));
+            quote! { #doc pub #field: #t }
+        });
     let init_fields = module.states().iter().map(|info| {
         let field = ident(&info.field);
         let v = int(i64::from(info.initial_raw));

@@ -53,9 +53,9 @@ use proc_macro2::TokenStream;
 
 pub use crate::emit::rust::runtime_module;
 pub(crate) use format::short as short_number;
-pub(crate) use tables::{ATAN_FRAC, atan_constants};
 pub use format::{Format, FormatError, MAX_FRAC, MIN_FRAC};
 pub use lower::{LoweredProgram, Op, Value, ValueId};
+pub(crate) use tables::{ATAN_FRAC, atan_constants};
 pub use tables::{Table, TableFunction};
 
 use crate::program::{InputKind, Program};

@@ -108,11 +108,19 @@ pub fn harness_file(name: &str) -> String {
 
 /// Writes the firmware's C (with `source` in place of the generated `.c` when given), the
 /// runtime, the harness and its module table; returns the file stem.
-pub fn write_module_harness(directory: &Path, modules: &[CompiledModule], source: Option<&str>) -> String {
+pub fn write_module_harness(
+    directory: &Path,
+    modules: &[CompiledModule],
+    source: Option<&str>,
+) -> String {
     let firmware = firmware();
     let (stem, header, generated_source) = c_files(firmware);
     write(directory, &format!("{stem}.h"), &header);
-    write(directory, &format!("{stem}.c"), source.unwrap_or(&generated_source));
+    write(
+        directory,
+        &format!("{stem}.c"),
+        source.unwrap_or(&generated_source),
+    );
     write(directory, c::RUNTIME_FILE, c::RUNTIME_HEADER);
     for name in [
         "vectors.h",
@@ -126,19 +134,31 @@ pub fn write_module_harness(directory: &Path, modules: &[CompiledModule], source
     ] {
         write(directory, name, &harness_file(name));
     }
-    write(directory, "modules.c", &module_table(&stem, modules, vectors()));
+    write(
+        directory,
+        "modules.c",
+        &module_table(&stem, modules, vectors()),
+    );
     stem
 }
 
 /// Runs a command in `directory`: (success, stdout, stderr).
 pub fn run(directory: &Path, program: &str, args: &[&str]) -> (bool, String, String) {
-    match Command::new(program).args(args).current_dir(directory).output() {
+    match Command::new(program)
+        .args(args)
+        .current_dir(directory)
+        .output()
+    {
         Ok(output) => (
             output.status.success(),
             String::from_utf8_lossy(&output.stdout).into_owned(),
             String::from_utf8_lossy(&output.stderr).into_owned(),
         ),
-        Err(error) => (false, String::new(), format!("cannot run {program}: {error}")),
+        Err(error) => (
+            false,
+            String::new(),
+            format!("cannot run {program}: {error}"),
+        ),
     }
 }
 
@@ -463,12 +483,7 @@ pub fn compare(expected: &[ModuleReport], got: &[ParsedModule], per_vector: bool
             ));
         }
         if per_vector {
-            match want
-                .words
-                .iter()
-                .zip(&have.words)
-                .position(|(a, b)| a != b)
-            {
+            match want.words.iter().zip(&have.words).position(|(a, b)| a != b) {
                 Some(v) => problems.push(format!(
                     "{}: vector {v} differs: C {:?}, interpreter {:?}",
                     want.name, have.words[v], want.words[v]
