@@ -153,6 +153,9 @@ fn arg16(rng: &mut VectorRng) -> i16 {
     arg32(rng) as i16
 }
 
+/// Folds one result word into a section's count and hash.
+type Fold<'a> = &'a mut dyn FnMut(i32);
+
 /// The counts and hashes `fx_harness.c` prints, computed with the Rust runtime.
 fn runtime_report() -> Vec<(String, u32, u32)> {
     use codegen::fixed::runtime as fx;
@@ -160,7 +163,7 @@ fn runtime_report() -> Vec<(String, u32, u32)> {
     let mut rng = VectorRng::new(0x2011_B0B0);
     let table65: Vec<i16> = (0..65).map(|_| arg16(&mut rng)).collect();
     let table33: Vec<i16> = (0..33).map(|i| (i * 804) as i16).collect();
-    let mut section = |name: &str, cases: &mut dyn FnMut(&mut dyn FnMut(i32))| {
+    let mut section = |name: &str, cases: &mut dyn FnMut(Fold)| {
         let (mut count, mut h) = (0u32, HASH_START);
         cases(&mut |word| {
             count += 1;
