@@ -14,6 +14,9 @@ use serde::Serialize;
 use crate::DesignError;
 use crate::linalg::{self, ackermann, eigenvalues, kalman_steady};
 use crate::plant::{DiscretePlant, LinearPlant, rows};
+use crate::rigorous::interval_matrix::IntervalMatrix;
+use crate::rigorous::{DiscretizationEnclosure, LoopEnclosure};
+use model_spec::interval::Interval;
 
 /// A pole as `[re, im]`, the JSON layout of every report.
 pub type PolePair = [f64; 2];
@@ -140,9 +143,34 @@ pub struct DiscreteLoop {
     pub k: DMatrix<f64>,
     /// The state names of the loop.
     pub state_names: Vec<String>,
+    /// Interval enclosures of `a` and `b`, or why there are none.
+    pub enclosure: Result<OpenLoopEnclosure, String>,
+}
+
+/// Interval enclosures of a loop's open-loop matrices.
+#[derive(Clone, Debug)]
+pub struct OpenLoopEnclosure {
+    /// Encloses the open-loop A.
+    pub a: IntervalMatrix,
+    /// Encloses the open-loop B.
+    pub b: IntervalMatrix,
+    /// The discretization whose Ad, Bd are the top-left block of `a` and the top rows of `b`.
+    pub discretization: Option<DiscretizationEnclosure>,
 }
 
 impl DiscreteLoop {
+    /// The loop's enclosure closed with its own gain, for a rigorous proof.
+    pub fn loop_enclosure(&self, label: &str) -> Result<LoopEnclosure, String> {
+        let open = self.enclosure.as_ref().map_err(Clone::clone)?;
+        Ok(LoopEnclosure {
+            label: label.into(),
+            a: open.a.clone(),
+            b: open.b.clone(),
+            gain: self.k.clone(),
+            discretization: open.discretization.clone(),
+        })
+    }
+
     /// The closed-loop matrix A − B·K.
     pub fn closed_loop(&self) -> DMatrix<f64> {
         &self.a - &self.b * &self.k
@@ -192,12 +220,26 @@ pub fn pid_loop(spec: &Spec, balance: &DiscretePlant) -> Option<DiscreteLoop> {
     );
     let mut state_names: Vec<String> = spec.balance_subsystem().states;
     state_names.push("z_theta".into());
+    let enclosure = balance.enclosure.as_ref().map_err(Clone::clone).map(|d| {
+        let mut a = IntervalMatrix::zeros(n + 1, n + 1);
+        a.set_block(0, 0, &d.ad);
+        a.set(n, n, Interval::point(1.0));
+        a.set(n, 0, Interval::point(-balance.ts));
+        let mut b = IntervalMatrix::zeros(n + 1, 1);
+        b.set_block(0, 0, &d.bd);
+        OpenLoopEnclosure {
+            a,
+            b,
+            discretization: Some(d.clone()),
+        }
+    });
     Some(DiscreteLoop {
         name: "pid".into(),
         a,
         b,
         k,
         state_names,
+        enclosure,
     })
 }
 
@@ -220,6 +262,15 @@ pub fn pole_placement_loop(discrete: &DiscretePlant, design: &PolePlacementDesig
         b: discrete.bd.clone(),
         k: DMatrix::from_row_slice(1, design.k.len(), &design.k),
         state_names: design.states.clone(),
+        enclosure: discrete
+            .enclosure
+            .as_ref()
+            .map_err(Clone::clone)
+            .map(|d| OpenLoopEnclosure {
+                a: d.ad.clone(),
+                b: d.bd.clone(),
+                discretization: Some(d.clone()),
+            }),
     }
 }
 

@@ -21,6 +21,7 @@ pub mod lmi;
 pub mod nonlinear;
 pub mod plant;
 pub mod report;
+pub mod rigorous;
 
 use model_spec::Spec;
 use serde::Serialize;
@@ -75,9 +76,21 @@ pub struct DesignReport {
 }
 
 impl DesignReport {
-    /// True when every step was made and every certificate holds (exit code 0).
+    /// True when every step was made, every certificate holds, and every certificate the
+    /// user relies on is proven rigorously (exit code 0).
     pub fn complete(&self) -> bool {
-        self.failures.is_empty() && self.certificates.iter().all(|c| c.holds)
+        self.failures.is_empty()
+            && self.certificates.iter().all(|c| c.holds)
+            && self.unproven_relied_on().is_empty()
+    }
+
+    /// The certificates the user relies on that are only f64-checked.
+    pub fn unproven_relied_on(&self) -> Vec<&str> {
+        self.certificates
+            .iter()
+            .filter(|c| c.relied_on && !c.rigorous.holds)
+            .map(|c| c.name.as_str())
+            .collect()
     }
 }
 
@@ -232,10 +245,11 @@ pub fn design(spec: &Spec) -> DesignReport {
                             );
                         }
                         let control_loop = pole_placement_loop(&sub_discrete, &design);
-                        certificates.push(
+                        let mut decay =
                             loop_certificate("pole_placement.decay", &control_loop, &options)
-                                .certificate,
-                        );
+                                .certificate;
+                        decay.relied_on = true;
+                        certificates.push(decay);
                         let formats: Vec<GainFormat> = design
                             .k
                             .iter()
@@ -266,9 +280,7 @@ pub fn design(spec: &Spec) -> DesignReport {
                         match pitch_index {
                             Some(pitch_index) => certificates.push(saturation_certificate(
                                 "pole_placement.saturation_region",
-                                &sub_discrete.ad,
-                                &sub_discrete.bd,
-                                &control_loop.k,
+                                &control_loop,
                                 pitch_index,
                                 u_max,
                                 &state_bounds,
@@ -304,7 +316,9 @@ pub fn design(spec: &Spec) -> DesignReport {
                 }
             }
             if let Some(pid) = pid_loop(spec, balance_discrete) {
-                certificates.push(loop_certificate("pid.decay", &pid, &options).certificate);
+                let mut decay = loop_certificate("pid.decay", &pid, &options).certificate;
+                decay.relied_on = true;
+                certificates.push(decay);
                 match design_pid(&pid, ts) {
                     Ok(design) => controllers.pid = Some(design),
                     Err(error) => fail("pid", error.to_string()),
@@ -407,5 +421,19 @@ fn nonlinear_certificate(check: &NonlinearCheck) -> Certificate {
         detail: check.detail.clone(),
         value,
         solver_status: format!("interval grid, {} cells", check.cells_checked),
+        rigorous: if check.holds {
+            rigorous::Rigorous {
+                holds: true,
+                rho_proven: None,
+                value_proven: value,
+                margin_proven: Some(-check.margin),
+                method: "interval grid (outward-rounded intervals on every cell)".into(),
+                detail: "the grid check is itself an interval proof".into(),
+            }
+        } else {
+            rigorous::Rigorous::unproven("the interval grid check did not hold")
+        },
+        relied_on: false,
+        proof: None,
     }
 }

@@ -14,7 +14,10 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use super::{Certificate, max_eigenvalue, min_eigenvalue};
+use crate::gains::DiscreteLoop;
 use crate::lmi::{AffineMatrix, AffineScalar, LmiProblem, SolveOptions};
+use crate::rigorous::reduction::p_in_kept_coordinates;
+use crate::rigorous::{Claim, PreparedLoop, Rigorous, prove_decay};
 
 /// How close to 1 an eigenvalue must be to count as a structural one (absolute).
 pub const EIGENVALUE_AT_ONE: f64 = 1e-9;
@@ -180,8 +183,45 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
             ),
             value: Some(rho),
             solver_status: "solved".into(),
+            rigorous: Rigorous::unproven("no interval enclosure was given to prove it"),
+            relied_on: false,
+            proof: None,
         },
         p: Some(p),
+    }
+}
+
+/// Proves a decay certificate that holds in f64 rigorously over the loops' enclosures
+/// (P in the coordinates of the loops' decay matrices), and records the verdict.
+pub fn prove_decay_certificate(
+    result: &mut DecayResult,
+    claim: &str,
+    states: Vec<String>,
+    p: Option<&DMatrix<f64>>,
+    loops: Result<Vec<PreparedLoop>, String>,
+) {
+    let certificate = &mut result.certificate;
+    let (Some(p), Some(rho)) = (p, certificate.value) else {
+        certificate.rigorous = Rigorous::unproven("the f64 certificate did not hold: nothing to prove");
+        return;
+    };
+    if !certificate.holds {
+        certificate.rigorous = Rigorous::unproven("the f64 certificate did not hold: nothing to prove");
+        return;
+    }
+    match loops {
+        Ok(loops) => {
+            let name = certificate.name.clone();
+            let claim = Claim {
+                name: &name,
+                text: claim.into(),
+                states,
+            };
+            certificate.set_proof(prove_decay(claim, p, rho, &loops));
+        }
+        Err(reason) => {
+            certificate.rigorous = Rigorous::unproven(format!("no rigorous enclosure: {reason}"))
+        }
     }
 }
 
@@ -192,6 +232,8 @@ pub struct Reduction {
     pub reduced: DMatrix<f64>,
     /// The conserved directions w (wᵀA_cl = wᵀ, wᵀB = 0), normalized.
     pub conserved: Vec<DVector<f64>>,
+    /// The orthonormal basis Q of the subspace (x = Q·z), column by column.
+    pub basis: DMatrix<f64>,
 }
 
 /// Finds structural eigenvalues at 1 that feedback cannot move and restricts the closed
@@ -264,19 +306,42 @@ pub fn reduce_conserved_modes(
             "the subspace w'x = 0 is not invariant to working precision (error {invariance_error:.3e})"
         )));
     }
-    Some(Ok(Reduction { reduced, conserved }))
+    Some(Ok(Reduction {
+        reduced,
+        conserved,
+        basis,
+    }))
 }
 
 /// The decay certificate of one linear loop, restricted to the complement of its conserved
-/// quantities when it has any.
+/// quantities when it has any, and its rigorous proof over the loop's enclosure.
 pub fn loop_certificate(
     name: &str,
-    control_loop: &crate::gains::DiscreteLoop,
+    control_loop: &DiscreteLoop,
     options: &DecayOptions,
 ) -> DecayResult {
     let closed = control_loop.closed_loop();
+    let claim = format!(
+        "V(x) = x'Px with P > 0 decreases by at least the factor rho^2 at every step of the closed loop x+ = (A - B K) x of {} for every A, B in the enclosures (the exact ZOH of the spec's linearization lies in them) and the exact gain K",
+        control_loop.name
+    );
     match reduce_conserved_modes(&closed, &control_loop.b) {
-        None => common_decay(name, &[closed], options),
+        None => {
+            let mut result = common_decay(name, &[closed], options);
+            let loops = control_loop
+                .loop_enclosure("nominal")
+                .and_then(|l| PreparedLoop::new(l, None))
+                .map(|l| vec![l]);
+            let p = result.p.clone();
+            prove_decay_certificate(
+                &mut result,
+                &claim,
+                control_loop.state_names.clone(),
+                p.as_ref(),
+                loops,
+            );
+            result
+        }
         Some(Err(reason)) => DecayResult {
             certificate: Certificate::failed(name, reason),
             p: None,
@@ -301,6 +366,37 @@ pub fn loop_certificate(
                 described.join(" and "),
                 result.certificate.detail
             );
+            let rows: Vec<Vec<f64>> = reduction
+                .conserved
+                .iter()
+                .map(|w| w.iter().copied().collect())
+                .collect();
+            let prepared = control_loop
+                .loop_enclosure("nominal")
+                .and_then(|l| PreparedLoop::new(l, Some(&rows)));
+            let (states, p) = match &prepared {
+                Ok(prepared) => {
+                    let kept = prepared
+                        .reduction
+                        .as_ref()
+                        .map(|r| r.kept.clone())
+                        .unwrap_or_default();
+                    let states = kept
+                        .iter()
+                        .map(|&i| control_loop.state_names[i].clone())
+                        .collect();
+                    let p = result
+                        .p
+                        .as_ref()
+                        .and_then(|p| p_in_kept_coordinates(p, &reduction.basis, &kept));
+                    (states, p)
+                }
+                Err(_) => (Vec::new(), None),
+            };
+            let claim = format!(
+                "{claim}, restricted to the invariant subspace W x = 0 of its conserved quantities (W [A - I, B] = 0 for the exact matrices, W in the enclosure), in the coordinates of the kept states"
+            );
+            prove_decay_certificate(&mut result, &claim, states, p.as_ref(), prepared.map(|l| vec![l]));
             result
         }
     }

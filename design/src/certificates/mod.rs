@@ -14,6 +14,10 @@
 //!   torque limit, as the largest initial pitch angle it contains.
 //! - [`robust`]: the vertices of the parameter box.
 //! - [`quantized`]: the decay certificate re-checked with fixed-point gains.
+//!
+//! Each certificate is then proven in interval and exact rational arithmetic
+//! ([`crate::rigorous`]); its `rigorous` field says whether that proof passed, and its
+//! `proof` is the certificate file for the independent checker.
 
 pub mod decay;
 pub mod quantized;
@@ -22,6 +26,9 @@ pub mod saturation;
 
 use nalgebra::{DMatrix, SymmetricEigen};
 use serde::Serialize;
+
+use crate::rigorous::proof::CertificateFile;
+use crate::rigorous::{Proven, Rigorous};
 
 /// One certificate's outcome.
 #[derive(Clone, Debug, Serialize)]
@@ -39,6 +46,14 @@ pub struct Certificate {
     pub value: Option<f64>,
     /// The solver's last status.
     pub solver_status: String,
+    /// The proof in interval and exact rational arithmetic.
+    pub rigorous: Rigorous,
+    /// True when the user relies on this certificate (the decay certificate of a declared
+    /// law): `twsbr design` fails unless it is proven.
+    pub relied_on: bool,
+    /// The certificate file of the proof, for `twsbr design --certificates`.
+    #[serde(skip)]
+    pub proof: Option<Box<CertificateFile>>,
 }
 
 impl Certificate {
@@ -51,6 +66,24 @@ impl Certificate {
             detail: detail.into(),
             value: None,
             solver_status: "not run".into(),
+            rigorous: Rigorous::unproven("the certificate could not be set up"),
+            relied_on: false,
+            proof: None,
+        }
+    }
+
+    /// Records a rigorous proof's verdict and file.
+    pub fn set_proof(&mut self, proven: Proven) {
+        self.rigorous = proven.rigorous;
+        self.proof = proven.file.map(Box::new);
+    }
+
+    /// "proven" when the rigorous proof passed, else "f64-checked".
+    pub fn evidence(&self) -> &'static str {
+        if self.rigorous.holds {
+            "proven"
+        } else {
+            "f64-checked"
         }
     }
 }

@@ -25,7 +25,9 @@ use nalgebra::DMatrix;
 
 use super::decay::decay_margin;
 use super::{Certificate, max_eigenvalue, min_eigenvalue};
+use crate::gains::DiscreteLoop;
 use crate::lmi::{AffineMatrix, AffineScalar, LmiError, LmiProblem, SolveOptions};
+use crate::rigorous::{Claim, LoopEnclosure, PreparedLoop, RegionBound, Rigorous, prove_region};
 
 /// The contraction rate asked of the vertex loops: ρ² = 1 − this.
 pub const CONTRACTION: f64 = 1e-4;
@@ -36,19 +38,19 @@ pub const STRICTNESS: f64 = 1e-6;
 
 /// The largest saturation-certified ellipsoid of a sampled single-input loop.
 ///
-/// `pitch_index` is the position of θ in the state vector, `u_max` the torque limit, and
-/// `state_bounds` the half-width of the declared region along each state.
-#[allow(clippy::too_many_arguments)]
+/// `control_loop` is the sampled plant and its gain K, `pitch_index` the position of θ in
+/// the state vector, `u_max` the torque limit, and `state_bounds` the half-width of the
+/// declared region along each state. The f64 result is then proven rigorously over the
+/// loop's enclosure ([`prove_region`]).
 pub fn saturation_certificate(
     name: &str,
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    k: &DMatrix<f64>,
+    control_loop: &DiscreteLoop,
     pitch_index: usize,
     u_max: f64,
     state_bounds: &[f64],
     solver: &SolveOptions,
 ) -> Certificate {
+    let (a, b, k) = (&control_loop.a, &control_loop.b, &control_loop.k);
     let n = a.nrows();
     if b.ncols() != 1
         || k.nrows() != 1
@@ -158,7 +160,7 @@ pub fn saturation_certificate(
         .min(region_margin);
     let holds = margin >= 0.0 && pitch.is_finite();
     let degrees = pitch.to_degrees();
-    Certificate {
+    let mut certificate = Certificate {
         name: name.into(),
         holds,
         margin,
@@ -168,5 +170,81 @@ pub fn saturation_certificate(
         ),
         value: Some(degrees),
         solver_status: solution.status.to_string(),
+        rigorous: Rigorous::unproven("the f64 certificate did not hold: nothing to prove"),
+        relied_on: false,
+        proof: None,
+    };
+    if holds {
+        prove_saturation(&mut certificate, control_loop, &p, &h, rho, pitch_index, u_max, state_bounds);
+    }
+    certificate
+}
+
+/// The rigorous proof of a saturation certificate that holds in f64: both vertex loops over
+/// the plant's enclosure, |H·x| ≤ u_max and the state bounds on the ellipsoid, and the pitch
+/// angle inside it.
+#[allow(clippy::too_many_arguments)]
+fn prove_saturation(
+    certificate: &mut Certificate,
+    control_loop: &DiscreteLoop,
+    p: &DMatrix<f64>,
+    h: &DMatrix<f64>,
+    rho: f64,
+    pitch_index: usize,
+    u_max: f64,
+    state_bounds: &[f64],
+) {
+    let n = p.nrows();
+    let loops: Result<Vec<PreparedLoop>, String> = (|| {
+        let unsaturated = control_loop.loop_enclosure("unsaturated")?;
+        let saturated = LoopEnclosure {
+            label: "saturated".into(),
+            gain: -h,
+            ..unsaturated.clone()
+        };
+        Ok(vec![
+            PreparedLoop::new(unsaturated, None)?,
+            PreparedLoop::new(saturated, None)?,
+        ])
+    })();
+    let loops = match loops {
+        Ok(loops) => loops,
+        Err(reason) => {
+            certificate.rigorous = Rigorous::unproven(format!("no rigorous enclosure: {reason}"));
+            return;
+        }
+    };
+    let mut bounds = vec![RegionBound {
+        label: "|Hx| <= u_max".into(),
+        row: h.iter().copied().collect(),
+        bound: u_max,
+    }];
+    for (index, bound) in state_bounds.iter().enumerate() {
+        let state = control_loop
+            .state_names
+            .get(index)
+            .cloned()
+            .unwrap_or_else(|| format!("x{index}"));
+        bounds.push(RegionBound {
+            label: format!("|{state}| <= {bound}"),
+            row: (0..n).map(|i| if i == index { 1.0 } else { 0.0 }).collect(),
+            bound: *bound,
+        });
+    }
+    let claim = Claim {
+        name: &certificate.name,
+        text: format!(
+            "the ellipsoid E = {{x'Px <= level}} is invariant and attractive for x+ = A x + B sat(-K x), |u| <= {u_max}: both vertex loops A - B K and A + B H contract P at rho < 1 for every A, B in the enclosures, |H x| <= u_max on E (so sat(-K x) lies between -K x and H x there), E lies inside the declared state region, and it contains the pitch point"
+        ),
+        states: control_loop.state_names.clone(),
+    };
+    let region = prove_region(claim, p, rho, &loops, &bounds, pitch_index);
+    certificate.set_proof(region.proven);
+    if let Some(theta0) = region.theta0 {
+        let degrees = theta0.to_degrees();
+        certificate.detail.push_str(&format!(
+            "; proven in exact arithmetic: {degrees:.4} deg ({:.2e} below the f64 figure)",
+            certificate.value.unwrap_or(degrees) - degrees
+        ));
     }
 }
