@@ -1,4 +1,5 @@
-//! The `twsbr` command line: `check`, `design`, `generate`, `verify` and `pil`.
+//! The `twsbr` command line: `check`, `design`, `check-certificates`, `generate`, `verify`
+//! and `pil`.
 //!
 //! Exit codes are part of the interface: 0 when the command did what was asked and every
 //! check held, 1 when something failed (a certificate, a verification), 2 for invalid
@@ -37,6 +38,19 @@ enum Command {
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
+        /// Write each rigorous proof as a certificate file into this directory (absent, empty,
+        /// or written by twsbr before).
+        #[arg(long, value_name = "DIR")]
+        certificates: Option<PathBuf>,
+        /// Write the certificate files even into a directory twsbr did not write (no file
+        /// there is deleted).
+        #[arg(long, requires = "certificates")]
+        force: bool,
+    },
+    /// Re-check the certificate files of a directory with the independent checker.
+    CheckCertificates {
+        /// The directory `design --certificates` wrote.
+        dir: PathBuf,
     },
     /// Generate a standalone no_std firmware crate for a spec.
     Generate {
@@ -78,7 +92,13 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Check { spec, json } => commands::check::run(spec.as_deref(), json),
-        Command::Design { spec, json } => commands::design::run(spec.as_deref(), json),
+        Command::Design {
+            spec,
+            json,
+            certificates,
+            force,
+        } => commands::design::run(spec.as_deref(), json, certificates.as_deref(), force),
+        Command::CheckCertificates { dir } => commands::check_certificates::run(&dir),
         Command::Generate { spec, out } => commands::generate::run(spec.as_deref(), &out),
         Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
         Command::Verify {

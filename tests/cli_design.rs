@@ -49,6 +49,9 @@ fn the_bundled_spec_designs_completely_and_exits_0() {
     );
     assert!(stdout.contains("design complete: every certificate holds"));
     assert!(!stdout.contains("FAILS"));
+    // Every certificate is proven, none only f64-checked.
+    assert!(!stdout.contains("f64-checked"), "{stdout}");
+    assert!(stdout.contains("proven (relied on)"), "{stdout}");
 }
 
 #[test]
@@ -91,9 +94,19 @@ fn the_json_report_has_the_documented_keys() {
         .unwrap_or_default();
     assert!(!certificates.is_empty());
     for certificate in certificates {
-        for key in ["name", "holds", "margin", "detail"] {
+        for key in [
+            "name",
+            "holds",
+            "margin",
+            "detail",
+            "relied_on",
+            "rigorous/holds",
+            "rigorous/rho_proven",
+            "rigorous/margin_proven",
+            "rigorous/method",
+        ] {
             assert!(
-                certificate.get(key).is_some(),
+                certificate.pointer(&format!("/{key}")).is_some(),
                 "certificate without {key}: {certificate}"
             );
         }

@@ -113,8 +113,20 @@ pub fn render_text(report: &DesignReport) -> String {
     let _ = writeln!(out, "\ncertificates:");
     for c in &report.certificates {
         let verdict = if c.holds { "HOLDS " } else { "FAILS " };
-        let _ = writeln!(out, "  [{verdict}] {:<36} margin {:+.3e}", c.name, c.margin);
+        let _ = writeln!(
+            out,
+            "  [{verdict}] {:<36} margin {:+.3e}  {}{}",
+            c.name,
+            c.margin,
+            c.evidence(),
+            if c.relied_on { " (relied on)" } else { "" }
+        );
         let _ = writeln!(out, "             {}", c.detail);
+        let _ = writeln!(
+            out,
+            "             {}: {}",
+            c.rigorous.method, c.rigorous.detail
+        );
     }
     if !report.audit.is_empty() {
         let _ = writeln!(out, "\naudit of published gains:");
@@ -134,6 +146,14 @@ pub fn render_text(report: &DesignReport) -> String {
         for failure in &report.failures {
             let _ = writeln!(out, "  {}: {}", failure.step, failure.reason);
         }
+    }
+    let unproven = report.unproven_relied_on();
+    if !unproven.is_empty() {
+        let _ = writeln!(
+            out,
+            "\nrelied-on certificates that are only f64-checked (not proven): {}",
+            unproven.join(", ")
+        );
     }
     let _ = writeln!(
         out,

@@ -1,8 +1,10 @@
 //! One module per subcommand, and what they share: loading a spec, and exit codes.
 
 pub mod check;
+pub mod check_certificates;
 pub mod design;
 pub mod generate;
+pub mod output;
 pub mod pil;
 pub mod verify;
 

@@ -116,7 +116,10 @@ pub fn exact_centre(enclosure: &IntervalMatrix) -> Option<DyadicMatrix> {
 fn radius_and_magnitude(enclosure: &IntervalMatrix) -> (IntervalMatrix, IntervalMatrix) {
     let radius = IntervalMatrix::from_fn(enclosure.nrows(), enclosure.ncols(), |i, j| {
         let entry = enclosure.get(i, j);
-        Interval::point(((Interval::point(entry.hi) - Interval::point(entry.lo)).hi * 0.5).max(0.0))
+        let width = (Interval::point(entry.hi) - Interval::point(entry.lo)).hi;
+        // Halving is exact unless the width is subnormal; then round the half up.
+        let half = width * 0.5;
+        Interval::point(if half * 2.0 == width { half } else { half.next_up() }.max(0.0))
     });
     (radius, enclosure.magnitudes())
 }
