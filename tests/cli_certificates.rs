@@ -28,10 +28,10 @@ fn twsbr(arguments: &[&str]) -> Output {
 /// A fresh, absent directory under cargo's scratch space.
 fn scratch(name: &str) -> PathBuf {
     let directory = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    if directory.exists() {
-        if let Err(error) = std::fs::remove_dir_all(&directory) {
-            panic!("cannot clear {}: {error}", directory.display());
-        }
+    if directory.exists()
+        && let Err(error) = std::fs::remove_dir_all(&directory)
+    {
+        panic!("cannot clear {}: {error}", directory.display());
     }
     directory
 }
@@ -77,7 +77,9 @@ fn a_directory_twsbr_did_not_write_is_refused_with_exit_2_and_left_alone() {
     let forced = twsbr(&["design", "--certificates", &shown, "--force"]);
     assert_eq!(forced.status.code(), Some(0), "{}", text(&forced));
     assert_eq!(
-        std::fs::read_to_string(directory.join("notes.txt")).ok().as_deref(),
+        std::fs::read_to_string(directory.join("notes.txt"))
+            .ok()
+            .as_deref(),
         Some("mine")
     );
 }
@@ -95,13 +97,22 @@ fn check_certificates_on_a_directory_without_certificates_exits_2() {
 /// The nearest f64 of a `p/q` text (for perturbing a fixture; exactness is not needed).
 fn approximate(text: &str) -> f64 {
     let mut parts = text.split('/');
-    let numerator: f64 = parts.next().and_then(|p| p.parse().ok()).unwrap_or(f64::NAN);
-    let denominator: f64 = parts.next().map_or(Some(1.0), |q| q.parse().ok()).unwrap_or(f64::NAN);
+    let numerator: f64 = parts
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or(f64::NAN);
+    let denominator: f64 = parts
+        .next()
+        .map_or(Some(1.0), |q| q.parse().ok())
+        .unwrap_or(f64::NAN);
     numerator / denominator
 }
 
 /// The deliberately wrong certificates, each derived from the nominal decay certificate.
-fn wrong_certificates(spec: &Spec, decay: &CertificateFile) -> Vec<(&'static str, CertificateFile)> {
+fn wrong_certificates(
+    spec: &Spec,
+    decay: &CertificateFile,
+) -> Vec<(&'static str, CertificateFile)> {
     let mut perturbed = decay.clone();
     let entry = approximate(&perturbed.p[0][1]) * 1.01;
     perturbed.p[0][1] = exact(entry);
@@ -123,10 +134,16 @@ fn wrong_certificates(spec: &Spec, decay: &CertificateFile) -> Vec<(&'static str
     let plant = design::plant::LinearPlant::upright(spec)
         .unwrap_or_else(|error| panic!("{error}"))
         .subsystem(&spec.balance_subsystem());
-    let discrete = plant.discretize(ts).unwrap_or_else(|error| panic!("{error}"));
+    let discrete = plant
+        .discretize(ts)
+        .unwrap_or_else(|error| panic!("{error}"));
     let enclosure = discrete.enclosure.unwrap_or_else(|error| panic!("{error}"));
-    let gain: Vec<f64> = decay.loops[0].gain[0].iter().map(|g| approximate(g)).collect();
-    let gain = IntervalMatrix::from_points(&nalgebra::DMatrix::from_row_slice(1, gain.len(), &gain));
+    let gain: Vec<f64> = decay.loops[0].gain[0]
+        .iter()
+        .map(|g| approximate(g))
+        .collect();
+    let gain =
+        IntervalMatrix::from_points(&nalgebra::DMatrix::from_row_slice(1, gain.len(), &gain));
     let closed = enclosure
         .ad
         .sub(&enclosure.bd.mul(&gain).unwrap_or_else(|| panic!("shapes")))
@@ -159,7 +176,12 @@ fn the_checker_fixtures_are_what_design_writes_today() {
         .iter()
         .filter(|c| c.rigorous.holds)
         .filter_map(|c| c.proof.as_ref().map(|p| (c, p)))
-        .map(|(c, p)| (fixtures.join("accepted").join(format!("{}.json", c.name)), json(p)))
+        .map(|(c, p)| {
+            (
+                fixtures.join("accepted").join(format!("{}.json", c.name)),
+                json(p),
+            )
+        })
         .collect();
     let decay = report
         .certificates
@@ -168,7 +190,10 @@ fn the_checker_fixtures_are_what_design_writes_today() {
         .and_then(|c| c.proof.as_deref())
         .unwrap_or_else(|| panic!("no proof of pole_placement.decay"));
     for (name, file) in wrong_certificates(&spec, decay) {
-        expected.push((fixtures.join("rejected").join(format!("{name}.json")), json(&file)));
+        expected.push((
+            fixtures.join("rejected").join(format!("{name}.json")),
+            json(&file),
+        ));
     }
     for (path, content) in expected {
         if update {

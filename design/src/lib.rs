@@ -10,6 +10,8 @@
 //! - [`plant`]: the spec's linearization as matrices, subsystems, discretization.
 //! - [`gains`]: pole placement, LQR, PID in state space, yaw PD, the Kalman gain.
 //! - [`certificates`]: decay, saturation region of attraction, robustness, quantized gains.
+//! - [`rigorous`]: every LMI certificate proven in interval and exact rational arithmetic,
+//!   and its certificate file for the independent checker (`design/certcheck`).
 //! - [`nonlinear`]: interval-grid checks of the backstepping and sliding-mode conditions.
 //! - [`audit`]: the poles published gains really achieve.
 

@@ -159,16 +159,25 @@ impl LinearPlant {
     /// The zero-order-hold discretization at sample time `ts`, with its enclosure.
     pub fn discretize(&self, ts: f64) -> Result<DiscretePlant, DesignError> {
         let (ad, bd) = zoh(&self.a, &self.b, ts).map_err(DesignError::Linalg)?;
-        let enclosure = self.enclosure.as_ref().map_err(Clone::clone).and_then(|(a, b)| {
-            let (ad, bd) = zoh_enclosure(a, b, ts).map_err(|e| e.to_string())?;
-            Ok(DiscretizationEnclosure {
-                ts,
-                a: a.clone(),
-                b: b.clone(),
-                ad,
-                bd,
-            })
-        });
-        Ok(DiscretePlant { ad, bd, ts, enclosure })
+        let enclosure = self
+            .enclosure
+            .as_ref()
+            .map_err(Clone::clone)
+            .and_then(|(a, b)| {
+                let (ad, bd) = zoh_enclosure(a, b, ts).map_err(|e| e.to_string())?;
+                Ok(DiscretizationEnclosure {
+                    ts,
+                    a: a.clone(),
+                    b: b.clone(),
+                    ad,
+                    bd,
+                })
+            });
+        Ok(DiscretePlant {
+            ad,
+            bd,
+            ts,
+            enclosure,
+        })
     }
 }

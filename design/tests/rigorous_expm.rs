@@ -22,9 +22,15 @@ fn rational(x: f64) -> Q {
 /// e^X exactly up to a truncation error at most `tail` in every entry (‖X‖∞ ≤ 2.5 assumed).
 fn reference(x: &DMatrix<f64>) -> (Vec<Vec<Q>>, Q) {
     let n = x.nrows();
-    let xq: Vec<Vec<Q>> = (0..n).map(|i| (0..n).map(|j| rational(x[(i, j)])).collect()).collect();
+    let xq: Vec<Vec<Q>> = (0..n)
+        .map(|i| (0..n).map(|j| rational(x[(i, j)])).collect())
+        .collect();
     let mut term: Vec<Vec<Q>> = (0..n)
-        .map(|i| (0..n).map(|j| if i == j { Q::one() } else { Q::zero() }).collect())
+        .map(|i| {
+            (0..n)
+                .map(|j| if i == j { Q::one() } else { Q::zero() })
+                .collect()
+        })
         .collect();
     let mut sum = term.clone();
     let terms = 48;
@@ -66,10 +72,13 @@ fn encloses(enclosure: &IntervalMatrix, exact: &[Vec<Q>], tail: &Q) -> bool {
 }
 
 fn check_closed_form(x: DMatrix<f64>, max_width: f64) {
-    let enclosure = expm_enclosure(&IntervalMatrix::from_points(&x))
-        .unwrap_or_else(|error| panic!("{error}"));
+    let enclosure =
+        expm_enclosure(&IntervalMatrix::from_points(&x)).unwrap_or_else(|error| panic!("{error}"));
     let (exact, tail) = reference(&x);
-    assert!(encloses(&enclosure, &exact, &tail), "the enclosure misses e^X for {x}");
+    assert!(
+        encloses(&enclosure, &exact, &tail),
+        "the enclosure misses e^X for {x}"
+    );
     assert!(
         enclosure.max_width() <= max_width,
         "width {} > {max_width} for {x}",
@@ -81,8 +90,8 @@ fn check_closed_form(x: DMatrix<f64>, max_width: f64) {
 fn the_double_integrator_is_enclosed_exactly() {
     let t = 0.37;
     let x = DMatrix::from_row_slice(2, 2, &[0.0, t, 0.0, 0.0]);
-    let enclosure = expm_enclosure(&IntervalMatrix::from_points(&x))
-        .unwrap_or_else(|error| panic!("{error}"));
+    let enclosure =
+        expm_enclosure(&IntervalMatrix::from_points(&x)).unwrap_or_else(|error| panic!("{error}"));
     // e^X = [[1, t], [0, 1]]: nilpotent, so the series ends and no entry widens.
     assert_eq!(enclosure.get(0, 0), Interval::point(1.0));
     assert_eq!(enclosure.get(0, 1), Interval::point(t));
@@ -92,18 +101,27 @@ fn the_double_integrator_is_enclosed_exactly() {
 
 #[test]
 fn a_diagonal_matrix_gives_tight_enclosures_of_the_exponentials() {
-    check_closed_form(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-0.2, 0.05, 0.3])), 1e-12);
+    check_closed_form(
+        DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-0.2, 0.05, 0.3])),
+        1e-12,
+    );
 }
 
 #[test]
 fn a_rotation_gives_tight_enclosures_of_cos_and_sin() {
     let angle = 0.45;
-    check_closed_form(DMatrix::from_row_slice(2, 2, &[0.0, angle, -angle, 0.0]), 1e-12);
+    check_closed_form(
+        DMatrix::from_row_slice(2, 2, &[0.0, angle, -angle, 0.0]),
+        1e-12,
+    );
 }
 
 #[test]
 fn a_matrix_that_needs_squarings_is_still_enclosed() {
-    check_closed_form(DMatrix::from_row_slice(2, 2, &[-1.3, 0.9, -0.6, 0.4]), 1e-12);
+    check_closed_form(
+        DMatrix::from_row_slice(2, 2, &[-1.3, 0.9, -0.6, 0.4]),
+        1e-12,
+    );
 }
 
 #[test]
@@ -127,7 +145,11 @@ fn a_structural_zero_column_stays_an_exact_unit_column() {
         .unwrap_or_else(|error| panic!("{error}"));
     for i in 0..3 {
         let expected = if i == 1 { 1.0 } else { 0.0 };
-        assert_eq!(enclosure.get(i, 1), Interval::point(expected), "entry ({i}, 1)");
+        assert_eq!(
+            enclosure.get(i, 1),
+            Interval::point(expected),
+            "entry ({i}, 1)"
+        );
     }
 }
 

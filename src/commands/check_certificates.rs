@@ -16,7 +16,10 @@ pub fn run(directory: &Path) -> Outcome {
         }
     };
     if files.is_empty() {
-        eprintln!("error: {}: no certificate file (*.json)", directory.display());
+        eprintln!(
+            "error: {}: no certificate file (*.json)",
+            directory.display()
+        );
         return Outcome::InvalidInput;
     }
     let mut rejected = 0;

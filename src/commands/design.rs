@@ -20,7 +20,10 @@ pub fn run(
         Ok(spec) => spec,
         Err(outcome) => return outcome,
     };
-    let directory = match certificates.map(|dir| prepare_output_dir(dir, force)).transpose() {
+    let directory = match certificates
+        .map(|dir| prepare_output_dir(dir, force))
+        .transpose()
+    {
         Ok(directory) => directory,
         Err(error) => {
             eprintln!("error: {error}");
@@ -50,7 +53,8 @@ pub fn run(
             .filter(|c| c.rigorous.holds)
             .filter_map(|c| c.proof.as_ref().map(|proof| (c, proof)))
             .map(|(c, proof)| {
-                serde_json::to_string_pretty(proof).map(|text| (format!("{}.json", c.name), text + "\n"))
+                serde_json::to_string_pretty(proof)
+                    .map(|text| (format!("{}.json", c.name), text + "\n"))
             })
             .collect();
         let written = files

@@ -10,7 +10,10 @@ fn bench_check(c: &mut Criterion) {
     let directory = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/accepted");
     let files = match certcheck::certificate_files(&directory) {
         Ok(files) if !files.is_empty() => files,
-        other => panic!("no certificate fixtures in {}: {other:?}", directory.display()),
+        other => panic!(
+            "no certificate fixtures in {}: {other:?}",
+            directory.display()
+        ),
     };
     let texts: Vec<(String, String)> = files
         .iter()

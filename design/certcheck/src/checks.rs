@@ -51,7 +51,11 @@ impl Verdict {
     pub fn render(&self, path: &str) -> String {
         let mut out = format!(
             "{} {} ({path}): {} check(s) passed\n",
-            if self.accepted() { "ACCEPTED" } else { "REJECTED" },
+            if self.accepted() {
+                "ACCEPTED"
+            } else {
+                "REJECTED"
+            },
             self.certificate,
             self.passed.len()
         );
@@ -102,7 +106,7 @@ fn record_ldlt(verdict: &mut Verdict, label: &str, s: &Matrix, claimed: &[f64]) 
     for (k, (computed, claimed)) in pivots.iter().zip(claimed).enumerate() {
         let computed = approx(computed);
         let tolerance = 1e-9 * computed.abs().max(claimed.abs()) + f64::MIN_POSITIVE;
-        if !((computed - claimed).abs() <= tolerance) {
+        if (computed - claimed).abs().is_nan() || (computed - claimed).abs() > tolerance {
             verdict.failures.push(format!(
                 "{label}: LDL' pivot {} is {computed:.9e}, the file claims {claimed:.9e}",
                 k + 1
@@ -158,9 +162,9 @@ fn check_loop(
         let contains = a.select(&top, &top).first_not_containing(ad).is_none()
             && b.select(&top, &inputs).first_not_containing(bd).is_none();
         if contains {
-            verdict
-                .passed
-                .push(format!("loop {label}: open loop contains the discretization's Ad, Bd"));
+            verdict.passed.push(format!(
+                "loop {label}: open loop contains the discretization's Ad, Bd"
+            ));
         } else {
             verdict.failures.push(format!(
                 "loop {label}: the open loop does not contain the discretization's Ad, Bd"
@@ -173,13 +177,18 @@ fn check_loop(
             decay_matrix: closed,
         });
     };
-    let w = parse_enclosure(&reduction.conserved, &format!("{field}.reduction.conserved"))?;
+    let w = parse_enclosure(
+        &reduction.conserved,
+        &format!("{field}.reduction.conserved"),
+    )?;
     let reduced = parse_enclosure(&reduction.reduced, &format!("{field}.reduction.reduced"))?;
     let (kept, pivots) = (&reduction.kept, &reduction.pivots);
     let mut all: Vec<usize> = kept.iter().chain(pivots).copied().collect();
     all.sort_unstable();
     if all != (0..n).collect::<Vec<_>>() || w.rows() != pivots.len() || w.cols() != n {
-        return Err(shape("the reduction's kept and pivot states do not partition the states"));
+        return Err(shape(
+            "the reduction's kept and pivot states do not partition the states",
+        ));
     }
     if reduced.rows() != kept.len() || reduced.cols() != kept.len() {
         return Err(shape("the reduced loop is not kept x kept"));
@@ -191,25 +200,39 @@ fn check_loop(
         }) && p < n
     });
     if !identity_on_pivots {
-        verdict
-            .failures
-            .push(format!("loop {label}: W is not exactly the identity on its pivot states"));
+        verdict.failures.push(format!(
+            "loop {label}: W is not exactly the identity on its pivot states"
+        ));
     }
     let minus_identity: Matrix = (0..n)
-        .map(|i| (0..n).map(|j| if i == j { -Q::one() } else { Q::zero() }).collect())
+        .map(|i| {
+            (0..n)
+                .map(|j| if i == j { -Q::one() } else { Q::zero() })
+                .collect()
+        })
         .collect();
     let shifted = Enclosure {
-        lo: a.lo.iter().zip(&minus_identity).map(|(r, s)| r.iter().zip(s).map(|(x, y)| x + y).collect()).collect(),
-        hi: a.hi.iter().zip(&minus_identity).map(|(r, s)| r.iter().zip(s).map(|(x, y)| x + y).collect()).collect(),
+        lo: a
+            .lo
+            .iter()
+            .zip(&minus_identity)
+            .map(|(r, s)| r.iter().zip(s).map(|(x, y)| x + y).collect())
+            .collect(),
+        hi: a
+            .hi
+            .iter()
+            .zip(&minus_identity)
+            .map(|(r, s)| r.iter().zip(s).map(|(x, y)| x + y).collect())
+            .collect(),
     };
     if w.mul(&shifted).contains_zero() && w.mul(&b).contains_zero() {
         verdict
             .passed
             .push(format!("loop {label}: W [A - I, B] contains 0"));
     } else {
-        verdict
-            .failures
-            .push(format!("loop {label}: W [A - I, B] does not contain 0: W is not conserved"));
+        verdict.failures.push(format!(
+            "loop {label}: W [A - I, B] does not contain 0: W is not conserved"
+        ));
     }
     // U: rows `kept` the identity, rows `pivots` = −W[:, kept].
     let mut basis = Enclosure {
@@ -268,14 +291,22 @@ pub fn check(certificate: &TextCertificate) -> Result<Verdict, CheckError> {
     if (0..n).any(|i| (0..n).any(|j| p[i][j] != p[j][i])) {
         verdict.failures.push("P is not exactly symmetric".into());
     }
-    let rho = certificate.rho.as_deref().map(|t| parse(t, "rho")).transpose()?;
-    let level = certificate.level.as_deref().map(|t| parse(t, "level")).transpose()?;
-    if let Some(rho) = &rho {
-        if rho >= &Q::one() || !rho.is_positive() {
-            verdict
-                .failures
-                .push(format!("rho = {} is not in (0, 1)", approx(rho)));
-        }
+    let rho = certificate
+        .rho
+        .as_deref()
+        .map(|t| parse(t, "rho"))
+        .transpose()?;
+    let level = certificate
+        .level
+        .as_deref()
+        .map(|t| parse(t, "level"))
+        .transpose()?;
+    if let Some(rho) = &rho
+        && (rho >= &Q::one() || !rho.is_positive())
+    {
+        verdict
+            .failures
+            .push(format!("rho = {} is not in (0, 1)", approx(rho)));
     }
     let discretizations = certificate
         .discretizations
@@ -336,26 +367,32 @@ pub fn check(certificate: &TextCertificate) -> Result<Verdict, CheckError> {
         match condition.kind {
             Kind::Positive => {
                 has_positive = true;
-                record_ldlt(&mut verdict, label, &identity_shift(&p, &margin), &condition.pivots);
+                record_ldlt(
+                    &mut verdict,
+                    label,
+                    &identity_shift(&p, &margin),
+                    &condition.pivots,
+                );
             }
             Kind::Decay => {
-                let loop_index = condition.loop_index.filter(|&i| i < loops.len()).ok_or_else(|| {
-                    CheckError::Shape {
+                let loop_index = condition
+                    .loop_index
+                    .filter(|&i| i < loops.len())
+                    .ok_or_else(|| CheckError::Shape {
                         field: format!("{field}.loop"),
                         message: "missing or out of range".into(),
-                    }
-                })?;
+                    })?;
                 decay_loops[loop_index] = true;
                 let rho_squared = parse(
                     condition.rho_squared.as_deref().unwrap_or(""),
                     &format!("{field}.rho_squared"),
                 )?;
-                if let Some(rho) = &rho {
-                    if &(rho * rho) != &rho_squared {
-                        verdict
-                            .failures
-                            .push(format!("{label}: rho_squared is not rho^2"));
-                    }
+                if let Some(rho) = &rho
+                    && rho * rho != rho_squared
+                {
+                    verdict
+                        .failures
+                        .push(format!("{label}: rho_squared is not rho^2"));
                 }
                 if rho_squared >= Q::one() {
                     verdict.failures.push(format!("{label}: rho^2 >= 1"));
@@ -414,7 +451,12 @@ pub fn check(certificate: &TextCertificate) -> Result<Verdict, CheckError> {
                             .collect()
                     })
                     .collect();
-                record_ldlt(&mut verdict, label, &identity_shift(&s, &margin), &condition.pivots);
+                record_ldlt(
+                    &mut verdict,
+                    label,
+                    &identity_shift(&s, &margin),
+                    &condition.pivots,
+                );
             }
             Kind::PointInside => {
                 has_point = true;

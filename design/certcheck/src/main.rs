@@ -46,10 +46,7 @@ fn main() -> ExitCode {
             }
         }
     }
-    println!(
-        "{} accepted, {rejected} rejected",
-        files.len() - rejected
-    );
+    println!("{} accepted, {rejected} rejected", files.len() - rejected);
     if rejected == 0 {
         ExitCode::SUCCESS
     } else {

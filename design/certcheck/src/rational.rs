@@ -32,7 +32,11 @@ pub fn parse(text: &str, field: &str) -> Result<Q, CheckError> {
 }
 
 /// A matrix from its text; every row must have `cols` entries (`None`: as the first row).
-pub fn parse_matrix(rows: &TextMatrix, field: &str, cols: Option<usize>) -> Result<Matrix, CheckError> {
+pub fn parse_matrix(
+    rows: &TextMatrix,
+    field: &str,
+    cols: Option<usize>,
+) -> Result<Matrix, CheckError> {
     let width = cols.or_else(|| rows.first().map(Vec::len)).unwrap_or(0);
     rows.iter()
         .enumerate()

@@ -6,7 +6,9 @@
 use std::path::{Path, PathBuf};
 
 fn fixtures(kind: &str) -> Vec<PathBuf> {
-    let directory = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(kind);
+    let directory = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(kind);
     match certcheck::certificate_files(&directory) {
         Ok(files) => files,
         Err(error) => panic!("{error}"),
@@ -15,7 +17,10 @@ fn fixtures(kind: &str) -> Vec<PathBuf> {
 
 fn verdict_text(path: &Path) -> (bool, String) {
     match certcheck::check_file(path) {
-        Ok(verdict) => (verdict.accepted(), verdict.render(&path.display().to_string())),
+        Ok(verdict) => (
+            verdict.accepted(),
+            verdict.render(&path.display().to_string()),
+        ),
         Err(error) => panic!("{} cannot be checked: {error}", path.display()),
     }
 }
@@ -23,7 +28,10 @@ fn verdict_text(path: &Path) -> (bool, String) {
 #[test]
 fn every_bundled_certificate_file_is_accepted() {
     let files = fixtures("accepted");
-    assert!(files.len() >= 5, "expected the bundled certificates, found {files:?}");
+    assert!(
+        files.len() >= 5,
+        "expected the bundled certificates, found {files:?}"
+    );
     for path in files {
         let (accepted, text) = verdict_text(&path);
         assert!(accepted, "{text}");
@@ -33,7 +41,10 @@ fn every_bundled_certificate_file_is_accepted() {
 #[test]
 fn every_wrong_certificate_is_rejected_with_the_failing_pivot_named() {
     let files = fixtures("rejected");
-    assert!(files.len() >= 3, "expected the rejection fixtures, found {files:?}");
+    assert!(
+        files.len() >= 3,
+        "expected the rejection fixtures, found {files:?}"
+    );
     for path in files {
         let (accepted, text) = verdict_text(&path);
         assert!(!accepted, "{} was accepted:\n{text}", path.display());

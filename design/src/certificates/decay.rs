@@ -202,11 +202,13 @@ pub fn prove_decay_certificate(
 ) {
     let certificate = &mut result.certificate;
     let (Some(p), Some(rho)) = (p, certificate.value) else {
-        certificate.rigorous = Rigorous::unproven("the f64 certificate did not hold: nothing to prove");
+        certificate.rigorous =
+            Rigorous::unproven("the f64 certificate did not hold: nothing to prove");
         return;
     };
     if !certificate.holds {
-        certificate.rigorous = Rigorous::unproven("the f64 certificate did not hold: nothing to prove");
+        certificate.rigorous =
+            Rigorous::unproven("the f64 certificate did not hold: nothing to prove");
         return;
     }
     match loops {
@@ -396,7 +398,13 @@ pub fn loop_certificate(
             let claim = format!(
                 "{claim}, restricted to the invariant subspace W x = 0 of its conserved quantities (W [A - I, B] = 0 for the exact matrices, W in the enclosure), in the coordinates of the kept states"
             );
-            prove_decay_certificate(&mut result, &claim, states, p.as_ref(), prepared.map(|l| vec![l]));
+            prove_decay_certificate(
+                &mut result,
+                &claim,
+                states,
+                p.as_ref(),
+                prepared.map(|l| vec![l]),
+            );
             result
         }
     }

@@ -175,7 +175,16 @@ pub fn saturation_certificate(
         proof: None,
     };
     if holds {
-        prove_saturation(&mut certificate, control_loop, &p, &h, rho, pitch_index, u_max, state_bounds);
+        prove_saturation(
+            &mut certificate,
+            control_loop,
+            &p,
+            &h,
+            rho,
+            pitch_index,
+            u_max,
+            state_bounds,
+        );
     }
     certificate
 }

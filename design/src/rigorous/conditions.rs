@@ -119,7 +119,14 @@ fn radius_and_magnitude(enclosure: &IntervalMatrix) -> (IntervalMatrix, Interval
         let width = (Interval::point(entry.hi) - Interval::point(entry.lo)).hi;
         // Halving is exact unless the width is subnormal; then round the half up.
         let half = width * 0.5;
-        Interval::point(if half * 2.0 == width { half } else { half.next_up() }.max(0.0))
+        Interval::point(
+            if half * 2.0 == width {
+                half
+            } else {
+                half.next_up()
+            }
+            .max(0.0),
+        )
     });
     (radius, enclosure.magnitudes())
 }
@@ -198,10 +205,11 @@ pub fn prove_shifted(
             failing_pivot: Some(1),
         },
     };
-    if estimate.is_finite() && estimate > 0.0 {
-        if let Some(proof) = attempt(estimate).filter(ConditionProof::holds) {
-            return proof;
-        }
+    if estimate.is_finite()
+        && estimate > 0.0
+        && let Some(proof) = attempt(estimate).filter(ConditionProof::holds)
+    {
+        return proof;
     }
     attempt(0.0).unwrap_or_else(unprovable)
 }

@@ -50,7 +50,10 @@ impl Dyadic {
         } else {
             (fraction | (1u64 << 52), biased - 1075)
         };
-        Some(Dyadic::new(BigInt::from(sign) * BigInt::from(mantissa), exponent))
+        Some(Dyadic::new(
+            BigInt::from(sign) * BigInt::from(mantissa),
+            exponent,
+        ))
     }
 
     /// The mantissa and exponent, with the mantissa odd (or zero).
@@ -122,7 +125,10 @@ impl Dyadic {
 
     /// `self · other`, exactly.
     pub fn mul(&self, other: &Dyadic) -> Dyadic {
-        Dyadic::new(&self.mantissa * &other.mantissa, self.exponent + other.exponent)
+        Dyadic::new(
+            &self.mantissa * &other.mantissa,
+            self.exponent + other.exponent,
+        )
     }
 
     /// `−self`.
@@ -202,7 +208,9 @@ impl DyadicMatrix {
 
     /// `self − other`.
     pub fn sub(&self, other: &DyadicMatrix) -> DyadicMatrix {
-        DyadicMatrix::from_fn(self.rows, self.cols, |i, j| self.get(i, j).sub(other.get(i, j)))
+        DyadicMatrix::from_fn(self.rows, self.cols, |i, j| {
+            self.get(i, j).sub(other.get(i, j))
+        })
     }
 
     /// Every entry times `factor`.

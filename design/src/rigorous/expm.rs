@@ -144,7 +144,7 @@ pub fn expm_enclosure(x: &IntervalMatrix) -> Result<IntervalMatrix, EnclosureErr
     let beta = (Interval::point(magnitudes.infinity_norm_upper())
         .div(Interval::point(f64::from(degree + 2))))
     .map_or(f64::INFINITY, |q| q.hi);
-    if !(beta < 1.0) {
+    if beta.is_nan() || beta >= 1.0 {
         return Err(EnclosureError::Unbounded { what: "expm" });
     }
     let tail_factor = Interval::point(beta)

@@ -231,10 +231,7 @@ impl IntervalMatrix {
 
     /// The largest entry width (∞ if an entry is unbounded).
     pub fn max_width(&self) -> f64 {
-        self.entries
-            .iter()
-            .map(|x| x.width())
-            .fold(0.0, f64::max)
+        self.entries.iter().map(|x| x.width()).fold(0.0, f64::max)
     }
 
     /// Whether every bound is finite.
@@ -246,7 +243,8 @@ impl IntervalMatrix {
     pub fn contains(&self, matrix: &DMatrix<f64>) -> bool {
         matrix.nrows() == self.rows
             && matrix.ncols() == self.cols
-            && (0..self.rows).all(|i| (0..self.cols).all(|j| self.get(i, j).contains(matrix[(i, j)])))
+            && (0..self.rows)
+                .all(|i| (0..self.cols).all(|j| self.get(i, j).contains(matrix[(i, j)])))
     }
 
     /// The entrywise magnitudes max |x| as point intervals (for upward-rounded bounds).

@@ -30,8 +30,8 @@ use nalgebra::DMatrix;
 use serde::Serialize;
 
 use self::conditions::{
-    ConditionProof, DecayCentre, decay_centre, dyadic_matrix, point_inside, prove_decay as prove_decay_at,
-    prove_positive, prove_quadratic_bound, round_symmetric,
+    ConditionProof, DecayCentre, decay_centre, dyadic_matrix, point_inside,
+    prove_decay as prove_decay_at, prove_positive, prove_quadratic_bound, round_symmetric,
 };
 use self::exact::{Dyadic, DyadicMatrix};
 use self::interval_matrix::IntervalMatrix;
@@ -350,8 +350,12 @@ fn prepare(
                     p.nrows()
                 ));
             }
-            decay_centre(&p, matrix)
-                .ok_or_else(|| format!("loop {}: the enclosure is unbounded", prepared.enclosure.label))
+            decay_centre(&p, matrix).ok_or_else(|| {
+                format!(
+                    "loop {}: the enclosure is unbounded",
+                    prepared.enclosure.label
+                )
+            })
         })
         .collect::<Result<Vec<_>, String>>()?;
     Ok((p, p_exact, positive, centres))
@@ -359,7 +363,10 @@ fn prepare(
 
 /// The smallest margin and the first failure over a set of proofs.
 fn summarize(proofs: &[&ConditionProof]) -> (f64, Option<String>) {
-    let margin = proofs.iter().map(|p| p.margin).fold(f64::INFINITY, f64::min);
+    let margin = proofs
+        .iter()
+        .map(|p| p.margin)
+        .fold(f64::INFINITY, f64::min);
     let failure = proofs.iter().find_map(|p| p.failure());
     (margin, failure)
 }
@@ -409,7 +416,11 @@ pub fn prove_decay(
             rho_proven: holds.then_some(rho),
             value_proven: holds.then_some(rho),
             margin_proven: holds.then_some(margin),
-            method: if holds { METHOD.into() } else { F64_ONLY.into() },
+            method: if holds {
+                METHOD.into()
+            } else {
+                F64_ONLY.into()
+            },
             detail,
         },
         file: Some(CertificateFile {
@@ -515,7 +526,10 @@ pub fn prove_region(
         }
         theta0 = theta0.next_down();
     }
-    let all: Vec<&ConditionProof> = std::iter::once(&positive).chain(&decay).chain(&region).collect();
+    let all: Vec<&ConditionProof> = std::iter::once(&positive)
+        .chain(&decay)
+        .chain(&region)
+        .collect();
     let (margin, failure) = summarize(&all);
     let holds = decay_passed && failure.is_none() && rho < 1.0 && point_holds;
     let detail = if holds {
@@ -536,11 +550,16 @@ pub fn prove_region(
     let (discretizations, loop_records) = loop_records(loops);
     let mut conditions = vec![condition_record(&positive)];
     conditions.extend(decay_records(&decay, rho));
-    conditions.extend(region.iter().zip(bounds).map(|(proof, bound)| ConditionRecord {
-        row: Some(bound.row.iter().map(|x| exact(*x)).collect()),
-        bound: Some(exact(bound.bound)),
-        ..condition_record(proof)
-    }));
+    conditions.extend(
+        region
+            .iter()
+            .zip(bounds)
+            .map(|(proof, bound)| ConditionRecord {
+                row: Some(bound.row.iter().map(|x| exact(*x)).collect()),
+                bound: Some(exact(bound.bound)),
+                ..condition_record(proof)
+            }),
+    );
     conditions.push(ConditionRecord {
         label: "pitch point inside".into(),
         kind: RecordKind::PointInside,
@@ -560,7 +579,11 @@ pub fn prove_region(
                 rho_proven: None,
                 value_proven: holds.then_some(theta0.to_degrees()),
                 margin_proven: holds.then_some(margin),
-                method: if holds { METHOD.into() } else { F64_ONLY.into() },
+                method: if holds {
+                    METHOD.into()
+                } else {
+                    F64_ONLY.into()
+                },
                 detail,
             },
             file: Some(CertificateFile {

@@ -37,7 +37,11 @@ pub fn exact(value: f64) -> String {
 }
 
 /// Exact rows of an f64 matrix.
-pub fn exact_rows(rows: usize, cols: usize, value: impl Fn(usize, usize) -> f64) -> Vec<Vec<String>> {
+pub fn exact_rows(
+    rows: usize,
+    cols: usize,
+    value: impl Fn(usize, usize) -> f64,
+) -> Vec<Vec<String>> {
     (0..rows)
         .map(|i| (0..cols).map(|j| exact(value(i, j))).collect())
         .collect()

@@ -71,7 +71,7 @@ fn verified_solve(a: &IntervalMatrix, b: &IntervalMatrix) -> Result<IntervalMatr
         .sub(&inverse_enclosure.mul(a).ok_or_else(shape)?)
         .ok_or_else(shape)?;
     let beta = contraction.infinity_norm_upper();
-    if !(beta < 1.0) {
+    if beta.is_nan() || beta >= 1.0 {
         return Err(format!(
             "the conserved-quantity system is not verifiably regular (||I - R A|| = {beta:.3e} >= 1)"
         ));
@@ -89,7 +89,10 @@ fn verified_solve(a: &IntervalMatrix, b: &IntervalMatrix) -> Result<IntervalMatr
         let error = Interval::point(column_norm)
             .div(denominator)
             .map_or(f64::INFINITY, |q| q.hi);
-        add_exact_aware(Interval::point(solution[(i, j)]), Interval::symmetric(error))
+        add_exact_aware(
+            Interval::point(solution[(i, j)]),
+            Interval::symmetric(error),
+        )
     }))
 }
 
