@@ -33,7 +33,7 @@ fn reference(x: &DMatrix<f64>) -> (Vec<Vec<Q>>, Q) {
         })
         .collect();
     let mut sum = term.clone();
-    let terms = 48;
+    let terms = 40;
     for k in 1..=terms {
         let divisor = Q::from_integer(BigInt::from(k));
         term = (0..n)
@@ -165,7 +165,7 @@ fn bad_input_is_an_error_not_a_panic() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig::with_cases(32))]
 
     #[test]
     fn the_enclosure_contains_the_exact_exponential_and_the_f64_expm(

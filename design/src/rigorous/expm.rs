@@ -66,16 +66,23 @@ pub enum EnclosureError {
     },
 }
 
-/// Every entry divided by the point `divisor` (> 0), exact zeros kept.
+/// Every entry divided by the point `divisor` (> 0), exact where the quotient of a point is
+/// an f64 (checked with a fused multiply-add: quotient·divisor − entry = 0).
 fn divide_by(matrix: &IntervalMatrix, divisor: f64) -> IntervalMatrix {
-    let divisor = Interval::point(divisor);
     IntervalMatrix::from_fn(matrix.nrows(), matrix.ncols(), |i, j| {
         let entry = matrix.get(i, j);
-        if is_exact_zero(entry) {
-            entry
-        } else {
-            entry.div(divisor).unwrap_or(Interval::ENTIRE)
+        if is_exact_zero(entry) || divisor == 1.0 {
+            return entry;
         }
+        if entry.lo == entry.hi {
+            let quotient = entry.lo / divisor;
+            if quotient.is_finite() && quotient.mul_add(divisor, -entry.lo) == 0.0 {
+                return Interval::point(quotient);
+            }
+        }
+        entry
+            .div(Interval::point(divisor))
+            .unwrap_or(Interval::ENTIRE)
     })
 }
 
