@@ -6,11 +6,13 @@
 //!
 //! - [`expr`]: the expression language (parse, evaluate, intervals, derivatives, units).
 //! - [`interval`]: sound interval arithmetic, shared with range analysis in codegen.
+//! - [`flat`]: expressions compiled to flat register programs, run over `f64` or intervals.
 //! - [`units`]: SI dimensions of units and expressions.
 //! - [`spec`]: the spec format and its checked form.
 //! - [`diagnostic`]: diagnostics with source positions.
 pub mod diagnostic;
 pub mod expr;
+pub mod flat;
 pub mod interval;
 pub mod spec;
 pub mod units;

@@ -8,149 +8,12 @@
 //! asserts that a clear majority were, so the properties cannot pass
 //! vacuously. Set `TWSBR_PROPTEST_SCALE=N` to run N times as many cases.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
 
-use model_spec::expr::{DiffError, Expr, Func, parse};
+use common::{Coverage, VARS, any_expr, box_at, env_at, interval_box, point, runner, smooth_expr};
+use model_spec::expr::{DiffError, Expr, parse};
 use model_spec::interval::Interval;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
-
-const VARS: [&str; 3] = ["x", "y", "z"];
-
-fn leaf() -> impl Strategy<Value = Expr> {
-    prop_oneof![
-        3 => prop::sample::select(&VARS[..]).prop_map(Expr::var),
-        1 => (1u8..5).prop_map(|n| Expr::num(f64::from(n))),
-        1 => (0.1..3.0f64).prop_map(Expr::num),
-    ]
-}
-
-/// Expressions over smooth operations only, with `sqrt` kept in its domain.
-fn smooth_expr() -> impl Strategy<Value = Expr> {
-    leaf().prop_recursive(5, 32, 2, |inner| {
-        let pair = || (inner.clone(), inner.clone());
-        prop_oneof![
-            pair().prop_map(|(a, b)| Expr::add(a, b)),
-            pair().prop_map(|(a, b)| Expr::sub(a, b)),
-            pair().prop_map(|(a, b)| Expr::mul(a, b)),
-            pair().prop_map(|(a, b)| Expr::div(a, b)),
-            (inner.clone(), -2i32..=3).prop_map(|(a, n)| Expr::pow(a, n)),
-            inner.clone().prop_map(Expr::neg),
-            inner.clone().prop_map(|a| Expr::call(Func::Sin, vec![a])),
-            inner.clone().prop_map(|a| Expr::call(Func::Cos, vec![a])),
-            pair().prop_map(|(y, x)| Expr::call(Func::Atan2, vec![y, x])),
-            inner.clone().prop_map(|u| Expr::call(
-                Func::Sqrt,
-                vec![Expr::add(Expr::num(1.0), Expr::pow(u, 2))]
-            )),
-        ]
-    })
-}
-
-/// Expressions over every construct, including non-smooth functions, `tan`,
-/// unguarded `sqrt` and negative literals.
-fn any_expr() -> impl Strategy<Value = Expr> {
-    let leaf = prop_oneof![
-        6 => leaf(),
-        1 => (-3.0..-0.01f64).prop_map(Expr::num),
-        1 => Just(Expr::num(0.0)),
-    ];
-    leaf.prop_recursive(5, 32, 3, |inner| {
-        let pair = || (inner.clone(), inner.clone());
-        let unary = |func: Func| inner.clone().prop_map(move |a| Expr::call(func, vec![a]));
-        let binary = |func: Func| pair().prop_map(move |(a, b)| Expr::call(func, vec![a, b]));
-        prop_oneof![
-            pair().prop_map(|(a, b)| Expr::add(a, b)),
-            pair().prop_map(|(a, b)| Expr::sub(a, b)),
-            pair().prop_map(|(a, b)| Expr::mul(a, b)),
-            pair().prop_map(|(a, b)| Expr::div(a, b)),
-            (inner.clone(), -3i32..=4).prop_map(|(a, n)| Expr::pow(a, n)),
-            inner.clone().prop_map(Expr::neg),
-            unary(Func::Sin),
-            unary(Func::Cos),
-            unary(Func::Tan),
-            unary(Func::Sqrt),
-            unary(Func::Abs),
-            binary(Func::Atan2),
-            binary(Func::Min),
-            binary(Func::Max),
-            binary(Func::Sat),
-            (inner.clone(), inner.clone(), inner.clone())
-                .prop_map(|(a, b, c)| Expr::call(Func::Clamp, vec![a, b, c])),
-        ]
-    })
-}
-
-fn point() -> impl Strategy<Value = [f64; 3]> {
-    [-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64]
-}
-
-fn env_at(values: [f64; 3]) -> impl Fn(&str) -> Option<f64> {
-    move |name| {
-        VARS.iter()
-            .position(|v| *v == name)
-            .and_then(|i| values.get(i).copied())
-    }
-}
-
-fn box_at(intervals: [Interval; 3]) -> impl Fn(&str) -> Option<Interval> {
-    move |name| {
-        VARS.iter()
-            .position(|v| *v == name)
-            .and_then(|i| intervals.get(i).copied())
-    }
-}
-
-/// A runner for `cases` cases, scaled by `TWSBR_PROPTEST_SCALE` (default 1)
-/// for longer soak runs.
-fn runner(cases: u32) -> TestRunner {
-    let scale: u32 = std::env::var("TWSBR_PROPTEST_SCALE")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(1);
-    TestRunner::new(Config {
-        cases: cases.saturating_mul(scale.max(1)),
-        failure_persistence: None,
-        ..Config::default()
-    })
-}
-
-/// Tracks checked versus generated cases and asserts a minimum ratio.
-struct Coverage {
-    name: &'static str,
-    attempted: AtomicUsize,
-    checked: AtomicUsize,
-}
-
-impl Coverage {
-    const fn new(name: &'static str) -> Coverage {
-        Coverage {
-            name,
-            attempted: AtomicUsize::new(0),
-            checked: AtomicUsize::new(0),
-        }
-    }
-
-    fn attempt(&self) {
-        self.attempted.fetch_add(1, Ordering::Relaxed);
-    }
-
-    fn check(&self) {
-        self.checked.fetch_add(1, Ordering::Relaxed);
-    }
-
-    fn assert_at_least(&self, ratio: f64) {
-        let attempted = self.attempted.load(Ordering::Relaxed);
-        let checked = self.checked.load(Ordering::Relaxed);
-        eprintln!("{}: checked {checked} of {attempted}", self.name);
-        assert!(attempted > 0, "{}: nothing attempted", self.name);
-        assert!(
-            checked as f64 >= ratio * attempted as f64,
-            "{}: only {checked} of {attempted} cases were checked",
-            self.name
-        );
-    }
-}
 
 /// Central difference of `expr` in coordinate `index` with step `h`.
 fn central_difference(expr: &Expr, at: [f64; 3], index: usize, h: f64) -> Option<f64> {
@@ -331,15 +194,6 @@ fn display_round_trips_through_parse() {
         Ok(())
     });
     assert!(result.is_ok(), "{result:?}");
-}
-
-fn interval_box() -> impl Strategy<Value = [Interval; 3]> {
-    let one = prop_oneof![
-        3 => (-3.0..3.0f64, 0.0..2.0f64),
-        1 => (-3.0..3.0f64, Just(0.0)),
-    ]
-    .prop_map(|(lo, width)| Interval::new(lo, lo + width).unwrap_or(Interval::point(lo)));
-    [one.clone(), one.clone(), one]
 }
 
 #[test]
