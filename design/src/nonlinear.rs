@@ -41,7 +41,6 @@ mod backstepping;
 mod plant;
 mod search;
 mod sliding;
-mod tape;
 
 use model_spec::Spec;
 use model_spec::interval::Interval;

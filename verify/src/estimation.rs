@@ -33,9 +33,9 @@
 
 use design::gains::KalmanDesign;
 use model_spec::Spec;
+use model_spec::flat::{Arithmetic, FlatProgram, Registers, Signature};
 
 use crate::VerifyError;
-use crate::compile::Program;
 use crate::controller::StateEstimate;
 use crate::plant::Layout;
 use crate::sensors::{Adc, EncoderGeometry, SensorReadings};
@@ -54,7 +54,8 @@ pub enum Compensation {
 /// The spec's `ẍ` equation, compiled, for the compensation.
 #[derive(Clone, Debug)]
 pub struct AccelerationModel {
-    program: Program,
+    program: FlatProgram,
+    registers: Registers<f64>,
     layout: Layout,
     variables: Vec<f64>,
     /// The floor of the compensated up-axis acceleration, `0.2·g`, m/s².
@@ -81,7 +82,10 @@ impl AccelerationModel {
             .chain(spec.inputs.iter().map(|u| u.name.as_str()))
             .collect();
         let x_ddot = spec.expand(&spec.states[layout.x_dot].derivative);
-        let program = Program::compile(&[x_ddot], &names, &|name| spec.parameter(name))?;
+        let nominal = |name: &str| spec.parameter(name);
+        let signature = Signature::new(&names).with_constants(&nominal);
+        let program = FlatProgram::compile(&[x_ddot], &signature, Arithmetic::Fused)?;
+        let registers = program.registers(&[])?;
         let gravity = spec.parameter("g").unwrap_or(9.80665);
         let a41 = spec
             .linearize_upright()
@@ -99,6 +103,7 @@ impl AccelerationModel {
         }
         Ok(AccelerationModel {
             program,
+            registers,
             layout,
             variables: vec![0.0; names.len()],
             up_floor: UP_AXIS_FLOOR_G * gravity,
@@ -125,7 +130,9 @@ impl AccelerationModel {
             self.variables[l.n_states + i] = difference;
         }
         let mut out = [0.0];
-        self.program.eval(&self.variables, &mut out).ok()?;
+        self.program
+            .eval(&mut self.registers, &self.variables, &mut out)
+            .ok()?;
         Some(out[0])
     }
 }

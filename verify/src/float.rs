@@ -56,10 +56,10 @@
 use design::DesignReport;
 use model_spec::Spec;
 use model_spec::expr::Expr;
+use model_spec::flat::{Arithmetic, FlatProgram, Registers, Signature};
 use model_spec::spec::{Operation, PositionCombine};
 
 use crate::VerifyError;
-use crate::compile::Program;
 use crate::controller::{Controller, StateEstimate, StepInfo};
 use crate::estimation::{AccelerationModel, Compensation, Estimator, SensorDecoding};
 use crate::plant::{Layout, WheelTorques};
@@ -140,7 +140,8 @@ impl std::fmt::Display for ControllerKind {
 /// The spec's pitch dynamics `θ̈ = f(x) + g1(x)·C`, compiled for the nonlinear laws.
 #[derive(Clone, Debug)]
 struct PitchModel {
-    program: Program,
+    program: FlatProgram,
+    registers: Registers<f64>,
     state: Vec<f64>,
     layout: Layout,
 }
@@ -155,13 +156,16 @@ impl PitchModel {
             expr.substitute(&|name: &str| spec.input_index(name).map(|_| Expr::Num(0.0)))
         };
         let names: Vec<&str> = spec.states.iter().map(|s| s.name.as_str()).collect();
-        let program = Program::compile(
+        let nominal = |name: &str| spec.parameter(name);
+        let program = FlatProgram::compile(
             &[zero_inputs(&theta_ddot), zero_inputs(&g1)],
-            &names,
-            &|name| spec.parameter(name),
+            &Signature::new(&names).with_constants(&nominal),
+            Arithmetic::Fused,
         )?;
+        let registers = program.registers(&[])?;
         Ok(PitchModel {
             program,
+            registers,
             state: vec![0.0; layout.n_states],
             layout,
         })
@@ -181,7 +185,9 @@ impl PitchModel {
             self.state[index] = estimate.delta_dot;
         }
         let mut out = [0.0; 2];
-        self.program.eval(&self.state, &mut out).ok()?;
+        self.program
+            .eval(&mut self.registers, &self.state, &mut out)
+            .ok()?;
         (out[1] != 0.0).then_some((out[0], out[1]))
     }
 }

@@ -5,7 +5,6 @@
 //! answers the same wheel torques, and [`compare`] measures it against the float
 //! reference.
 //!
-//! - [`compile`]: spec expressions compiled once into a flat register program.
 //! - [`plant`]: the spec's dynamics by RK4 under a zero-order hold, actuator limits.
 //! - [`sensors`]: gyro, accelerometer and encoders as raw codes and counts.
 //! - [`controller`]: the [`Controller`] trait.
@@ -29,7 +28,6 @@
 //! sees ẍ makes the sampled closed loop unstable on the bundled spec; the firmware does
 //! the same.
 
-pub mod compile;
 pub mod controller;
 pub mod estimation;
 pub mod figures;
@@ -62,12 +60,10 @@ pub enum VerifyError {
     /// The spec lacks a parameter the sensors or controllers need.
     #[error("the spec has no parameter '{0}'")]
     MissingParameter(String),
-    /// Expressions could not be compiled.
-    #[error("compiling the dynamics: {0}")]
-    Compile(#[from] compile::CompileError),
-    /// The plant could not be evaluated.
-    #[error("evaluating the dynamics: {0}")]
-    Evaluate(#[from] compile::ProgramError),
+    /// Spec expressions (the dynamics, the models of the estimator and the laws) could
+    /// not be compiled or evaluated.
+    #[error("the compiled spec expressions: {0}")]
+    Flat(#[from] model_spec::flat::FlatError),
     /// Vectors of the wrong length.
     #[error("expected {expected_states} states and {expected_inputs} inputs")]
     Dimension {

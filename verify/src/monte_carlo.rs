@@ -6,7 +6,9 @@
 //! biases), and the initial pitch uniformly in `±θ_max`, with `θ_max` the largest initial
 //! `|θ|` of the spec's scenarios. The scenario is the spec's balance scenario with that
 //! largest initial angle (its duration and criteria), started at the drawn angle. The
-//! controllers keep the nominal parameters: only the robot is perturbed.
+//! controllers keep the nominal parameters: only the robot is perturbed. The plant's
+//! dynamics are compiled once, with the perturbed parameters as slots that each draw
+//! binds ([`draw_plant`], [`run_draw_on`]).
 //!
 //! Per controller, each draw runs once with the float reference and once with the
 //! firmware. A run is *upright* when it completes with `|θ| < max_theta` and *settled*
@@ -80,17 +82,25 @@ pub fn template(spec: &Spec) -> Result<Scenario, VerifyError> {
         })
 }
 
+/// The parameters a draw perturbs: those with a declared, positive uncertainty, in spec
+/// order.
+pub fn uncertain_parameters(spec: &Spec) -> Vec<&str> {
+    spec.parameters
+        .iter()
+        .filter(|(_, p)| p.uncertainty.is_some_and(|u| u > 0.0 && u.is_finite()))
+        .map(|(name, _)| name.as_str())
+        .collect()
+}
+
 impl Draw {
     /// The draw of `seed` for a spec whose template starts at `theta_max`.
     pub fn from_seed(spec: &Spec, seed: u64, theta_max: f64) -> Draw {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let parameters = spec
-            .parameters
-            .iter()
-            .filter(|(_, p)| p.uncertainty.is_some_and(|u| u > 0.0 && u.is_finite()))
-            .map(|(name, p)| {
-                let (lo, hi) = p.range();
-                (name.clone(), rng.random_range(lo..=hi))
+        let parameters = uncertain_parameters(spec)
+            .into_iter()
+            .map(|name| {
+                let (lo, hi) = spec.parameters[name].range();
+                (name.to_string(), rng.random_range(lo..=hi))
             })
             .collect();
         let theta_max = theta_max.abs();
@@ -131,6 +141,11 @@ pub struct Outcome {
     pub failures: Vec<String>,
 }
 
+/// The plant whose perturbed parameters each draw binds ([`run_draw_on`]).
+pub fn draw_plant(spec: &Spec) -> Result<Plant, VerifyError> {
+    Plant::with_parameter_slots(spec, &uncertain_parameters(spec))
+}
+
 /// Runs one draw with one controller.
 pub fn run_draw(
     spec: &Spec,
@@ -139,8 +154,21 @@ pub fn run_draw(
     controller: &mut dyn Controller,
     options: &RunOptions,
 ) -> Result<Outcome, VerifyError> {
+    run_draw_on(draw_plant(spec)?, spec, scenario, draw, controller, options)
+}
+
+/// Runs one draw with one controller on `plant` (from [`draw_plant`]), its parameters
+/// bound to the draw's without recompiling the dynamics.
+pub fn run_draw_on(
+    mut plant: Plant,
+    spec: &Spec,
+    scenario: &Scenario,
+    draw: &Draw,
+    controller: &mut dyn Controller,
+    options: &RunOptions,
+) -> Result<Outcome, VerifyError> {
     let lookup = |name: &str| draw.parameter(spec, name);
-    let mut plant = Plant::with_parameters(spec, &lookup)?;
+    plant.bind_parameters(&lookup)?;
     let sensors = SensorModel::with_parameters(spec, draw.seed, options.sensors, &lookup)?;
     let mut scenario = scenario.clone();
     let theta = plant.layout().theta;
@@ -264,6 +292,7 @@ pub fn run<F: Firmware>(
     let all: Vec<Draw> = (0..draws as u64)
         .map(|i| Draw::from_seed(spec, splitmix64(base_seed.wrapping_add(i)), theta_max))
         .collect();
+    let plant = draw_plant(spec)?;
     let mut per_controller = Vec::new();
     let mut failures = Vec::new();
     let mut fixed_upright = 0usize;
@@ -276,9 +305,9 @@ pub fn run<F: Firmware>(
                     .ok_or_else(|| {
                         VerifyError::Design(format!("the firmware has no {kind} law"))
                     })?;
-                let a = run_draw(spec, &scenario, draw, &mut float, options)?;
+                let a = run_draw_on(plant.clone(), spec, &scenario, draw, &mut float, options)?;
                 progress();
-                let b = run_draw(spec, &scenario, draw, &mut fixed, options)?;
+                let b = run_draw_on(plant.clone(), spec, &scenario, draw, &mut fixed, options)?;
                 progress();
                 Ok((a, b))
             })

@@ -1,4 +1,5 @@
-//! The nonlinear plant: the spec's dynamics compiled once, integrated by RK4.
+//! The nonlinear plant: the spec's dynamics compiled once into a fused
+//! [`FlatProgram`], integrated by RK4.
 //!
 //! The state and input vectors are the spec's, in its order (`theta, theta_dot, x, x_dot,
 //! delta, delta_dot` and `C, Cd` on the bundled spec). The wheels act through the actuator
@@ -6,9 +7,9 @@
 //! `Cd = CR − CL` (the spec's definitions), each clipped to its input range.
 
 use model_spec::Spec;
+use model_spec::flat::{Arithmetic, FlatProgram, Registers, Signature};
 
 use crate::VerifyError;
-use crate::compile::Program;
 
 /// The torques of the two wheel motors, N·m. Positive torque drives a wheel toward +x.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -108,7 +109,10 @@ impl Layout {
 #[derive(Clone, Debug)]
 pub struct Plant {
     layout: Layout,
-    dynamics: Program,
+    dynamics: FlatProgram,
+    registers: Registers<f64>,
+    /// The parameters bound per robot ([`Plant::bind_parameters`]), in binding order.
+    parameter_names: Vec<String>,
     torque_limit: f64,
     input_range: Vec<[f64; 2]>,
     k: [Vec<f64>; 4],
@@ -126,6 +130,20 @@ impl Plant {
         spec: &Spec,
         parameter: &dyn Fn(&str) -> Option<f64>,
     ) -> Result<Plant, VerifyError> {
+        Plant::compile(spec, &[], parameter)
+    }
+
+    /// The plant with `bound` as parameters that [`Plant::bind_parameters`] changes without
+    /// recompiling (a Monte Carlo draw), bound to their nominal values; the others nominal.
+    pub fn with_parameter_slots(spec: &Spec, bound: &[&str]) -> Result<Plant, VerifyError> {
+        Plant::compile(spec, bound, &|name| spec.parameter(name))
+    }
+
+    fn compile(
+        spec: &Spec,
+        bound: &[&str],
+        parameter: &dyn Fn(&str) -> Option<f64>,
+    ) -> Result<Plant, VerifyError> {
         let layout = Layout::of(spec)?;
         let names: Vec<&str> = spec
             .states
@@ -133,15 +151,43 @@ impl Plant {
             .map(|s| s.name.as_str())
             .chain(spec.inputs.iter().map(|u| u.name.as_str()))
             .collect();
-        let dynamics = Program::compile(&spec.expanded_dynamics(), &names, parameter)?;
+        let signature = Signature::new(&names)
+            .with_parameters(bound)
+            .with_constants(parameter);
+        let dynamics =
+            FlatProgram::compile(&spec.expanded_dynamics(), &signature, Arithmetic::Fused)?;
+        let nominal = bound
+            .iter()
+            .map(|name| {
+                parameter(name).ok_or_else(|| VerifyError::MissingParameter(name.to_string()))
+            })
+            .collect::<Result<Vec<f64>, VerifyError>>()?;
+        let registers = dynamics.registers(&nominal)?;
         let n = layout.n_states;
         Ok(Plant {
             layout,
             dynamics,
+            registers,
+            parameter_names: bound.iter().map(|name| name.to_string()).collect(),
             torque_limit: spec.actuators.wheel.torque_limit,
             input_range: spec.inputs.iter().map(|u| u.range).collect(),
             k: [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]],
         })
+    }
+
+    /// Binds the parameters of [`Plant::with_parameter_slots`] to the values `parameter`
+    /// gives, without recompiling.
+    pub fn bind_parameters(
+        &mut self,
+        parameter: &dyn Fn(&str) -> Option<f64>,
+    ) -> Result<(), VerifyError> {
+        let values = self
+            .parameter_names
+            .iter()
+            .map(|name| parameter(name).ok_or_else(|| VerifyError::MissingParameter(name.clone())))
+            .collect::<Result<Vec<f64>, VerifyError>>()?;
+        self.dynamics.bind(&mut self.registers, &values)?;
+        Ok(())
     }
 
     /// Where the roles sit in the state and input vectors.
@@ -209,10 +255,10 @@ impl Plant {
     ) -> Result<(), VerifyError> {
         self.check(state, input)?;
         let n = self.layout.n_states;
-        let variables = self.dynamics.variables_mut();
+        let variables = self.registers.variables_mut();
         variables[..n].copy_from_slice(state);
         variables[n..].copy_from_slice(input);
-        self.dynamics.run(out)?;
+        self.dynamics.run(&mut self.registers, out)?;
         Ok(())
     }
 
@@ -225,13 +271,14 @@ impl Plant {
     ) -> Result<(), VerifyError> {
         self.check(state, input)?;
         let n = self.layout.n_states;
-        let program = &mut self.dynamics;
+        let program = &self.dynamics;
+        let registers = &mut self.registers;
         let [k1, k2, k3, k4] = &mut self.k;
-        let variables = program.variables_mut();
+        let variables = registers.variables_mut();
         variables[n..].copy_from_slice(input);
         variables[..n].copy_from_slice(state);
-        program.run(k1)?;
-        for ((v, x), d) in program
+        program.run(registers, k1)?;
+        for ((v, x), d) in registers
             .variables_mut()
             .iter_mut()
             .zip(state.iter())
@@ -239,8 +286,8 @@ impl Plant {
         {
             *v = x + 0.5 * h * d;
         }
-        program.run(k2)?;
-        for ((v, x), d) in program
+        program.run(registers, k2)?;
+        for ((v, x), d) in registers
             .variables_mut()
             .iter_mut()
             .zip(state.iter())
@@ -248,8 +295,8 @@ impl Plant {
         {
             *v = x + 0.5 * h * d;
         }
-        program.run(k3)?;
-        for ((v, x), d) in program
+        program.run(registers, k3)?;
+        for ((v, x), d) in registers
             .variables_mut()
             .iter_mut()
             .zip(state.iter())
@@ -257,7 +304,7 @@ impl Plant {
         {
             *v = x + h * d;
         }
-        program.run(k4)?;
+        program.run(registers, k4)?;
         for (((x, a), (b, c)), d) in state
             .iter_mut()
             .zip(k1.iter())

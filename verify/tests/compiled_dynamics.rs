@@ -1,14 +1,30 @@
-//! The compiled register program agrees with the expression tree it came from: the spec's
-//! dynamics at random points, and expressions over every function of the language,
+//! The plant's fused flat program agrees with the expression tree it came from: the
+//! spec's dynamics at random points, and expressions over every function of the language,
 //! values and errors alike.
 
 mod common;
 
 use model_spec::expr::Expr;
+use model_spec::flat::{Arithmetic, FlatError, FlatProgram, Registers, Signature};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use verify::Plant;
-use verify::compile::Program;
+
+/// A fused program (as the plant compiles) over `variables`, with its registers.
+fn fused(exprs: &[Expr], variables: &[&str]) -> (FlatProgram, Registers<f64>) {
+    let program = FlatProgram::compile(exprs, &Signature::new(variables), Arithmetic::Fused)
+        .expect("compiles");
+    let registers = program.registers(&[]).expect("no failing constant");
+    (program, registers)
+}
+
+fn eval(
+    (program, registers): &mut (FlatProgram, Registers<f64>),
+    variables: &[f64],
+    out: &mut [f64],
+) -> Result<(), FlatError> {
+    program.eval(registers, variables, out)
+}
 
 fn close(compiled: f64, tree: f64) -> bool {
     (compiled - tree).abs() <= 1e-12 * (1.0 + tree.abs())
@@ -79,8 +95,7 @@ fn every_function_matches_including_errors() {
         .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for (src, expr) in sources.iter().zip(&exprs) {
-        let mut program =
-            Program::compile(std::slice::from_ref(expr), &["a", "b"], &|_| None).expect("compiles");
+        let mut program = fused(std::slice::from_ref(expr), &["a", "b"]);
         let mut out = [0.0];
         let mut errors = 0;
         let mut points: Vec<[f64; 2]> = (0..3000)
@@ -95,7 +110,7 @@ fn every_function_matches_including_errors() {
                 _ => None,
             };
             let tree = expr.eval(&env);
-            let compiled = program.eval(&[a, b], &mut out).map(|()| out[0]);
+            let compiled = eval(&mut program, &[a, b], &mut out).map(|()| out[0]);
             match (tree, compiled) {
                 (Ok(tree), Ok(compiled)) => {
                     assert!(
@@ -120,27 +135,24 @@ fn shared_subexpressions_and_arity_errors() {
     let parse = |src: &str| -> Expr { src.parse().expect("parses") };
     // sin and cos of the same angle share one instruction; the repeated divisor one
     // reciprocal.
-    let program = Program::compile(
+    let mut program = fused(
         &[
             parse("sin(t) / (1 + cos(t)^2)"),
             parse("cos(t) / (1 + cos(t)^2)"),
         ],
         &["t"],
-        &|_| None,
-    )
-    .expect("compiles");
-    let listing = program.listing();
+    );
+    let listing = program.0.listing();
     assert_eq!(listing.matches("SinCos").count(), 1, "{listing}");
     assert_eq!(listing.matches("Recip").count(), 1, "{listing}");
     assert!(!listing.contains("Div"), "{listing}");
-    let mut program = program;
     let mut out = [0.0; 1];
     assert!(
-        program.eval(&[0.1], &mut out).is_err(),
+        eval(&mut program, &[0.1], &mut out).is_err(),
         "two outputs, one slot"
     );
     assert!(
-        program.eval(&[], &mut [0.0; 2]).is_err(),
+        eval(&mut program, &[], &mut [0.0; 2]).is_err(),
         "one variable expected"
     );
 }

@@ -10,6 +10,7 @@
 //! of two enclosures: `N − f − g·C_s` directly, and `g·(C_T − C_s)` with `C_T − C_s` of
 //! the sign that saturation implies.
 
+use model_spec::flat::Registers;
 use model_spec::interval::Interval;
 use model_spec::spec::Backstepping;
 
@@ -129,7 +130,11 @@ impl SublevelProblem<'_> {
 }
 
 impl Problem<3> for SublevelProblem<'_> {
-    fn classify(&self, cell: &[Interval; 3], scratch: &mut Vec<Interval>) -> Verdict {
+    fn scratch(&self) -> Registers<Interval> {
+        self.plant.interval_registers()
+    }
+
+    fn classify(&self, cell: &[Interval; 3], scratch: &mut Registers<Interval>) -> Verdict {
         let [e1, e2, z1] = *cell;
         let Backstepping { k1, k2, c1 } = self.gains;
         let k = Self::coefficient;

@@ -7,14 +7,15 @@
 //! `f = F|_{C=0}` and `g = ∂F/∂C` symbolically and checks that `F` is affine in `C`:
 //! symbolically (`∂g/∂C` simplifies to 0) and numerically on a grid of the declared region
 //! and torque range. Point values ([`PitchPlant::accel`], [`PitchPlant::drift`],
-//! [`PitchPlant::input_gain`]) use the tree evaluator of `model-spec`; cell bounds use a
-//! compiled [`Tape`] of `f` and `g`.
+//! [`PitchPlant::input_gain`]) use the tree evaluator of `model-spec`; cell bounds and
+//! fast point screening use `f` and `g` compiled once into an exact
+//! [`FlatProgram`] (the same values and enclosures as the tree evaluators, with shared
+//! subexpressions computed once).
 
 use model_spec::Spec;
-use model_spec::expr::{EvalError, Expr};
+use model_spec::expr::Expr;
+use model_spec::flat::{Arithmetic, FlatError, FlatProgram, Registers, Signature};
 use model_spec::interval::Interval;
-
-use super::tape::Tape;
 
 /// The pitch dynamics `θ̈ = f(θ, θ̇) + g(θ, θ̇)·C` of a spec, with its declared region and
 /// torque limit.
@@ -29,7 +30,11 @@ pub struct PitchPlant {
     full: Expr,
     drift: Expr,
     gain: Expr,
-    tape: Tape,
+    /// `[f, g]` over `[θ, θ̇]`.
+    program: FlatProgram,
+    /// Registers of `program` with its constants loaded, cloned for each use.
+    points: Registers<f64>,
+    boxes: Registers<Interval>,
     affinity: String,
 }
 
@@ -152,7 +157,19 @@ impl PitchPlant {
                 ),
             )
         };
-        let tape = Tape::compile(&[&drift, &gain], &[theta_name.as_str(), rate_name.as_str()])?;
+        let variables = [theta_name.as_str(), rate_name.as_str()];
+        let compiled = FlatProgram::compile(
+            &[&drift, &gain],
+            &Signature::new(&variables),
+            Arithmetic::Exact,
+        )
+        .and_then(|program| {
+            let points = program.registers(&[])?;
+            let boxes = program.registers(&[])?;
+            Ok((program, points, boxes))
+        });
+        let (program, points, boxes) =
+            compiled.map_err(|error| format!("the pitch dynamics cannot be compiled: {error}"))?;
         let plant = PitchPlant {
             theta: theta_name,
             rate: rate_name,
@@ -163,7 +180,9 @@ impl PitchPlant {
             full,
             drift,
             gain,
-            tape,
+            program,
+            points,
+            boxes,
             affinity,
         };
         plant.check_affine_numerically()?;
@@ -291,30 +310,36 @@ impl PitchPlant {
         self.eval(&self.gain, theta, rate, 0.0)
     }
 
+    /// Registers for [`PitchPlant::drift_gain_interval`], one per search.
+    pub(crate) fn interval_registers(&self) -> Registers<Interval> {
+        self.boxes.clone()
+    }
+
     /// Sound enclosures of `f` and `g` over the box `theta × rate`.
     pub(crate) fn drift_gain_interval(
         &self,
         theta: Interval,
         rate: Interval,
-        scratch: &mut Vec<Interval>,
-    ) -> Result<(Interval, Interval), EvalError> {
-        self.tape.eval_interval(&[theta, rate], scratch)?;
-        Ok((self.tape.output(0, scratch), self.tape.output(1, scratch)))
+        registers: &mut Registers<Interval>,
+    ) -> Result<(Interval, Interval), FlatError> {
+        let mut out = [Interval::ENTIRE; 2];
+        self.program.eval(registers, &[theta, rate], &mut out)?;
+        Ok((out[0], out[1]))
     }
 
-    /// `(f, g)` at a point from the compiled tape (fast screening; `None` on any
+    /// `(f, g)` at a point from the compiled program (fast screening; `None` on any
     /// evaluation problem).
     pub(crate) fn drift_gain_fast(&self, theta: f64, rate: f64) -> Option<(f64, f64)> {
-        let mut scratch = Vec::with_capacity(self.tape.len());
-        self.tape.eval_f64(&[theta, rate], &mut scratch)?;
-        Some((
-            self.tape.output_f64(0, &scratch),
-            self.tape.output_f64(1, &scratch),
-        ))
+        let mut registers = self.points.clone();
+        let mut out = [0.0; 2];
+        self.program
+            .eval(&mut registers, &[theta, rate], &mut out)
+            .ok()?;
+        Some((out[0], out[1]))
     }
 
     /// The number of compiled instructions evaluating `f` and `g` together.
     pub fn compiled_len(&self) -> usize {
-        self.tape.len()
+        self.program.n_instructions()
     }
 }

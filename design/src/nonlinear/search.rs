@@ -10,6 +10,7 @@
 //! undecided. A run certifies its domain only with no undecided box, no violation and no
 //! point outside the declared region.
 
+use model_spec::flat::Registers;
 use model_spec::interval::Interval;
 
 use super::Counterexample;
@@ -53,8 +54,10 @@ pub(crate) enum PointVerdict {
 
 /// A condition checked on boxes and points of a `D`-dimensional domain.
 pub(crate) trait Problem<const D: usize> {
+    /// Registers for [`Problem::classify`], made once per run.
+    fn scratch(&self) -> Registers<Interval>;
     /// Decides a box with interval bounds.
-    fn classify(&self, cell: &[Interval; D], scratch: &mut Vec<Interval>) -> Verdict;
+    fn classify(&self, cell: &[Interval; D], scratch: &mut Registers<Interval>) -> Verdict;
     /// Decides a point in `f64`.
     fn point(&self, x: &[f64; D]) -> PointVerdict;
 }
@@ -139,7 +142,7 @@ pub(crate) fn run<const D: usize, P: Problem<D>>(
         *scale = axis.first().map_or(0.0, |piece| piece.width());
     }
     let total: usize = pieces.iter().map(Vec::len).product();
-    let mut scratch = Vec::new();
+    let mut scratch = problem.scratch();
     let mut stack: Vec<([Interval; D], usize)> = Vec::new();
     for flat in 0..total {
         let mut cell = domain;

@@ -9,6 +9,7 @@
 //! saturation implies. A box straddling the layer is bounded on its part outside the layer
 //! (each side separately), which is where the condition is required.
 
+use model_spec::flat::Registers;
 use model_spec::interval::Interval;
 use model_spec::spec::SlidingMode;
 
@@ -108,7 +109,11 @@ pub(crate) struct ReachingProblem<'a> {
 }
 
 impl Problem<2> for ReachingProblem<'_> {
-    fn classify(&self, cell: &[Interval; 2], scratch: &mut Vec<Interval>) -> Verdict {
+    fn scratch(&self) -> Registers<Interval> {
+        self.plant.interval_registers()
+    }
+
+    fn classify(&self, cell: &[Interval; 2], scratch: &mut Registers<Interval>) -> Verdict {
         let [theta, rate] = *cell;
         let SlidingMode { tau, k, sat_limit } = self.gains;
         let p = Interval::point;

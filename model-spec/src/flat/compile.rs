@@ -143,8 +143,8 @@ impl<'a> Builder<'a> {
         if let Some(id) = key.and_then(|key| self.constant_index.get(&key)) {
             return Invariant::Constant(*id);
         }
-        // Fewer constants than tree nodes, which a `Vec` of them bounds.
-        let id = self.constants.len() as u32;
+        // Too many constants to index fail the layout in `compile`.
+        let id = u32::try_from(self.constants.len()).unwrap_or(u32::MAX);
         self.constants.push(constant);
         if let Some(key) = key {
             self.constant_index.insert(key, id);
