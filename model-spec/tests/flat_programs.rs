@@ -73,6 +73,17 @@ fn shared_subexpressions_are_computed_once() {
             "Div",
             0,
         ),
+        // One divisor written two ways: its folded factors are the same `f64`, whatever
+        // their enclosures.
+        (
+            &[
+                "y / (0.75 * (0.5 * 0.07 + 7 * 0.3) * x^2 / 2.4 - 1)",
+                "t / (0.75 * ((0.5 * 0.07 + 7 * 0.3) * x^2) / 2.4 - 1)",
+            ],
+            Arithmetic::Fused,
+            "Recip",
+            1,
+        ),
         // A reciprocal that appears after the first division by the same register.
         (&["y / x + 1 / x"], Arithmetic::Fused, "Div", 0),
         (

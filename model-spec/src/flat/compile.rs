@@ -139,7 +139,9 @@ impl<'a> Builder<'a> {
     }
 
     fn constant(&mut self, constant: Constant) -> Invariant {
-        let key = constant.key();
+        // Fused programs compute in `f64` only: equal values share, whatever their
+        // enclosures.
+        let key = constant.key(!self.fused());
         if let Some(id) = key.and_then(|key| self.constant_index.get(&key)) {
             return Invariant::Constant(*id);
         }

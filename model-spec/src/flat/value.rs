@@ -310,10 +310,12 @@ impl Constant {
         self.value == Ok(x)
     }
 
-    /// The key under which equal constants share one register: both arithmetics' bits, or
-    /// `None` for a constant that fails in either.
-    pub(super) fn key(&self) -> Option<(u64, u64, u64)> {
+    /// The key under which equal constants share one register: both arithmetics' bits
+    /// (`f64` only for programs that never compute enclosures), or `None` for a constant
+    /// that fails in an arithmetic the key compares.
+    pub(super) fn key(&self, with_range: bool) -> Option<(u64, u64, u64)> {
         match (&self.value, &self.range) {
+            (Ok(value), _) if !with_range => Some((value.to_bits(), 0, 0)),
             (Ok(value), Ok(range)) => {
                 Some((value.to_bits(), range.lo.to_bits(), range.hi.to_bits()))
             }
