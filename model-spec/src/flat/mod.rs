@@ -440,6 +440,7 @@ impl FlatProgram {
 }
 
 /// Whether every checked register holds an acceptable value.
+#[inline(always)]
 fn accept<V: Value>(values: &[V], checked: &[u32]) -> Result<(), FlatError> {
     if checked
         .iter()

@@ -112,6 +112,7 @@ pub(super) struct Instr<R> {
 
 /// Runs `instrs` on the register file. Register indices were checked against its length
 /// when the program was laid out.
+#[inline(always)]
 pub(super) fn execute<V: Value>(instrs: &[Instr<u32>], regs: &mut [V]) -> Result<(), EvalError> {
     for instr in instrs {
         macro_rules! r {
