@@ -17,6 +17,7 @@
 //! the stack; trees grown by [`Expr::substitute`] or built by hand should stay
 //! within a few thousand levels ([`Expr::depth`] tells).
 
+mod build;
 mod diff;
 mod dimension;
 mod display;
@@ -165,8 +166,8 @@ pub enum Expr {
     Call(Func, Vec<Expr>),
 }
 
-// The constructors are named after the node variants; they build trees and
-// are not operator overloads, so the `std::ops` traits would only confuse.
+// The constructors are named after the node variants and take both operands; the
+// operators (`a + b`, `-a`, ...) are the `std::ops` impls in `build.rs`, which call them.
 #[allow(clippy::should_implement_trait)]
 impl Expr {
     /// A literal.
