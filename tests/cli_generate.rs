@@ -118,3 +118,172 @@ fn an_invalid_spec_writes_nothing_and_exits_2() {
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// The spec with `sensors.encoders.counter_bits` set to `bits`: the fixtures for 12 and 32
+/// bits, the bundled spec for 16, and the bundled text with the one field changed for 8.
+fn counter_spec(bits: u32, root: &Path) -> PathBuf {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("tests/fixtures/robots/counter_bits_{bits}.toml"));
+    if fixture.exists() {
+        return fixture;
+    }
+    let text = bundled_text();
+    let line = "counter_bits = 16 #";
+    assert!(text.contains(line), "the bundled spec no longer has `{line}`");
+    let path = root.join(format!("counter_bits_{bits}.toml"));
+    if let Err(error) = std::fs::write(&path, text.replace(line, &format!("counter_bits = {bits} #"))) {
+        panic!("cannot write {}: {error}", path.display());
+    }
+    path
+}
+
+/// The generated crate's `src/lib.rs` as a module: its inner docs and attributes dropped.
+fn as_module(library: &str) -> String {
+    library
+        .lines()
+        .filter(|line| !line.starts_with("//!") && !line.starts_with("#!["))
+        .map(|line| format!("{line}\n"))
+        .collect()
+}
+
+/// Drives each firmware's `Balancer` (pole placement, holding x = 0) through a straight run
+/// out to 3000 counts and back, the counters wrapped at each firmware's width, and prints
+/// `bits,step,left,right` per sample.
+const COUNTER_DRIVER: &str = r#"
+mod fw8;
+mod fw12;
+mod fw16;
+mod fw32;
+
+/// Samples out and back, then held at the origin.
+const STEPS: i64 = 2200;
+
+/// The wheel count at a sample: 3 counts a sample out to 3000 and back to 0.
+fn count(step: i64) -> i64 {
+    if step < 1000 { 3 * step } else if step < 2000 { 3 * (2000 - step) } else { 0 }
+}
+
+macro_rules! run {
+    ($fw:ident, $bits:expr) => {{
+        use $fw::balancer::{Balancer, Command, PitchLaw, SensorReadings};
+        let mut balancer = Balancer::new(PitchLaw::PolePlacement);
+        balancer.command(Command::Balance);
+        for step in 0..STEPS {
+            let register = count(step).rem_euclid(1i64 << $bits) as _;
+            let out = balancer.step(&SensorReadings {
+                gyro: GYRO_CODE,
+                accel_x: ACCEL_X_CODE,
+                accel_z: ACCEL_Z_CODE,
+                encoder_left: register,
+                encoder_right: register,
+            });
+            println!("{},{step},{},{}", $bits, out.left, out.right);
+        }
+    }};
+}
+
+fn main() {
+    run!(fw8, 8);
+    run!(fw12, 12);
+    run!(fw16, 16);
+    run!(fw32, 32);
+}
+"#;
+
+#[test]
+fn every_counter_width_generates_firmware_that_builds_and_wraps_at_its_width() {
+    let root = scratch("counters");
+    let driver = root.join("driver");
+    if let Err(error) = std::fs::create_dir_all(driver.join("src")) {
+        panic!("cannot create the driver crate: {error}");
+    }
+    for bits in [8, 12, 16, 32] {
+        let spec = counter_spec(bits, &root);
+        let out = root.join(format!("fw{bits}"));
+        let output = generate(Some(&spec), &out);
+        assert_eq!(
+            output.status.code(),
+            Some(0),
+            "generate with {bits}-bit counters failed:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let library = std::fs::read_to_string(out.join("src/lib.rs")).unwrap_or_default();
+        let register = if bits <= 16 { "u16" } else { "u32" };
+        assert!(
+            library.contains(&format!("pub encoder_left: {register},")),
+            "{bits}-bit counters must arrive in a {register}"
+        );
+        if let Err(error) =
+            std::fs::write(driver.join(format!("src/fw{bits}.rs")), as_module(&library))
+        {
+            panic!("cannot write the driver: {error}");
+        }
+    }
+    // The bundled robot at rest: gyro at mid-scale, the accelerometer reading +1 g up.
+    let spec = match model_spec::Spec::bundled() {
+        Ok(spec) => spec,
+        Err(diagnostics) => panic!("{diagnostics}"),
+    };
+    let mid = |bits: u32| 1u32 << (bits - 1);
+    let accelerometer = &spec.sensors.accelerometer;
+    let gravity = spec.parameter("g").unwrap_or_default();
+    let up = f64::from(mid(accelerometer.adc_bits))
+        + (gravity / accelerometer.full_scale * f64::from(mid(accelerometer.adc_bits))).round();
+    let main = format!(
+        "const GYRO_CODE: u16 = {};\nconst ACCEL_X_CODE: u16 = {};\nconst ACCEL_Z_CODE: u16 = {up};\n{COUNTER_DRIVER}",
+        mid(spec.sensors.gyro.adc_bits),
+        mid(accelerometer.adc_bits),
+    );
+    let manifest = "[package]\nname = \"counter_wrap_driver\"\nversion = \"0.1.0\"\nedition = \"2024\"\n\n[workspace]\n";
+    for (path, text) in [("src/main.rs", main.as_str()), ("Cargo.toml", manifest)] {
+        if let Err(error) = std::fs::write(driver.join(path), text) {
+            panic!("cannot write the driver: {error}");
+        }
+    }
+    let run = Command::new(env!("CARGO"))
+        .args(["run", "--offline", "--quiet"])
+        .current_dir(&driver)
+        .env_remove("CARGO_TARGET_DIR")
+        .output();
+    let run = match run {
+        Ok(run) => run,
+        Err(error) => panic!("cannot run cargo: {error}"),
+    };
+    assert!(
+        run.status.success(),
+        "the four firmwares do not build together:\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let mut torques: std::collections::BTreeMap<u32, Vec<(i32, i32)>> = Default::default();
+    for line in String::from_utf8_lossy(&run.stdout).lines() {
+        let fields: Vec<i64> = line.split(',').filter_map(|f| f.parse().ok()).collect();
+        let [bits, _, left, right] = fields[..] else {
+            panic!("malformed driver line {line:?}")
+        };
+        torques
+            .entry(bits as u32)
+            .or_default()
+            .push((left as i32, right as i32));
+    }
+    let reference = &torques[&16];
+    assert_eq!(reference.len(), 2200);
+    // The run moves the position loop: the torque far out is not the torque at rest.
+    let distinct: std::collections::BTreeSet<_> = reference.iter().collect();
+    assert!(
+        reference[999] != reference[0] && distinct.len() > 100,
+        "the drive does not reach the position loop ({} distinct torques)",
+        distinct.len()
+    );
+    // 3000 counts is beyond ±2^7 and ±2^11, inside ±2^15: the 8- and 12-bit counters wrap
+    // (many times, for 8 bits), the 16- and 32-bit ones do not, and every firmware sees the
+    // same position at every sample.
+    for bits in [8, 12, 32] {
+        let run = &torques[&bits];
+        let first_difference = run.iter().zip(reference).position(|(a, b)| a != b);
+        assert_eq!(
+            first_difference, None,
+            "{bits}-bit counters: the torques differ from the 16-bit run from sample {first_difference:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

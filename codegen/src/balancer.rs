@@ -2,8 +2,9 @@
 //!
 //! It wires the compiled modules the way the paper's robot runs them, every sample:
 //!
-//! 1. encoder front end: the wrapping hardware counters are differenced (two's-complement
-//!    wrap-around) and accumulated, saturating at the range odometry declares;
+//! 1. encoder front end: the wrapping hardware counters (`sensors.encoders.counter_bits`
+//!    wide, in a `u16` up to 16 bits and a `u32` above) are differenced modulo 2^bits,
+//!    sign-extended, and accumulated, saturating at the range odometry declares;
 //! 2. `kalman`: pitch and pitch rate from the gyro and accelerometer codes;
 //! 3. `odometry`: position, heading and their rates;
 //! 4. the selected pitch law (pole placement, PID, backstepping or sliding mode) gives C_T;
@@ -13,16 +14,42 @@
 //!
 //! The operations are commands: `Balance` holds the position and heading it is given at,
 //! `Forward`/`Backward` lean by an angle with the position loop off, `TurnLeft`/`TurnRight`
-//! track a yaw rate, `GoTo` moves to a position. Values cross between modules through
-//! `fx` shifts with round-to-nearest and saturation, so each module receives its input in
-//! the format its own range analysis chose.
+//! track a yaw rate (holding the position; after a free motion, the position at the time of
+//! the command), `GoTo` moves to a position. Commands are clamped to the spec's
+//! `[commands]` limits. Values cross between modules through `fx` shifts with
+//! round-to-nearest and saturation, so each module receives its input in the format its
+//! own range analysis chose.
 
 use model_spec::Spec;
 use model_spec::spec::PositionCombine;
-use proc_macro2::{Ident, Span, TokenStream};
+use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::quote;
 
 use crate::fixed::{CompiledModule, Format};
+
+/// Why the `Balancer` cannot be wired from the compiled modules. Validation rejects the
+/// specs that would cause the first; the others are bugs of the firmware writer.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum WiringError {
+    /// The spec declares no pitch law the firmware runs.
+    #[error(
+        "cannot wire the Balancer: the spec declares no pitch law (controllers.pole_placement, pid, backstepping or sliding_mode)"
+    )]
+    NoPitchLaw,
+    /// A module the Balancer calls is missing.
+    #[error("cannot wire the Balancer: no `{0}` module")]
+    MissingModule(String),
+    /// A module lacks an input, output or state the Balancer connects.
+    #[error("cannot wire the Balancer: `{module}` has no {kind} `{name}`")]
+    MissingSignal {
+        /// The module.
+        module: String,
+        /// `input`, `output` or `state`.
+        kind: &'static str,
+        /// The signal's name.
+        name: String,
+    },
+}
 
 fn ident(name: &str) -> Ident {
     Ident::new(name, Span::call_site())
@@ -76,15 +103,9 @@ impl Module<'_> {
     }
 }
 
-/// The `balancer` module, or a `compile_error!` naming the module or field that is missing.
-pub fn balancer_module(spec: &Spec, modules: &[CompiledModule]) -> TokenStream {
-    match Emitter::new(spec, modules).and_then(|emitter| emitter.emit()) {
-        Ok(tokens) => tokens,
-        Err(message) => {
-            let message = format!("twsbr: cannot wire the Balancer: {message}");
-            quote! { compile_error!(#message); }
-        }
-    }
+/// The `balancer` module, or why it cannot be wired.
+pub fn balancer_module(spec: &Spec, modules: &[CompiledModule]) -> Result<TokenStream, WiringError> {
+    Emitter::new(spec, modules).emit()
 }
 
 struct Emitter<'a> {
@@ -100,30 +121,38 @@ struct Law {
 }
 
 impl<'a> Emitter<'a> {
-    fn new(spec: &'a Spec, modules: &'a [CompiledModule]) -> Result<Self, String> {
-        Ok(Emitter {
+    fn new(spec: &'a Spec, modules: &'a [CompiledModule]) -> Self {
+        Emitter {
             spec,
             modules: modules.iter().map(|compiled| Module { compiled }).collect(),
-        })
+        }
     }
 
-    fn module(&self, name: &str) -> Result<&Module<'a>, String> {
+    fn module(&self, name: &str) -> Result<&Module<'a>, WiringError> {
         self.modules
             .iter()
             .find(|m| m.compiled.program().name == name)
-            .ok_or_else(|| format!("no `{name}` module"))
+            .ok_or_else(|| WiringError::MissingModule(name.into()))
     }
 
-    fn input(&self, module: &str, input: &str) -> Result<Format, String> {
+    fn missing(module: &str, kind: &'static str, name: &str) -> WiringError {
+        WiringError::MissingSignal {
+            module: module.into(),
+            kind,
+            name: name.into(),
+        }
+    }
+
+    fn input(&self, module: &str, input: &str) -> Result<Format, WiringError> {
         self.module(module)?
             .input_format(input)
-            .ok_or_else(|| format!("`{module}` has no input `{input}`"))
+            .ok_or_else(|| Self::missing(module, "input", input))
     }
 
-    fn output(&self, module: &str, output: &str) -> Result<Format, String> {
+    fn output(&self, module: &str, output: &str) -> Result<Format, WiringError> {
         self.module(module)?
             .output_format(output)
-            .ok_or_else(|| format!("`{module}` has no output `{output}`"))
+            .ok_or_else(|| Self::missing(module, "output", output))
     }
 
     fn laws(&self) -> Vec<Law> {
@@ -159,11 +188,12 @@ impl<'a> Emitter<'a> {
         .collect()
     }
 
-    fn emit(&self) -> Result<TokenStream, String> {
+    fn emit(&self) -> Result<TokenStream, WiringError> {
         let laws = self.laws();
         let Some(first_law) = laws.first() else {
-            return Err("the spec declares no pitch law".into());
+            return Err(WiringError::NoPitchLaw);
         };
+        let limits = self.spec.commands;
         let has_yaw = self.module("yaw").is_ok();
         let has_position = self.module("position").is_ok();
         let additive = self
@@ -204,12 +234,12 @@ impl<'a> Emitter<'a> {
         let rate_frac = rate_ref_format.frac;
         let torque_frac = wheel_format.frac;
         let lean_limit = lean_format
-            .quantize(crate::firmware::THETA_REF_LIMIT)
+            .quantize(limits.max_lean)
             .clamp(1, i64::from(i16::MAX));
         let lean_limit = i16::try_from(lean_limit).unwrap_or(i16::MAX);
         let rate_limit = i16::try_from(
             rate_ref_format
-                .quantize(crate::firmware::YAW_RATE_LIMIT)
+                .quantize(limits.max_yaw_rate)
                 .clamp(1, i64::from(i16::MAX)),
         )
         .unwrap_or(i16::MAX);
@@ -236,7 +266,7 @@ impl<'a> Emitter<'a> {
             .states()
             .iter()
             .find(|state| state.name == "theta")
-            .ok_or_else(|| "`kalman` has no state `theta`".to_string())?;
+            .ok_or_else(|| Self::missing("kalman", "state", "theta"))?;
         let kalman_theta_field = ident(&kalman_theta.field);
         let initial_theta = convert(quote! { initial.theta }, init_format, kalman_theta.format);
         let total_type = ident(total_format.rust_type());
@@ -411,13 +441,16 @@ impl<'a> Emitter<'a> {
             x_format
         );
         let lean_doc = format!(
-            "Lean format: `value = raw / 2^{lean_frac}` rad ({lean_format}); commands are clamped to ±{} rad.",
-            crate::firmware::THETA_REF_LIMIT
+            "Lean format: `value = raw / 2^{lean_frac}` rad ({lean_format}); commands are clamped to ±{} rad (commands.max_lean).",
+            limits.max_lean
         );
         let rate_doc = format!(
-            "Yaw-rate format: `value = raw / 2^{rate_frac}` rad/s ({rate_ref_format}); commands are clamped to ±{} rad/s.",
-            crate::firmware::YAW_RATE_LIMIT
+            "Yaw-rate format: `value = raw / 2^{rate_frac}` rad/s ({rate_ref_format}); commands are clamped to ±{} rad/s (commands.max_yaw_rate).",
+            limits.max_yaw_rate
         );
+        let counters = CounterFrontEnd::of(self.spec);
+        let counter_type = &counters.register;
+        let counter_fn = counters.sign_extend();
         let torque_doc = format!(
             "Wheel-torque format: `value = raw / 2^{torque_frac}` N·m ({wheel_format}), within ±{} N·m (actuators.wheel.torque_limit).",
             self.spec.actuators.wheel.torque_limit
@@ -425,6 +458,13 @@ impl<'a> Emitter<'a> {
         let wheel_limit_doc = format!(
             "The accumulated wheel counts saturate at ±{wheel_limit} (odometry's declared range)."
         );
+        let counter_doc = |side: &str| {
+            format!(
+                "{side} encoder hardware counter: {} bits (sensors.encoders.counter_bits), wrapping; the bits above are ignored.",
+                counters.bits
+            )
+        };
+        let (counter_doc_left, counter_doc_right) = (counter_doc("Left"), counter_doc("Right"));
 
         Ok(quote! {
             #[doc = #module_doc]
@@ -445,6 +485,8 @@ impl<'a> Emitter<'a> {
                 pub const LEAN_LIMIT: i16 = #lean_limit;
                 /// The largest yaw rate a command may ask, raw in the yaw-rate format.
                 pub const RATE_LIMIT: i16 = #rate_limit;
+
+                #counter_fn
 
                 /// Which pitch law runs.
                 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -493,10 +535,10 @@ impl<'a> Emitter<'a> {
                     pub accel_x: u16,
                     /// Accelerometer up-axis ADC code (sensors.accelerometer).
                     pub accel_z: u16,
-                    /// Left encoder hardware counter (wraps; sensors.encoders).
-                    pub encoder_left: u16,
-                    /// Right encoder hardware counter (wraps; sensors.encoders).
-                    pub encoder_right: u16,
+                    #[doc = #counter_doc_left]
+                    pub encoder_left: #counter_type,
+                    #[doc = #counter_doc_right]
+                    pub encoder_right: #counter_type,
                 }
 
                 /// The torque commands of one sample, in TORQUE_FRAC.
@@ -517,9 +559,9 @@ impl<'a> Emitter<'a> {
                     /// False until the first sample has set the encoder baselines.
                     started: bool,
                     /// Previous left encoder counter.
-                    last_left: u16,
+                    last_left: #counter_type,
                     /// Previous right encoder counter.
-                    last_right: u16,
+                    last_right: #counter_type,
                     /// The total torque commanded at the previous sample (torque_split's input
                     /// format), for the accelerometer compensation.
                     torque_prev: #total_type,
@@ -565,6 +607,9 @@ impl<'a> Emitter<'a> {
 
                     /// Gives an operation; it takes effect at the next step.
                     pub fn command(&mut self, command: Command) {
+                        // Forward and backward run with the position loop off: the position
+                        // to hold after them is where the robot is, not where it was.
+                        let free_motion = matches!(self.command, Command::Forward { .. } | Command::Backward { .. });
                         self.command = command;
                         match command {
                             Command::Balance => {
@@ -572,6 +617,9 @@ impl<'a> Emitter<'a> {
                                 self.delta_ref = self.delta_last;
                             }
                             Command::GoTo { x } => self.x_ref = x,
+                            Command::TurnLeft { .. } | Command::TurnRight { .. } if free_motion => {
+                                self.x_ref = self.x_last;
+                            }
                             _ => {}
                         }
                     }
@@ -585,8 +633,8 @@ impl<'a> Emitter<'a> {
                             // is the wheel angle itself (sign-extended), not a baseline.
                             self.last_left = readings.encoder_left;
                             self.last_right = readings.encoder_right;
-                            self.wheel_left = fx::clamp16(readings.encoder_left as i16, -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
-                            self.wheel_right = fx::clamp16(readings.encoder_right as i16, -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
+                            self.wheel_left = fx::clamp16(fx::sat16(counter_value(readings.encoder_left)), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
+                            self.wheel_right = fx::clamp16(fx::sat16(counter_value(readings.encoder_right)), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
                             // The filter starts from the accelerometer angle at rest.
                             let raw = accel_angle::step(&mut self.accel_angle, &accel_angle::Inputs {
                                 accel_x_code: readings.accel_x,
@@ -598,12 +646,13 @@ impl<'a> Emitter<'a> {
                             self.kalman.#kalman_theta_field = #initial_theta;
                             self.started = true;
                         }
-                        let step_left = readings.encoder_left.wrapping_sub(self.last_left) as i16;
-                        let step_right = readings.encoder_right.wrapping_sub(self.last_right) as i16;
+                        // The change since the last reading, modulo the counter's width.
+                        let step_left = counter_value(readings.encoder_left.wrapping_sub(self.last_left));
+                        let step_right = counter_value(readings.encoder_right.wrapping_sub(self.last_right));
                         self.last_left = readings.encoder_left;
                         self.last_right = readings.encoder_right;
-                        self.wheel_left = fx::clamp16(fx::sat16(fx::add32(i32::from(self.wheel_left), i32::from(step_left))), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
-                        self.wheel_right = fx::clamp16(fx::sat16(fx::add32(i32::from(self.wheel_right), i32::from(step_right))), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
+                        self.wheel_left = fx::clamp16(fx::sat16(fx::add32(i32::from(self.wheel_left), step_left)), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
+                        self.wheel_right = fx::clamp16(fx::sat16(fx::add32(i32::from(self.wheel_right), step_right)), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
 
                         let estimate = kalman::step(&mut self.kalman, &kalman::Inputs {
                             gyro_code: readings.gyro,
@@ -665,6 +714,57 @@ impl<'a> Emitter<'a> {
                 }
             }
         })
+    }
+}
+
+/// The encoder front end for the spec's counter width.
+struct CounterFrontEnd {
+    /// Counter width, bits (8 to 32).
+    bits: u32,
+    /// The register type the readings arrive in: `u16` up to 16 bits, `u32` above.
+    register: Ident,
+}
+
+impl CounterFrontEnd {
+    fn of(spec: &Spec) -> CounterFrontEnd {
+        let bits = spec.sensors.encoders.counter_bits;
+        let register = if bits <= 16 { "u16" } else { "u32" };
+        CounterFrontEnd {
+            bits,
+            register: ident(register),
+        }
+    }
+
+    /// The register's width in bits.
+    fn register_bits(&self) -> u32 {
+        if self.bits <= 16 { 16 } else { 32 }
+    }
+
+    /// `counter_value(register) -> i32`: the low `bits` bits of a register as a signed
+    /// count (two's complement, sign-extended). It serves both the first reading, which is
+    /// the count itself, and the difference of two readings, which is correct modulo
+    /// 2^bits whatever the higher bits hold.
+    fn sign_extend(&self) -> TokenStream {
+        let register = &self.register;
+        let spare = self.register_bits() - self.bits;
+        let shift = Literal::u32_unsuffixed(spare);
+        let body = match (self.register_bits(), spare) {
+            (16, 0) => quote! { i32::from(value as i16) },
+            (16, _) => quote! { i32::from(((value << #shift) as i16) >> #shift) },
+            (_, 0) => quote! { value as i32 },
+            _ => quote! { ((value << #shift) as i32) >> #shift },
+        };
+        let text = format!(
+            "The low {bits} bits of an encoder register as a signed count: the hardware counter is {bits} bits wide (sensors.encoders.counter_bits) and wraps, so a reading is the count modulo 2^{bits}, and so is the `wrapping_sub` of two readings; both are sign-extended from bit {top}. Range ±2^{top}.",
+            bits = self.bits,
+            top = self.bits - 1
+        );
+        quote! {
+            #[doc = #text]
+            fn counter_value(value: #register) -> i32 {
+                #body
+            }
+        }
     }
 }
 

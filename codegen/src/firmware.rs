@@ -16,38 +16,45 @@
 //!   (`combine = "additive"`), or left out (`"printed"`: the paper's eq. 16/25, where it
 //!   cancels itself).
 //!
-//! The reference ranges that are not spec entries are constants here, each with its reason.
+//! Every number that depends on the robot comes from the spec or the design: gains, limits
+//! (`[commands]`, `[estimator]`, the integral limits), ranges, sensor scales. Each gain,
+//! limit and scale is a named [`Constant`] of its program, named after the spec's symbol, so
+//! the compiled module can say how it holds it. The only numbers written here are
+//! mathematical constants and the analysis settings below; `tests/robot_constants.rs`
+//! holds that.
+//!
+//! The programs are expression trees built with `model_spec::expr`'s operators; the
+//! compiler sees exactly the trees written here.
 
 use design::DesignReport;
 use model_spec::Spec;
-use model_spec::expr::{Expr, parse};
+use model_spec::expr::Expr;
 use model_spec::interval::Interval;
-
-use crate::program::{
-    Binding, InputKind, InputSignal, Output, Program, StateUpdate, StateVariable,
+use model_spec::spec::{
+    Backstepping, GRAVITY, Pid, PositionLoop, SlidingMode, TRACK_WIDTH, WHEEL_RADIUS, YawLoop,
 };
 
-/// The largest lean the forward/backward commands may ask, rad. The `Balancer` clamps
-/// commands to it; it bounds the range analysis of every pitch law.
-pub const THETA_REF_LIMIT: f64 = 0.1;
+use crate::program::{
+    Binding, Constant, InputKind, InputSignal, Output, Program, StateUpdate, StateVariable,
+};
 
-/// The floor on the compensated up-axis acceleration before the accelerometer angle is
-/// taken, m/s² (0.2 g). Upright within the declared pitch range it is never reached (a_z
-/// is about g·cosθ); it keeps atan2 away from its singular point, so that the angle and its
-/// error bound stay finite for every ADC code, including sensor faults and free fall.
-pub const ACCEL_Z_FLOOR: f64 = 1.96;
-
-/// Chord steps of the first-sample pitch estimate (see `kalman_init`).
+/// Chord steps of the first-sample pitch estimate (see `kalman_init`): an analysis setting,
+/// converged well below the filter's own error from the edge of the pitch range.
 pub const INIT_CHORD_STEPS: usize = 6;
 
 /// Analysis pieces of `kalman_init` along its input θ_raw.
 const INIT_SPLITS: usize = 1024;
 
-/// The largest yaw-rate command, rad/s (the spec's `delta_dot` range bounds it too).
-pub const YAW_RATE_LIMIT: f64 = 2.0;
+/// Analysis pieces along θ of the modules whose sensitivities vary with the pitch (the
+/// Kalman filter's compensation, backstepping, sliding mode).
+const PITCH_SPLITS: usize = 16;
 
-/// How far the yaw reference may run ahead of the heading before it is held, rad.
-pub const YAW_ERROR_LIMIT: f64 = 1.0;
+/// Analysis pieces along θ̇ of sliding mode, whose f2 grows with θ̇².
+const RATE_SPLITS: usize = 8;
+
+/// The margin added to the largest floored accelerometer angle for the atan table's
+/// error, rad: `kalman_init`'s input range must hold what `accel_angle` outputs.
+const ACCEL_ANGLE_TABLE_MARGIN: f64 = 1e-3;
 
 /// Why the firmware could not be written from this spec and design.
 #[derive(Debug, thiserror::Error)]
@@ -68,6 +75,15 @@ pub enum FirmwareError {
         /// What is wrong.
         reason: String,
     },
+    /// A parameter the firmware reads by its role is missing (validation requires it, so
+    /// this is a spec changed after validation).
+    #[error("{part}: the spec has no parameter `{name}` (README, required names)")]
+    MissingParameter {
+        /// Which part of the firmware.
+        part: String,
+        /// The parameter's name.
+        name: String,
+    },
 }
 
 /// The real-valued firmware: one program per module.
@@ -80,29 +96,30 @@ pub struct Firmware {
 /// Writes every module of the firmware for a spec and its design.
 pub fn firmware(spec: &Spec, design: &DesignReport) -> Result<Firmware, FirmwareError> {
     let writer = Writer { spec, design };
+    let controllers = &spec.controllers;
     let mut programs = vec![
         writer.accel_angle(),
         writer.kalman_init()?,
         writer.kalman()?,
-        writer.odometry(),
+        writer.odometry()?,
     ];
-    if spec.controllers.pole_placement.is_some() {
+    if controllers.pole_placement.is_some() {
         programs.push(writer.pole_placement()?);
     }
-    if spec.controllers.position.is_some() {
-        programs.push(writer.position());
+    if let Some(position) = &controllers.position {
+        programs.push(writer.position(position));
     }
-    if spec.controllers.pid.is_some() {
-        programs.push(writer.pid());
+    if let Some(pid) = &controllers.pid {
+        programs.push(writer.pid(pid));
     }
-    if spec.controllers.backstepping.is_some() {
-        programs.push(writer.backstepping()?);
+    if let Some(gains) = &controllers.backstepping {
+        programs.push(writer.backstepping(gains)?);
     }
-    if spec.controllers.sliding_mode.is_some() {
-        programs.push(writer.sliding_mode()?);
+    if let Some(gains) = &controllers.sliding_mode {
+        programs.push(writer.sliding_mode(gains)?);
     }
-    if spec.controllers.yaw.is_some() {
-        programs.push(writer.yaw());
+    if let Some(yaw) = &controllers.yaw {
+        programs.push(writer.yaw(yaw));
     }
     programs.push(writer.torque_split());
     Ok(Firmware { programs })
@@ -113,14 +130,27 @@ struct Writer<'a> {
     design: &'a DesignReport,
 }
 
-/// Parses an expression this module writes itself; a failure is a bug in this file.
-fn expr(text: &str) -> Expr {
-    match parse(text) {
-        Ok(parsed) => parsed.expr,
-        // The texts below are fixed templates over numbers printed with `{:?}`, which always
-        // re-parse; an error here cannot come from user input.
-        Err(error) => Expr::Var(format!("__internal_parse_error: {error} in `{text}`")),
+/// The named constants of one program as it is written: `add` declares one and returns
+/// the expression that refers to it.
+#[derive(Default)]
+struct Constants(Vec<Constant>);
+
+impl Constants {
+    fn add(&mut self, name: &str, value: f64, unit: &str, origin: &str) -> Expr {
+        if !self.0.iter().any(|c| c.name == name) {
+            self.0.push(Constant {
+                name: name.into(),
+                value,
+                unit: unit.into(),
+                origin: origin.into(),
+            });
+        }
+        Expr::var(name)
     }
+}
+
+fn var(name: &str) -> Expr {
+    Expr::var(name)
 }
 
 fn interval(lo: f64, hi: f64) -> Interval {
@@ -141,25 +171,53 @@ fn quantity(name: &str, range: Interval, unit: &str, doc: &str) -> InputSignal {
     }
 }
 
-fn binding(name: &str, text: &str, unit: &str, doc: &str) -> Binding {
+fn binding(name: &str, expr: Expr, unit: &str, doc: &str) -> Binding {
     Binding {
         name: name.into(),
-        expr: expr(text),
+        expr,
         unit: unit.into(),
         doc: doc.into(),
     }
 }
 
-fn output(name: &str, text: &str, unit: &str, doc: &str) -> Output {
+fn output(name: &str, expr: Expr, unit: &str, doc: &str) -> Output {
     Output {
         name: name.into(),
-        expr: expr(text),
+        expr,
         unit: unit.into(),
         doc: doc.into(),
     }
+}
+
+fn update(state: &str, expr: Expr) -> StateUpdate {
+    StateUpdate {
+        state: state.into(),
+        expr,
+    }
+}
+
+/// An ADC code input of `bits` resolution, held in a 16-bit register.
+fn adc_code(name: &str, bits: u32, doc: &str) -> InputSignal {
+    InputSignal {
+        name: name.into(),
+        range: interval(0.0, f64::from((1u32 << bits) - 1)),
+        kind: InputKind::RawCode {
+            bits: 16,
+            unsigned: true,
+        },
+        unit: "LSB".into(),
+        doc: doc.into(),
+    }
+}
+
+/// `clamp(value, lo, hi)` to an interval's bounds, written as numbers.
+fn clamp_to(value: Expr, range: Interval) -> Expr {
+    value.clamp(range.lo, range.hi)
 }
 
 impl Writer<'_> {
+    /// The range of a state. A state the spec does not declare (the heading of a robot
+    /// that does not model yaw) is identically 0.
     fn state_range(&self, name: &str) -> Interval {
         self.spec
             .state_index(name)
@@ -167,6 +225,7 @@ impl Writer<'_> {
             .unwrap_or(Interval::point(0.0))
     }
 
+    /// The range of an input; an undeclared one (`Cd` without yaw) is identically 0.
     fn input_range(&self, name: &str) -> Interval {
         self.spec
             .input_index(name)
@@ -178,8 +237,19 @@ impl Writer<'_> {
         self.spec.target.sample_time
     }
 
+    /// A parameter read by its role (validation guarantees it).
+    fn role(&self, name: &str, part: &str) -> Result<f64, FirmwareError> {
+        self.spec
+            .parameter(name)
+            .ok_or_else(|| FirmwareError::MissingParameter {
+                part: part.into(),
+                name: name.into(),
+            })
+    }
+
     /// The pitch inputs every pitch law takes: θ, θ̇ and θ_ref.
     fn pitch_inputs(&self, origin: &str) -> Vec<InputSignal> {
+        let lean = self.spec.commands.max_lean;
         vec![
             quantity(
                 "theta",
@@ -195,17 +265,44 @@ impl Writer<'_> {
             ),
             quantity(
                 "theta_ref",
-                symmetric(THETA_REF_LIMIT),
+                symmetric(lean),
                 "rad",
-                "pitch reference: 0 to balance, +-lean to move forward or backward",
+                &format!(
+                    "pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = {lean} rad"
+                ),
             ),
         ]
     }
 
-    /// The torque limits of C as a clamp expression around `inner`.
-    fn clamp_torque(&self, inner: &str) -> String {
+    /// The limits of C as constants: `-TORQUE_LIMIT` and `TORQUE_LIMIT` for a symmetric
+    /// range (one constant, so that the two bounds and the quotient clamp share it), else
+    /// `TORQUE_MIN` and `TORQUE_MAX`; and the larger magnitude of the two.
+    fn torque_limits(&self, constants: &mut Constants) -> (Expr, Expr, Expr) {
         let range = self.input_range("C");
-        format!("clamp({inner}, {:?}, {:?})", range.lo, range.hi)
+        if range.lo == -range.hi {
+            let limit = constants.add(
+                "TORQUE_LIMIT",
+                range.hi,
+                "N*m",
+                "inputs.C.range (symmetric): the limit of the total torque",
+            );
+            return (-limit.clone(), limit.clone(), limit);
+        }
+        let lo = constants.add("TORQUE_MIN", range.lo, "N*m", "inputs.C.range[0]");
+        let hi = constants.add("TORQUE_MAX", range.hi, "N*m", "inputs.C.range[1]");
+        let bound = constants.add(
+            "TORQUE_BOUND",
+            range.mag(),
+            "N*m",
+            "the larger magnitude of inputs.C.range",
+        );
+        (lo, hi, bound)
+    }
+
+    /// `inner` clamped to the limits of C.
+    fn clamp_torque(&self, constants: &mut Constants, inner: Expr) -> Expr {
+        let (lo, hi, _) = self.torque_limits(constants);
+        inner.clamp(lo, hi)
     }
 
     /// `clamp(numerator/denominator)` to the torque limits, written as
@@ -213,12 +310,30 @@ impl Writer<'_> {
     /// inner clamp only cuts quotients the outer clamp cuts anyway), but the division sees
     /// a numerator bounded by L·|d| instead of its whole range, which is what bounds the
     /// quotient's sensitivity to the error of `d`.
-    fn clamped_quotient(&self, numerator: &str, denominator: &str) -> String {
-        let range = self.input_range("C");
-        let limit = range.lo.abs().max(range.hi.abs());
-        self.clamp_torque(&format!(
-            "clamp({numerator}, -{limit:?}*abs({denominator}), {limit:?}*abs({denominator}))/{denominator}"
-        ))
+    fn clamped_quotient(
+        &self,
+        constants: &mut Constants,
+        numerator: Expr,
+        denominator: Expr,
+    ) -> Expr {
+        let (_, _, limit) = self.torque_limits(constants);
+        let bound = denominator.clone().abs();
+        let inner = numerator.clamp(-limit.clone() * bound.clone(), limit * bound);
+        self.clamp_torque(constants, inner / denominator)
+    }
+
+    /// The spec's equation for `state`'s derivative, definitions inlined and the nominal
+    /// parameters substituted.
+    fn numeric_dynamics(&self, state: &str, part: &str) -> Result<Expr, FirmwareError> {
+        let index = self
+            .spec
+            .state_index(state)
+            .ok_or_else(|| FirmwareError::Dynamics {
+                part: part.into(),
+                reason: format!("the spec has no `{state}` state"),
+            })?;
+        let expanded = self.spec.expand(&self.spec.states[index].derivative);
+        Ok(expanded.substitute(&|name: &str| self.spec.parameter(name).map(Expr::Num)))
     }
 
     /// f(θ, θ̇) = θ̈|_{C=0} and g(θ) = ∂θ̈/∂C from the spec's dynamics, nominal parameters.
@@ -227,12 +342,7 @@ impl Writer<'_> {
             part: part.into(),
             reason,
         };
-        let index = self
-            .spec
-            .state_index("theta_dot")
-            .ok_or_else(|| dynamics_error("the spec has no `theta_dot` state".into()))?;
-        let expanded = self.spec.expand(&self.spec.states[index].derivative);
-        let numeric = expanded.substitute(&|name: &str| self.spec.parameter(name).map(Expr::Num));
+        let numeric = self.numeric_dynamics("theta_dot", part)?;
         let g = numeric
             .derivative("C")
             .map_err(|error| dynamics_error(format!("d(theta_ddot)/dC: {error}")))?
@@ -273,26 +383,20 @@ impl Writer<'_> {
         rate: Expr,
         torque: Expr,
     ) -> Result<Expr, FirmwareError> {
-        let error = |reason: String| FirmwareError::Dynamics {
-            part: "kalman".into(),
-            reason,
-        };
-        let index = self
-            .spec
-            .state_index("x_dot")
-            .ok_or_else(|| error("the spec has no `x_dot` state".into()))?;
-        let expanded = self.spec.expand(&self.spec.states[index].derivative);
-        let numeric = expanded.substitute(&|name: &str| self.spec.parameter(name).map(Expr::Num));
+        let numeric = self.numeric_dynamics("x_dot", "kalman")?;
         let stray: Vec<String> = numeric
             .free_variables()
             .into_iter()
             .filter(|v| !matches!(v.as_str(), "theta" | "theta_dot" | "C"))
             .collect();
         if !stray.is_empty() {
-            return Err(error(format!(
-                "the accelerometer compensation evaluates x_ddot from theta, theta_dot and C only, but it depends on {}",
-                stray.join(", ")
-            )));
+            return Err(FirmwareError::Dynamics {
+                part: "kalman".into(),
+                reason: format!(
+                    "the accelerometer compensation evaluates x_ddot from theta, theta_dot and C only, but it depends on {}",
+                    stray.join(", ")
+                ),
+            });
         }
         Ok(numeric
             .substitute(&|name: &str| match name {
@@ -306,26 +410,67 @@ impl Writer<'_> {
 
     /// The chord slope of the first-sample angle iteration: the derivative of
     /// θ ↦ θ_acc(θ) − θ at upright, 1 − A41/g (A41 = ∂ẍ/∂θ at upright).
-    fn init_chord_slope(&self) -> f64 {
+    fn init_chord_slope(&self, gravity: f64) -> Result<f64, FirmwareError> {
         let a41 = self
-            .design
-            .linearization
-            .a
-            .get(self.spec.state_index("x_dot").unwrap_or(0))
-            .and_then(|row| row.get(self.spec.state_index("theta").unwrap_or(0)))
+            .spec
+            .state_index("x_dot")
+            .zip(self.spec.state_index("theta"))
+            .and_then(|(row, column)| self.design.linearization.a.get(row)?.get(column))
             .copied()
-            .unwrap_or(0.0);
-        1.0 - a41 / self.gravity()
+            .ok_or_else(|| FirmwareError::Design {
+                part: "kalman_init".into(),
+                reason: "the design's linearization has no d(x_ddot)/d(theta)".into(),
+            })?;
+        Ok(1.0 - a41 / gravity)
     }
 
-    /// The largest |θ_raw| the floored atan2 can give, atan(full scale / ACCEL_Z_FLOOR)
-    /// (< π/2), with a margin for the table's error: `kalman_init`'s declared input range.
+    /// The largest |θ_raw| the floored atan2 can give, atan(full scale / floor) (< π/2),
+    /// with a margin for the table's error: `kalman_init`'s declared input range.
     fn accel_angle_limit(&self) -> f64 {
-        (self.spec.sensors.accelerometer.full_scale / ACCEL_Z_FLOOR).atan() + 1e-3
+        (self.spec.sensors.accelerometer.full_scale / self.spec.estimator.accel_z_floor).atan()
+            + ACCEL_ANGLE_TABLE_MARGIN
     }
 
-    fn gravity(&self) -> f64 {
-        self.spec.parameter("g").unwrap_or(9.80665)
+    /// The accelerometer's two axes as specific forces, `(code − mid)·scale`.
+    fn accelerometer_axes(&self, constants: &mut Constants) -> Vec<Binding> {
+        let accelerometer = &self.spec.sensors.accelerometer;
+        let mid = f64::from(1u32 << (accelerometer.adc_bits - 1));
+        let mid = constants.add(
+            "ACCEL_MID",
+            mid,
+            "LSB",
+            "2^(sensors.accelerometer.adc_bits - 1), the code that reads 0",
+        );
+        let scale = constants.add(
+            "ACCEL_SCALE",
+            accelerometer.full_scale / f64::from(1u32 << (accelerometer.adc_bits - 1)),
+            "m/s^2",
+            "sensors.accelerometer.full_scale / 2^(adc_bits - 1), one LSB",
+        );
+        vec![
+            binding(
+                "accel_x",
+                (var("accel_x_code") - mid.clone()) * scale.clone(),
+                "m/s^2",
+                "forward-axis specific force",
+            ),
+            binding(
+                "accel_z",
+                (var("accel_z_code") - mid) * scale,
+                "m/s^2",
+                "up-axis specific force",
+            ),
+        ]
+    }
+
+    /// The floor of the compensated up-axis reading (`estimator.accel_z_floor`).
+    fn accel_z_floor(&self, constants: &mut Constants) -> Expr {
+        constants.add(
+            "ACCEL_Z_FLOOR",
+            self.spec.estimator.accel_z_floor,
+            "m/s^2",
+            "estimator.accel_z_floor",
+        )
     }
 
     // ---- estimation --------------------------------------------------------------------
@@ -349,36 +494,90 @@ impl Writer<'_> {
             }
         };
         let sensors = &self.spec.sensors;
-        let gyro_mid = f64::from(1u32 << (sensors.gyro.adc_bits - 1));
-        let accel_mid = f64::from(1u32 << (sensors.accelerometer.adc_bits - 1));
-        let gyro_scale = sensors.gyro.full_scale / gyro_mid;
-        let accel_scale = sensors.accelerometer.full_scale / accel_mid;
-        let ts = self.ts();
-        let code = |name: &str, bits: u32, doc: &str| InputSignal {
-            name: name.into(),
-            range: interval(0.0, f64::from((1u32 << bits) - 1)),
-            kind: InputKind::RawCode {
-                bits: 16,
-                unsigned: true,
-            },
-            unit: "LSB".into(),
-            doc: doc.into(),
-        };
-        let bias_limit = 2.0 * sensors.gyro.bias.max(0.01);
+        let mut c = Constants::default();
+        let gyro_mid = c.add(
+            "GYRO_MID",
+            f64::from(1u32 << (sensors.gyro.adc_bits - 1)),
+            "LSB",
+            "2^(sensors.gyro.adc_bits - 1), the code that reads 0",
+        );
+        let gyro_scale = c.add(
+            "GYRO_SCALE",
+            sensors.gyro.full_scale / f64::from(1u32 << (sensors.gyro.adc_bits - 1)),
+            "rad/s",
+            "sensors.gyro.full_scale / 2^(adc_bits - 1), one LSB",
+        );
+        let ts = c.add("TS", self.ts(), "s", "target.sample_time");
+        let l_theta = c.add("L_THETA", l_theta, "1", "the design's Kalman gain, kalman.gain[0]");
+        let l_bias = c.add("L_BIAS", l_bias, "1/s", "the design's Kalman gain, kalman.gain[1]");
+        let floor = self.accel_z_floor(&mut c);
+        let bias_limit = self.spec.estimator.bias_limit;
+        let theta_range = self.state_range("theta");
+        let rate_range = self.state_range("theta_dot");
+        let theta_pred = var("theta_pred");
+        let x_ddot = var("x_ddot");
+        let mut bindings = vec![binding(
+            "omega",
+            (var("gyro_code") - gyro_mid) * gyro_scale,
+            "rad/s",
+            "gyro rate from its ADC code",
+        )];
+        bindings.extend(self.accelerometer_axes(&mut c));
+        bindings.extend([
+            binding("rate", var("omega") - var("bias"), "rad/s", "bias-corrected pitch rate"),
+            binding(
+                "theta_pred",
+                var("theta") + ts * var("rate"),
+                "rad",
+                "predicted pitch, θ⁻ = θ̂ + Ts·(ω − b̂)",
+            ),
+            binding(
+                "x_ddot",
+                self.base_acceleration(theta_pred.clone(), var("rate"), var("torque_prev"))?,
+                "m/s^2",
+                "base acceleration predicted by dynamics.x_dot at (θ⁻, θ̇̂, C_prev)",
+            ),
+            binding(
+                "theta_acc",
+                (var("accel_x") + x_ddot.clone() * theta_pred.clone().cos())
+                    .atan2((var("accel_z") - x_ddot * theta_pred.clone().sin()).max(floor)),
+                "rad",
+                "accelerometer pitch angle with the predicted base acceleration added back (a_z floored at estimator.accel_z_floor)",
+            ),
+            binding(
+                "innovation",
+                var("theta_acc") - theta_pred.clone(),
+                "rad",
+                "accelerometer angle minus prediction",
+            ),
+            binding(
+                "theta_new",
+                theta_pred + l_theta * var("innovation"),
+                "rad",
+                "corrected pitch, θ̂⁺ = θ⁻ + L_θ·ν (kalman.gain[0])",
+            ),
+            binding(
+                "bias_new",
+                var("bias") + l_bias * var("innovation"),
+                "rad/s",
+                "corrected bias, b̂⁺ = b̂ + L_b·ν (kalman.gain[1])",
+            ),
+        ]);
         Ok(Program {
             name: "kalman".into(),
             doc: "Steady-state angle / gyro-bias Kalman filter: predict with the bias-corrected gyro, correct with the accelerometer angle atan2(a_x, a_z) after adding back the base acceleration the model predicts from the previous torque.".into(),
             origin: "estimator, sensors.gyro, sensors.accelerometer".into(),
+            constants: c.0,
             inputs: vec![
-                code("gyro_code", sensors.gyro.adc_bits, "gyro ADC code, offset binary (sensors.gyro)"),
-                code("accel_x_code", sensors.accelerometer.adc_bits, "accelerometer forward-axis ADC code (sensors.accelerometer)"),
-                code("accel_z_code", sensors.accelerometer.adc_bits, "accelerometer up-axis ADC code (sensors.accelerometer)"),
+                adc_code("gyro_code", sensors.gyro.adc_bits, "gyro ADC code, offset binary (sensors.gyro)"),
+                adc_code("accel_x_code", sensors.accelerometer.adc_bits, "accelerometer forward-axis ADC code (sensors.accelerometer)"),
+                adc_code("accel_z_code", sensors.accelerometer.adc_bits, "accelerometer up-axis ADC code (sensors.accelerometer)"),
                 quantity("torque_prev", self.input_range("C"), "N*m", "total torque C commanded at the previous sample, for the accelerometer compensation"),
             ],
             states: vec![
                 StateVariable {
                     name: "theta".into(),
-                    range: self.state_range("theta"),
+                    range: theta_range,
                     initial: 0.0,
                     bits: 32,
                     unit: "rad".into(),
@@ -390,36 +589,17 @@ impl Writer<'_> {
                     initial: 0.0,
                     bits: 32,
                     unit: "rad/s".into(),
-                    doc: "gyro bias estimate b̂, kept within twice sensors.gyro.bias".into(),
+                    doc: format!("gyro bias estimate b̂, held within ±{bias_limit} rad/s (estimator.bias_limit)"),
                 },
             ],
-            bindings: vec![
-                binding("omega", &format!("(gyro_code - {gyro_mid:?})*{gyro_scale:?}"), "rad/s", "gyro rate from its ADC code"),
-                binding("accel_x", &format!("(accel_x_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "forward-axis specific force"),
-                binding("accel_z", &format!("(accel_z_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "up-axis specific force"),
-                binding("rate", "omega - bias", "rad/s", "bias-corrected pitch rate"),
-                binding("theta_pred", &format!("theta + {ts:?}*rate"), "rad", "predicted pitch, θ⁻ = θ̂ + Ts·(ω − b̂)"),
-                Binding {
-                    name: "x_ddot".into(),
-                    expr: self.base_acceleration(Expr::var("theta_pred"), Expr::var("rate"), Expr::var("torque_prev"))?,
-                    unit: "m/s^2".into(),
-                    doc: "base acceleration predicted by dynamics.x_dot at (θ⁻, θ̇̂, C_prev)".into(),
-                },
-                binding("theta_acc", &format!("atan2(accel_x + x_ddot*cos(theta_pred), max(accel_z - x_ddot*sin(theta_pred), {ACCEL_Z_FLOOR:?}))"), "rad", "accelerometer pitch angle with the predicted base acceleration added back (a_z floored at ACCEL_Z_FLOOR)"),
-                binding("innovation", "theta_acc - theta_pred", "rad", "accelerometer angle minus prediction"),
-                binding("theta_new", &format!("theta_pred + {l_theta:?}*innovation"), "rad", "corrected pitch, θ̂⁺ = θ⁻ + L_θ·ν (kalman.gain[0])"),
-                binding("bias_new", &format!("bias + {l_bias:?}*innovation"), "rad/s", "corrected bias, b̂⁺ = b̂ + L_b·ν (kalman.gain[1])"),
-            ],
+            bindings,
             outputs: vec![
-                output("theta", &format!("clamp(theta_new, {:?}, {:?})", self.state_range("theta").lo, self.state_range("theta").hi), "rad", "pitch estimate"),
-                output("theta_dot", &format!("clamp(omega - bias_new, {:?}, {:?})", self.state_range("theta_dot").lo, self.state_range("theta_dot").hi), "rad/s", "pitch-rate estimate"),
+                output("theta", clamp_to(var("theta_new"), theta_range), "rad", "pitch estimate"),
+                output("theta_dot", clamp_to(var("omega") - var("bias_new"), rate_range), "rad/s", "pitch-rate estimate"),
             ],
-            updates: vec![
-                StateUpdate { state: "theta".into(), expr: expr("theta_new") },
-                StateUpdate { state: "bias".into(), expr: expr("bias_new") },
-            ],
+            updates: vec![update("theta", var("theta_new")), update("bias", var("bias_new"))],
             // The compensation's sensitivities vary with θ⁻: bound them piecewise.
-            splits: vec![("theta".into(), 16)],
+            splits: vec![("theta".into(), PITCH_SPLITS)],
         })
     }
 
@@ -434,39 +614,43 @@ impl Writer<'_> {
     /// stays below 1 over the whole θ range. Rounding errors then shrink from step to step
     /// instead of being amplified by the reading-dependent sensitivity of atan2.
     fn kalman_init(&self) -> Result<Program, FirmwareError> {
-        let slope = self.init_chord_slope();
-        let g = self.gravity();
+        let gravity = self.role(GRAVITY, "kalman_init")?;
+        let slope = self.init_chord_slope(gravity)?;
         let range = self.state_range("theta");
+        let mut c = Constants::default();
+        let g = c.add("G", gravity, "m/s^2", "parameters.g (gravity)");
+        let chord_gain = c.add(
+            "CHORD_GAIN",
+            1.0 / slope,
+            "1",
+            "1/(1 - A41/g), A41 = d(x_ddot)/d(theta) at upright (the design's linearization)",
+        );
         let mut bindings = vec![binding(
             "theta_0",
-            "0",
+            Expr::num(0.0),
             "rad",
             "the chord iteration starts upright",
         )];
         for step in 0..INIT_CHORD_STEPS {
-            let current = format!("theta_{step}");
+            let current = var(&format!("theta_{step}"));
             let acceleration =
-                self.base_acceleration(Expr::var(&current), Expr::num(0.0), Expr::num(0.0))?;
-            bindings.push(Binding {
-                name: format!("x_ddot_{step}"),
-                expr: acceleration,
-                unit: "m/s^2".into(),
-                doc: format!("base acceleration at rest at θ_{step}"),
-            });
+                self.base_acceleration(current.clone(), Expr::num(0.0), Expr::num(0.0))?;
+            bindings.push(binding(
+                &format!("x_ddot_{step}"),
+                acceleration,
+                "m/s^2",
+                &format!("base acceleration at rest at θ_{step}"),
+            ));
             bindings.push(binding(
                 &format!("theta_acc_{step}"),
-                &format!("theta_raw + atan2(x_ddot_{step}, {g:?})"),
+                var("theta_raw") + var(&format!("x_ddot_{step}")).atan2(g.clone()),
                 "rad",
                 &format!("the at-rest angle the reading implies at θ_{step}"),
             ));
+            let residual = var(&format!("theta_acc_{step}")) - current.clone();
             bindings.push(binding(
                 &format!("theta_{}", step + 1),
-                &format!(
-                    "clamp({current} + (theta_acc_{step} - {current})*{:?}, {:?}, {:?})",
-                    1.0 / slope,
-                    range.lo,
-                    range.hi
-                ),
+                clamp_to(current + residual * chord_gain.clone(), range),
                 "rad",
                 &format!("chord step {}", step + 1),
             ));
@@ -477,17 +661,18 @@ impl Writer<'_> {
                 "The Kalman filter's first pitch estimate, from the accelerometer angle at rest: {INIT_CHORD_STEPS} chord steps θ ← θ + (θ_raw + atan2(h(θ), g) − θ)/(1 − A41/g) from 0, where h(θ) is the base acceleration at rest (dynamics.x_dot with θ̇ = 0, C = 0)."
             ),
             origin: "estimator, dynamics.x_dot".into(),
+            constants: c.0,
             inputs: vec![quantity(
                 "theta_raw",
                 symmetric(self.accel_angle_limit()),
                 "rad",
-                "uncompensated accelerometer angle atan2(a_x, max(a_z, ACCEL_Z_FLOOR)) (accel_angle)",
+                "uncompensated accelerometer angle atan2(a_x, max(a_z, estimator.accel_z_floor)) (accel_angle)",
             )],
             states: Vec::new(),
             bindings,
             outputs: vec![output(
                 "theta",
-                &format!("theta_{INIT_CHORD_STEPS}"),
+                var(&format!("theta_{INIT_CHORD_STEPS}")),
                 "rad",
                 "initial pitch estimate",
             )],
@@ -500,57 +685,52 @@ impl Writer<'_> {
 
     /// The uncompensated accelerometer angle for the first sample (see `kalman_init`).
     fn accel_angle(&self) -> Program {
-        let sensors = &self.spec.sensors;
-        let accel_mid = f64::from(1u32 << (sensors.accelerometer.adc_bits - 1));
-        let accel_scale = sensors.accelerometer.full_scale / accel_mid;
-        let code = |name: &str, doc: &str| InputSignal {
-            name: name.into(),
-            range: interval(0.0, f64::from((1u32 << sensors.accelerometer.adc_bits) - 1)),
-            kind: InputKind::RawCode {
-                bits: 16,
-                unsigned: true,
-            },
-            unit: "LSB".into(),
-            doc: doc.into(),
-        };
+        let bits = self.spec.sensors.accelerometer.adc_bits;
+        let mut c = Constants::default();
+        let bindings = self.accelerometer_axes(&mut c);
+        let floor = self.accel_z_floor(&mut c);
         Program {
             name: "accel_angle".into(),
-            doc: "The accelerometer's pitch angle without compensation, atan2(a_x, max(a_z, ACCEL_Z_FLOOR)): the first sample's input to kalman_init.".into(),
-            origin: "sensors.accelerometer".into(),
+            doc: "The accelerometer's pitch angle without compensation, atan2(a_x, max(a_z, estimator.accel_z_floor)): the first sample's input to kalman_init.".into(),
+            origin: "sensors.accelerometer, estimator.accel_z_floor".into(),
+            constants: c.0,
             inputs: vec![
-                code("accel_x_code", "accelerometer forward-axis ADC code (sensors.accelerometer)"),
-                code("accel_z_code", "accelerometer up-axis ADC code (sensors.accelerometer)"),
+                adc_code("accel_x_code", bits, "accelerometer forward-axis ADC code (sensors.accelerometer)"),
+                adc_code("accel_z_code", bits, "accelerometer up-axis ADC code (sensors.accelerometer)"),
             ],
             states: Vec::new(),
-            bindings: vec![
-                binding("accel_x", &format!("(accel_x_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "forward-axis specific force"),
-                binding("accel_z", &format!("(accel_z_code - {accel_mid:?})*{accel_scale:?}"), "m/s^2", "up-axis specific force"),
-            ],
+            bindings,
             outputs: vec![output(
                 "theta_raw",
-                &format!("atan2(accel_x, max(accel_z, {ACCEL_Z_FLOOR:?}))"),
+                var("accel_x").atan2(var("accel_z").max(floor)),
                 "rad",
-                "uncompensated accelerometer angle (a_z floored at ACCEL_Z_FLOOR)",
+                "uncompensated accelerometer angle (a_z floored at estimator.accel_z_floor)",
             )],
             updates: Vec::new(),
             splits: Vec::new(),
         }
     }
 
-    fn odometry(&self) -> Program {
-        let r = self.spec.parameter("R").unwrap_or(0.0);
-        let d = self.spec.parameter("D").unwrap_or(1.0);
+    fn odometry(&self) -> Result<Program, FirmwareError> {
+        let r = self.role(WHEEL_RADIUS, "odometry")?;
+        // The heading exists only where the spec models it; then the track width is a
+        // required parameter.
+        let track = if self.spec.has_heading() {
+            Some(self.role(TRACK_WIDTH, "odometry")?)
+        } else {
+            None
+        };
         let counts = f64::from(self.spec.sensors.encoders.counts_per_rev);
-        let radians_per_count = 2.0 * std::f64::consts::PI / counts;
+        let radians_per_count = std::f64::consts::TAU / counts;
         let ts = self.ts();
         let x_range = self.state_range("x");
         let delta_range = self.state_range("delta");
         // Relative wheel angle at the edges of the declared x and θ ranges, plus the yaw
         // difference: the accumulated counts the front end saturates to.
-        let wheel_limit = ((x_range.mag() / r + self.state_range("theta").mag())
-            + delta_range.mag() * d / (2.0 * r))
-            / radians_per_count;
-        let wheel_limit = wheel_limit.ceil().min(32767.0);
+        let heading_angle = track.map_or(0.0, |d| delta_range.mag() * d / (2.0 * r));
+        let wheel_limit =
+            ((x_range.mag() / r + self.state_range("theta").mag()) + heading_angle) / radians_per_count;
+        let wheel_limit = wheel_limit.ceil().min(f64::from(i16::MAX));
         let wheel = |name: &str, doc: &str| InputSignal {
             name: name.into(),
             range: symmetric(wheel_limit),
@@ -561,24 +741,36 @@ impl Writer<'_> {
             unit: "count".into(),
             doc: doc.into(),
         };
-        let clamp_state = |name: &str, value: &str| {
-            let range = self.state_range(name);
-            format!("clamp({value}, {:?}, {:?})", range.lo, range.hi)
-        };
-        let clamp_rate = |rate: &str, difference: &str| {
+        let clamp_rate = |rate: &str, difference: Expr| {
             let range = self.state_range(rate);
-            format!(
-                "clamp({difference}, {:?}, {:?})",
-                range.lo * ts,
-                range.hi * ts
-            )
+            difference.clamp(range.lo * ts, range.hi * ts)
         };
-        let m_per_count = r * radians_per_count / 2.0;
-        let rad_per_count = r * radians_per_count / d;
-        Program {
+        let mut c = Constants::default();
+        let m_per_count = c.add(
+            "M_PER_COUNT",
+            r * radians_per_count / 2.0,
+            "m/count",
+            "R·2π/counts_per_rev/2: one count of one wheel in the mean wheel travel",
+        );
+        let wheel_radius = c.add("R", r, "m", "parameters.R (wheel radius)");
+        let inverse_ts = c.add("INV_TS", 1.0 / ts, "1/s", "1/target.sample_time");
+        let heading = match track {
+            Some(d) => {
+                let rad_per_count = c.add(
+                    "RAD_PER_COUNT",
+                    r * radians_per_count / d,
+                    "rad/count",
+                    "R·2π/counts_per_rev/D: one count of one wheel in the heading",
+                );
+                var("wheel_right") * rad_per_count.clone() - var("wheel_left") * rad_per_count
+            }
+            None => Expr::num(0.0),
+        };
+        Ok(Program {
             name: "odometry".into(),
             doc: "Wheel counts (relative to the body) to position, heading and their rates: x = R·(φ_rel + θ), δ = R·(φ_R − φ_L)/D, rates by differencing over Ts.".into(),
             origin: "sensors.encoders, parameters.R, parameters.D".into(),
+            constants: c.0,
             inputs: vec![
                 wheel("wheel_left", "accumulated left-wheel counts since reset (the Balancer's front end unwraps the hardware counter)"),
                 wheel("wheel_right", "accumulated right-wheel counts since reset"),
@@ -592,25 +784,32 @@ impl Writer<'_> {
             // a multiplication), and each rate as the clamped one-sample difference over Ts:
             // clamp(Δ/Ts, lo, hi) = clamp(Δ, lo·Ts, hi·Ts)/Ts, so the difference is held to
             // the few millimetres a sample can move instead of the whole position range, and
-            // the 1/Ts = 200 gain does not amplify a coarse format.
+            // the 1/Ts gain does not amplify a coarse format.
             bindings: vec![
-                binding("x_now", &clamp_state("x", &format!("wheel_left*{m_per_count:?} + wheel_right*{m_per_count:?} + {r:?}*theta")), "m", "position x = R·(φ_rel + θ), φ_rel the mean wheel angle relative to the body"),
-                binding("delta_now", &clamp_state("delta", &format!("wheel_right*{rad_per_count:?} - wheel_left*{rad_per_count:?}")), "rad", "heading δ = R·(φ_R − φ_L)/D"),
-                binding("x_step", &clamp_rate("x_dot", "x_now - x_prev"), "m", "position change over one sample, within the x_dot range times Ts"),
-                binding("delta_step", &clamp_rate("delta_dot", "delta_now - delta_prev"), "rad", "heading change over one sample, within the delta_dot range times Ts"),
+                binding(
+                    "x_now",
+                    clamp_to(
+                        var("wheel_left") * m_per_count.clone()
+                            + var("wheel_right") * m_per_count
+                            + wheel_radius * var("theta"),
+                        x_range,
+                    ),
+                    "m",
+                    "position x = R·(φ_rel + θ), φ_rel the mean wheel angle relative to the body",
+                ),
+                binding("delta_now", clamp_to(heading, delta_range), "rad", "heading δ = R·(φ_R − φ_L)/D"),
+                binding("x_step", clamp_rate("x_dot", var("x_now") - var("x_prev")), "m", "position change over one sample, within the x_dot range times Ts"),
+                binding("delta_step", clamp_rate("delta_dot", var("delta_now") - var("delta_prev")), "rad", "heading change over one sample, within the delta_dot range times Ts"),
             ],
             outputs: vec![
-                output("x", "x_now", "m", "position"),
-                output("x_dot", &format!("x_step*{:?}", 1.0 / ts), "m/s", "velocity by differencing"),
-                output("delta", "delta_now", "rad", "heading"),
-                output("delta_dot", &format!("delta_step*{:?}", 1.0 / ts), "rad/s", "yaw rate by differencing"),
+                output("x", var("x_now"), "m", "position"),
+                output("x_dot", var("x_step") * inverse_ts.clone(), "m/s", "velocity by differencing"),
+                output("delta", var("delta_now"), "rad", "heading"),
+                output("delta_dot", var("delta_step") * inverse_ts, "rad/s", "yaw rate by differencing"),
             ],
-            updates: vec![
-                StateUpdate { state: "x_prev".into(), expr: expr("x_now") },
-                StateUpdate { state: "delta_prev".into(), expr: expr("delta_now") },
-            ],
+            updates: vec![update("x_prev", var("x_now")), update("delta_prev", var("delta_now"))],
             splits: Vec::new(),
-        }
+        })
     }
 
     // ---- pitch laws --------------------------------------------------------------------
@@ -651,55 +850,63 @@ impl Writer<'_> {
             "m/s",
             "velocity; 0 while the position loop is off",
         ));
+        let mut c = Constants::default();
+        let origin = "the design's pole-placement gain K (controllers.pole_placement)";
+        let k_theta = c.add("K_THETA", k0, "N*m/rad", &format!("K[0], {origin}"));
+        let k_theta_dot = c.add("K_THETA_DOT", k1, "N*m*s/rad", &format!("K[1], {origin}"));
+        let k_x = c.add("K_X", k2, "N*m/m", &format!("K[2], {origin}"));
+        let k_x_dot = c.add("K_X_DOT", k3, "N*m*s/m", &format!("K[3], {origin}"));
+        let pitch = k_theta * (var("theta") - var("theta_ref")) + k_theta_dot * var("theta_dot");
+        let (x_term, x_dot_term) = (k_x * var("x_error"), k_x_dot * var("x_dot"));
+        let torque = match self.position_clamp(&mut c) {
+            // The position part is this law's position loop: it takes the same clamp as the
+            // position PD of the other laws (the paper's clamped inner loop).
+            Some(clamp) => -pitch + (-(x_term + x_dot_term)).clamp(-clamp.clone(), clamp),
+            None => -(pitch + x_term + x_dot_term),
+        };
+        let torque = self.clamp_torque(&mut c, torque);
         Ok(Program {
             name: "pole_placement".into(),
             doc: "Full-state feedback C = −K·[θ − θ_ref, θ̇, x − x_ref, ẋ], K from Ackermann's formula for the requested poles; its position part −K3·(x − x_ref) − K4·ẋ is clamped like the position loop (controllers.position.clamp_pct), the sum to the torque limits.".into(),
             origin: "controllers.pole_placement".into(),
+            constants: c.0,
             inputs,
             states: Vec::new(),
             bindings: Vec::new(),
-            outputs: vec![output(
-                "torque",
-                &self.clamp_torque(&match self.position_clamp() {
-                    // The position part is this law's position loop: it takes the same clamp
-                    // as the position PD of the other laws (the paper's clamped inner loop).
-                    Some(clamp) => format!(
-                        "-({k0:?}*(theta - theta_ref) + {k1:?}*theta_dot) + clamp(-({k2:?}*x_error + {k3:?}*x_dot), {:?}, {clamp:?})",
-                        -clamp
-                    ),
-                    None => format!(
-                        "-({k0:?}*(theta - theta_ref) + {k1:?}*theta_dot + {k2:?}*x_error + {k3:?}*x_dot)"
-                    ),
-                }),
-                "N*m",
-                "total wheel torque C",
-            )],
+            outputs: vec![output("torque", torque, "N*m", "total wheel torque C")],
             updates: Vec::new(),
             splits: Vec::new(),
         })
     }
 
-    /// The position loop's torque clamp, ±clamp_pct of the rated torque of both wheels.
-    fn position_clamp(&self) -> Option<f64> {
-        self.spec
-            .controllers
-            .position
-            .as_ref()
-            .map(|p| p.clamp_torque(&self.spec.actuators))
+    /// The position loop's torque clamp, ±clamp_pct of the rated torque of both wheels, as
+    /// the constant `POSITION_CLAMP`; `None` without a position loop.
+    fn position_clamp(&self, constants: &mut Constants) -> Option<Expr> {
+        self.spec.controllers.position.as_ref().map(|p| {
+            constants.add(
+                "POSITION_CLAMP",
+                p.clamp_torque(&self.spec.actuators),
+                "N*m",
+                "controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque",
+            )
+        })
     }
 
-    fn position(&self) -> Program {
-        let (kp, kd) = self
-            .spec
-            .controllers
-            .position
-            .as_ref()
-            .map_or((0.0, 0.0), |p| (p.kp, p.kd));
-        let clamp = self.position_clamp().unwrap_or(0.0);
+    fn position(&self, gains: &PositionLoop) -> Program {
+        let mut c = Constants::default();
+        let kp = c.add("KP", gains.kp, "N*m/m", "controllers.position.kp");
+        let kd = c.add("KD", gains.kd, "N*m*s/m", "controllers.position.kd");
+        let clamp = c.add(
+            "POSITION_CLAMP",
+            gains.clamp_torque(&self.spec.actuators),
+            "N*m",
+            "controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque",
+        );
         Program {
             name: "position".into(),
             doc: "Position PD C_X = −(kp·(x_ref − x) + kd·(0 − ẋ)), clamped to ±clamp_pct of the rated torque (the paper's \"wrong-way\" signs).".into(),
             origin: "controllers.position".into(),
+            constants: c.0,
             inputs: vec![
                 quantity("x_error", symmetric(2.0 * self.state_range("x").mag()), "m", "x − x_ref"),
                 quantity("x_dot", self.state_range("x_dot"), "m/s", "velocity"),
@@ -708,7 +915,7 @@ impl Writer<'_> {
             bindings: Vec::new(),
             outputs: vec![output(
                 "torque",
-                &format!("clamp({kp:?}*x_error + {kd:?}*x_dot, {:?}, {clamp:?})", -clamp),
+                (kp * var("x_error") + kd * var("x_dot")).clamp(-clamp.clone(), clamp),
                 "N*m",
                 "position torque C_X",
             )],
@@ -717,184 +924,148 @@ impl Writer<'_> {
         }
     }
 
-    fn pid(&self) -> Program {
-        let pid = self
-            .spec
-            .controllers
-            .pid
-            .clone()
-            .unwrap_or(model_spec::spec::Pid {
-                kp: 0.0,
-                ki: 0.0,
-                kd: 0.0,
-            });
-        let ts = self.ts();
-        // Anti-windup: the integral may hold at most the torque range through ki.
-        let torque = self.input_range("C").mag();
-        let integral_limit = if pid.ki > 0.0 {
-            (torque / pid.ki).min(2.0)
-        } else {
-            1.0
-        };
+    fn pid(&self, gains: &Pid) -> Program {
+        let mut c = Constants::default();
+        let kp = c.add("KP", gains.kp, "N*m/rad", "controllers.pid.kp");
+        let ki = c.add("KI", gains.ki, "N*m/(rad*s)", "controllers.pid.ki");
+        let kd = c.add("KD", gains.kd, "N*m*s/rad", "controllers.pid.kd");
+        let ts = c.add("TS", self.ts(), "s", "target.sample_time");
+        let torque = self.clamp_torque(
+            &mut c,
+            -(kp * var("error") + ki * var("integral") - kd * var("theta_dot")),
+        );
+        let limit = gains.integral_limit;
         Program {
             name: "pid".into(),
             doc: "Pitch PID of the multi-loop controller: C_T = −(kp·e + ki·z + kd·ė) with e = θ_ref − θ, ė = −θ̇ (derivative on the measured rate), z⁺ = z + Ts·e, clamped (anti-windup).".into(),
             origin: "controllers.pid".into(),
+            constants: c.0,
             inputs: self.pitch_inputs("controllers.pid"),
             states: vec![StateVariable {
                 name: "integral".into(),
-                range: symmetric(integral_limit),
+                range: symmetric(limit),
                 initial: 0.0,
                 bits: 32,
                 unit: "rad*s".into(),
-                doc: "integral z of the pitch error, clamped to ±min(C_max/ki, 2) (anti-windup)".into(),
+                doc: format!("integral z of the pitch error, held within ±{limit} rad·s (controllers.pid.integral_limit, anti-windup)"),
             }],
-            bindings: vec![binding("error", "theta_ref - theta", "rad", "pitch error e = θ_ref − θ")],
-            outputs: vec![output(
-                "torque",
-                &self.clamp_torque(&format!("-({:?}*error + {:?}*integral - {:?}*theta_dot)", pid.kp, pid.ki, pid.kd)),
-                "N*m",
-                "pitch torque C_T",
-            )],
-            updates: vec![StateUpdate { state: "integral".into(), expr: expr(&format!("integral + {ts:?}*error")) }],
+            bindings: vec![binding("error", var("theta_ref") - var("theta"), "rad", "pitch error e = θ_ref − θ")],
+            outputs: vec![output("torque", torque, "N*m", "pitch torque C_T")],
+            updates: vec![update("integral", var("integral") + ts * var("error"))],
             splits: Vec::new(),
         }
     }
 
-    fn backstepping(&self) -> Result<Program, FirmwareError> {
-        let gains =
-            self.spec
-                .controllers
-                .backstepping
-                .clone()
-                .unwrap_or(model_spec::spec::Backstepping {
-                    k1: 1.0,
-                    k2: 1.0,
-                    c1: 0.0,
-                });
+    fn backstepping(&self, gains: &Backstepping) -> Result<Program, FirmwareError> {
         let (f, g) = self.affine_pitch_dynamics("backstepping")?;
         let (k1, k2, c1) = (gains.k1, gains.k2, gains.c1);
-        let ts = self.ts();
-        let integral_limit = 0.5;
+        let mut c = Constants::default();
+        let k1_gain = c.add("K1", k1, "1/s", "controllers.backstepping.k1");
+        let c1_gain = c.add("C1", c1, "1/s^2", "controllers.backstepping.c1");
+        let e1_gain = c.add("K_E1", 1.0 + c1 - k1 * k1, "1/s^2", "1 + c1 − k1² (controllers.backstepping)");
+        let e2_gain = c.add("K_E2", k1 + k2, "1/s", "k1 + k2 (controllers.backstepping)");
+        let z1_gain = c.add("K_Z1", k1 * c1, "1/s^3", "k1·c1 (controllers.backstepping)");
+        let ts = c.add("TS", self.ts(), "s", "target.sample_time");
+        let numerator =
+            e1_gain * var("e1") + e2_gain * var("e2") - z1_gain * var("z1") - var("f");
+        let torque = self.clamped_quotient(&mut c, numerator, var("g"));
+        let limit = gains.integral_limit;
         Ok(Program {
             name: "backstepping".into(),
             doc: "PD-backstepping: e1 = θ_ref − θ, z1 = ∫e1, α = k1·e1 + c1·z1, e2 = α − θ̇, C_T = [(1 + c1 − k1²)·e1 + (k1 + k2)·e2 − k1·c1·z1 − f1 − f2]/g1 with f1 + f2 and g1 from the spec's dynamics, evaluated on the target.".into(),
             origin: "controllers.backstepping, dynamics.theta_dot".into(),
+            constants: c.0,
             inputs: self.pitch_inputs("controllers.backstepping"),
             states: vec![StateVariable {
                 name: "z1".into(),
-                range: symmetric(integral_limit),
+                range: symmetric(limit),
                 initial: 0.0,
                 bits: 32,
                 unit: "rad*s".into(),
-                doc: "integral of e1, clamped to ±0.5 rad·s (anti-windup)".into(),
+                doc: format!("integral of e1, held within ±{limit} rad·s (controllers.backstepping.integral_limit, anti-windup)"),
             }],
             bindings: vec![
-                binding("e1", "theta_ref - theta", "rad", "pitch error e1"),
-                binding("e2", &format!("{k1:?}*e1 + {c1:?}*z1 - theta_dot"), "rad/s", "virtual-control error e2 = α − θ̇"),
-                Binding { name: "f".into(), expr: f, unit: "rad/s^2".into(), doc: "f1 + f2: θ̈ at zero torque (dynamics.theta_dot with C = 0)".into() },
-                Binding { name: "g".into(), expr: g, unit: "rad/(N*m*s^2)".into(), doc: "g1 = dθ̈/dC (dynamics.theta_dot)".into() },
+                binding("e1", var("theta_ref") - var("theta"), "rad", "pitch error e1"),
+                binding("e2", k1_gain * var("e1") + c1_gain * var("z1") - var("theta_dot"), "rad/s", "virtual-control error e2 = α − θ̇"),
+                binding("f", f, "rad/s^2", "f1 + f2: θ̈ at zero torque (dynamics.theta_dot with C = 0)"),
+                binding("g", g, "rad/(N*m*s^2)", "g1 = dθ̈/dC (dynamics.theta_dot)"),
             ],
-            outputs: vec![output(
-                "torque",
-                &self.clamped_quotient(
-                    &format!(
-                        "{:?}*e1 + {:?}*e2 - {:?}*z1 - f",
-                        1.0 + c1 - k1 * k1,
-                        k1 + k2,
-                        k1 * c1
-                    ),
-                    "g",
-                ),
-                "N*m",
-                "pitch torque C_T",
-            )],
-            updates: vec![StateUpdate { state: "z1".into(), expr: expr(&format!("z1 + {ts:?}*e1")) }],
-            splits: vec![("theta".into(), 16)],
+            outputs: vec![output("torque", torque, "N*m", "pitch torque C_T")],
+            updates: vec![update("z1", var("z1") + ts * var("e1"))],
+            splits: vec![("theta".into(), PITCH_SPLITS)],
         })
     }
 
-    fn sliding_mode(&self) -> Result<Program, FirmwareError> {
-        let gains =
-            self.spec
-                .controllers
-                .sliding_mode
-                .clone()
-                .unwrap_or(model_spec::spec::SlidingMode {
-                    tau: 1.0,
-                    k: 1.0,
-                    sat_limit: 1.0,
-                });
+    fn sliding_mode(&self, gains: &SlidingMode) -> Result<Program, FirmwareError> {
         let (f, g) = self.affine_pitch_dynamics("sliding_mode")?;
+        let mut c = Constants::default();
+        let tau = c.add("TAU", gains.tau, "s", "controllers.sliding_mode.tau");
+        let k = c.add("K", gains.k, "1/s", "controllers.sliding_mode.k");
+        let sat_limit = c.add("SAT_LIMIT", gains.sat_limit, "rad", "controllers.sliding_mode.sat_limit");
+        let inverse_tau = c.add("INV_TAU", 1.0 / gains.tau, "1/s", "1/controllers.sliding_mode.tau");
+        let numerator =
+            (k * var("surface").sat(sat_limit) - var("theta_dot")) * inverse_tau - var("f");
+        let torque = self.clamped_quotient(&mut c, numerator, var("g"));
         Ok(Program {
             name: "sliding_mode".into(),
             doc: "PD-sliding mode: e = θ_ref − θ, S = τ·ė + e, C_T = [−f1 − f2 + (K·sat(S) + ė)/τ]/g1, which imposes dS/dt = −K·sat(S); f1 + f2 and g1 from the spec's dynamics.".into(),
             origin: "controllers.sliding_mode, dynamics.theta_dot".into(),
+            constants: c.0,
             inputs: self.pitch_inputs("controllers.sliding_mode"),
             states: Vec::new(),
             bindings: vec![
-                binding("error", "theta_ref - theta", "rad", "pitch error e"),
-                binding("surface", &format!("{:?}*(-theta_dot) + error", gains.tau), "rad", "sliding surface S = τ·ė + e"),
-                Binding { name: "f".into(), expr: f, unit: "rad/s^2".into(), doc: "f1 + f2: θ̈ at zero torque (dynamics.theta_dot with C = 0)".into() },
-                Binding { name: "g".into(), expr: g, unit: "rad/(N*m*s^2)".into(), doc: "g1 = dθ̈/dC (dynamics.theta_dot)".into() },
+                binding("error", var("theta_ref") - var("theta"), "rad", "pitch error e"),
+                binding("surface", tau * (-var("theta_dot")) + var("error"), "rad", "sliding surface S = τ·ė + e"),
+                binding("f", f, "rad/s^2", "f1 + f2: θ̈ at zero torque (dynamics.theta_dot with C = 0)"),
+                binding("g", g, "rad/(N*m*s^2)", "g1 = dθ̈/dC (dynamics.theta_dot)"),
             ],
-            outputs: vec![output(
-                "torque",
-                &self.clamped_quotient(
-                    &format!(
-                        "({:?}*sat(surface, {:?}) - theta_dot)*{:?} - f",
-                        gains.k,
-                        gains.sat_limit,
-                        1.0 / gains.tau
-                    ),
-                    "g",
-                ),
-                "N*m",
-                "pitch torque C_T",
-            )],
+            outputs: vec![output("torque", torque, "N*m", "pitch torque C_T")],
             updates: Vec::new(),
-            splits: vec![("theta".into(), 16), ("theta_dot".into(), 8)],
+            splits: vec![("theta".into(), PITCH_SPLITS), ("theta_dot".into(), RATE_SPLITS)],
         })
     }
 
     // ---- yaw and torque split ----------------------------------------------------------
 
-    fn yaw(&self) -> Program {
-        let (kp, kd) = self
-            .spec
-            .controllers
-            .yaw
-            .as_ref()
-            .map_or((0.0, 0.0), |y| (y.kp, y.kd));
-        let rate_range = self.state_range("delta_dot");
+    fn yaw(&self, gains: &YawLoop) -> Program {
+        let limits = self.spec.commands;
         let cd = self.input_range("Cd");
+        let mut c = Constants::default();
+        let kp = c.add("KP", gains.kp, "N*m/rad", "controllers.yaw.kp");
+        let kd = c.add("KD", gains.kd, "N*m*s/rad", "controllers.yaw.kd");
+        let lo = c.add("CD_MIN", cd.lo, "N*m", "inputs.Cd.range[0]");
+        let hi = c.add("CD_MAX", cd.hi, "N*m", "inputs.Cd.range[1]");
         Program {
             name: "yaw".into(),
             doc: "Yaw PD: Cd = kp·(δ_ref − δ) + kd·(δ̇_ref − δ̇), clamped to the range of Cd.".into(),
             origin: "controllers.yaw".into(),
+            constants: c.0,
             inputs: vec![
                 quantity(
                     "delta_error",
-                    symmetric(YAW_ERROR_LIMIT),
+                    symmetric(limits.max_heading_error),
                     "rad",
-                    "δ_ref − δ (the Balancer holds it within ±1 rad)",
+                    &format!(
+                        "δ_ref − δ (the Balancer holds it within commands.max_heading_error = ±{} rad)",
+                        limits.max_heading_error
+                    ),
                 ),
                 quantity(
                     "rate_ref",
-                    symmetric(YAW_RATE_LIMIT),
+                    symmetric(limits.max_yaw_rate),
                     "rad/s",
-                    "yaw-rate reference: ± for turning, 0 otherwise",
+                    &format!(
+                        "yaw-rate reference: ± for turning, 0 otherwise (within commands.max_yaw_rate = {} rad/s)",
+                        limits.max_yaw_rate
+                    ),
                 ),
-                quantity("delta_dot", rate_range, "rad/s", "yaw rate"),
+                quantity("delta_dot", self.state_range("delta_dot"), "rad/s", "yaw rate"),
             ],
             states: Vec::new(),
             bindings: Vec::new(),
             outputs: vec![output(
                 "torque",
-                &format!(
-                    "clamp({kp:?}*delta_error + {kd:?}*(rate_ref - delta_dot), {:?}, {:?})",
-                    cd.lo, cd.hi
-                ),
+                (kp * var("delta_error") + kd * (var("rate_ref") - var("delta_dot"))).clamp(lo, hi),
                 "N*m",
                 "difference of the wheel torques Cd = CR − CL",
             )],
@@ -904,22 +1075,28 @@ impl Writer<'_> {
     }
 
     fn torque_split(&self) -> Program {
-        let limit = self.spec.actuators.wheel.torque_limit;
-        let c = self.input_range("C");
-        let cd = self.input_range("Cd");
+        let mut c = Constants::default();
+        let limit = c.add(
+            "WHEEL_TORQUE_LIMIT",
+            self.spec.actuators.wheel.torque_limit,
+            "N*m",
+            "actuators.wheel.torque_limit",
+        );
+        let half = |sum: Expr| (sum * 0.5).clamp(-limit.clone(), limit.clone());
         Program {
             name: "torque_split".into(),
             doc: "Split of the total and difference torques into wheel commands, CL = (C − Cd)/2, CR = (C + Cd)/2, each clamped to the wheel's torque limit.".into(),
             origin: "actuators.wheel, inputs.C, inputs.Cd".into(),
+            constants: c.0,
             inputs: vec![
-                quantity("total", c, "N*m", "total torque C = C_T + C_X"),
-                quantity("difference", cd, "N*m", "difference torque Cd from the yaw loop"),
+                quantity("total", self.input_range("C"), "N*m", "total torque C = C_T + C_X"),
+                quantity("difference", self.input_range("Cd"), "N*m", "difference torque Cd from the yaw loop"),
             ],
             states: Vec::new(),
             bindings: Vec::new(),
             outputs: vec![
-                output("left", &format!("clamp((total - difference)*0.5, {:?}, {limit:?})", -limit), "N*m", "left wheel torque CL"),
-                output("right", &format!("clamp((total + difference)*0.5, {:?}, {limit:?})", -limit), "N*m", "right wheel torque CR"),
+                output("left", half(var("total") - var("difference")), "N*m", "left wheel torque CL"),
+                output("right", half(var("total") + var("difference")), "N*m", "right wheel torque CR"),
             ],
             updates: Vec::new(),
             splits: Vec::new(),

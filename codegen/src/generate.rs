@@ -13,7 +13,7 @@ use proc_macro2::TokenStream;
 use quote::quote;
 use sha2::{Digest, Sha256};
 
-use crate::balancer::balancer_module;
+use crate::balancer::{WiringError, balancer_module};
 use crate::firmware::{FirmwareError, firmware};
 use crate::fixed::{CompileError, CompileOptions, CompiledModule, compile, runtime_module};
 
@@ -33,6 +33,17 @@ pub enum GenerateError {
     /// The firmware programs could not be written.
     #[error(transparent)]
     Firmware(#[from] FirmwareError),
+    /// The `Balancer` could not be wired from the compiled modules.
+    #[error(transparent)]
+    Wiring(#[from] WiringError),
+    /// The certificate of a law with the gains the firmware holds could not be computed.
+    #[error("the firmware-gain certificate of {law} cannot be computed: {reason}")]
+    GainCertificate {
+        /// The pitch law.
+        law: String,
+        /// Why.
+        reason: String,
+    },
     /// A module could not be lowered to fixed point.
     #[error(transparent)]
     Compile(#[from] CompileError),
@@ -54,8 +65,8 @@ pub struct GeneratedFirmware {
     pub design: DesignReport,
     /// Every module, compiled.
     pub modules: Vec<CompiledModule>,
-    /// The pole-placement decay certificate re-checked with the gains in the formats the
-    /// compiler chose for them (design's quantized-gain API), when the spec has that law.
+    /// The pole-placement decay certificate re-checked with the gains the firmware holds
+    /// (design's quantized-gain API); `None` only when the spec has no pole placement.
     pub quantized_certificate: Option<design::certificates::Certificate>,
     /// The firmware's items: the runtime, the modules and the `Balancer`.
     pub items: TokenStream,
@@ -98,7 +109,7 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
         .iter()
         .map(|program| compile(program, &options))
         .collect::<Result<Vec<_>, _>>()?;
-    let quantized_certificate = certify_quantized_gains(spec, &design, &modules);
+    let quantized_certificate = certify_quantized_gains(spec, &design, &modules)?;
     if let Some(certificate) = quantized_certificate.as_ref().filter(|c| !c.holds) {
         return Err(GenerateError::Uncertified {
             spec: spec.source.path.clone(),
@@ -110,7 +121,7 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
     }
     let runtime = runtime_module();
     let module_items: Vec<TokenStream> = modules.iter().map(CompiledModule::tokens).collect();
-    let balancer = balancer_module(spec, &modules);
+    let balancer = balancer_module(spec, &modules)?;
     let harness = harness_list(&modules);
     let items = quote! {
         #runtime
@@ -143,53 +154,96 @@ fn harness_list(modules: &[CompiledModule]) -> TokenStream {
     }
 }
 
-/// The formats the compiler chose for the pole-placement gains (found among the module's
-/// constants as the nearest to ±K), and the decay certificate with the gains rounded to them.
+/// The pole-placement gains by the names `firmware.rs` gives them, in the order of `K`.
+const POLE_PLACEMENT_GAINS: [&str; 4] = ["K_THETA", "K_THETA_DOT", "K_X", "K_X_DOT"];
+
+/// The pole-placement decay certificate with the gains as the compiled module holds them:
+/// each gain is found by its name among the module's constants, and its format is the one
+/// the certificate rounds the design's gain to (the module holds exactly that rounding,
+/// which is checked). `None` when the spec has no pole placement; an error when the
+/// certificate cannot be computed, saying why.
 fn certify_quantized_gains(
     spec: &Spec,
     design: &DesignReport,
     modules: &[CompiledModule],
-) -> Option<design::certificates::Certificate> {
-    use crate::fixed::Op;
+) -> Result<Option<design::certificates::Certificate>, GenerateError> {
     use design::certificates::quantized::{GainFormat, quantized_certificate};
-    let gains = design.controllers.pole_placement.as_ref()?;
+    let Some(declared) = spec.controllers.pole_placement.as_ref() else {
+        return Ok(None);
+    };
+    let cannot = |reason: String| GenerateError::GainCertificate {
+        law: "pole_placement".into(),
+        reason,
+    };
+    let gains = design
+        .controllers
+        .pole_placement
+        .as_ref()
+        .ok_or_else(|| cannot("the design has no pole-placement gain".into()))?;
     let module = modules
         .iter()
-        .find(|m| m.program().name == "pole_placement")?;
-    let constants: Vec<(f64, crate::fixed::Format)> = module
-        .lowered()
-        .values
-        .iter()
-        .filter_map(|value| match value.op {
-            Op::Const { raw } => Some((value.format.to_real(i64::from(raw)), value.format)),
-            _ => None,
-        })
-        .collect();
-    let formats: Option<Vec<GainFormat>> = gains
-        .k
-        .iter()
-        .map(|k| {
-            constants
-                .iter()
-                .min_by(|a, b| {
-                    (a.0.abs() - k.abs())
-                        .abs()
-                        .total_cmp(&(b.0.abs() - k.abs()).abs())
-                })
-                .map(|(_, format)| GainFormat {
-                    bits: format.bits,
-                    frac_bits: format.frac,
-                })
-        })
-        .collect();
-    let formats = formats?;
-    let discrete = design::plant::LinearPlant::upright(spec)
-        .ok()?
-        .subsystem(&spec.controllers.pole_placement.as_ref()?.subsystem);
-    let discrete = discrete.discretize(spec.target.sample_time).ok()?;
+        .find(|m| m.program().name == "pole_placement")
+        .ok_or_else(|| cannot("the firmware has no pole_placement module".into()))?;
+    if gains.k.len() != POLE_PLACEMENT_GAINS.len() {
+        return Err(cannot(format!(
+            "the gain has {} entries, the firmware holds {}",
+            gains.k.len(),
+            POLE_PLACEMENT_GAINS.len()
+        )));
+    }
+    let mut formats = Vec::new();
+    for (name, &k) in POLE_PLACEMENT_GAINS.iter().zip(&gains.k) {
+        let format = match module.held(name).as_slice() {
+            // Folded away: a gain of 0 multiplies nothing and ±1 is a plain sum, both exact
+            // in any format.
+            [] if k == 0.0 || k.abs() == 1.0 => GainFormat {
+                bits: 16,
+                frac_bits: 0,
+            },
+            [] => {
+                return Err(cannot(format!(
+                    "the gain {name} = {k} is not among the compiled module's constants"
+                )));
+            }
+            [held] => {
+                let format = GainFormat {
+                    bits: held.format.bits,
+                    frac_bits: held.format.frac,
+                };
+                let rounded = format.quantize(k).map_err(|reason| {
+                    cannot(format!("{name} = {k} in {}: {reason}", held.format))
+                })?;
+                if rounded != held.value() {
+                    return Err(cannot(format!(
+                        "{name} = {k} is held as raw {} in {} ({}{}), not as {k} rounded to that format ({rounded})",
+                        held.raw,
+                        held.format,
+                        if held.negated { "negated, " } else { "" },
+                        held.value()
+                    )));
+                }
+                format
+            }
+            several => {
+                let list: Vec<String> = several.iter().map(|h| h.format.to_string()).collect();
+                return Err(cannot(format!(
+                    "the gain {name} is held in {} formats ({}); the certificate takes one per gain",
+                    several.len(),
+                    list.join(", ")
+                )));
+            }
+        };
+        formats.push(format);
+    }
+    let plant = design::plant::LinearPlant::upright(spec)
+        .map_err(|error| cannot(format!("the upright linearization: {error}")))?;
+    let discrete = plant
+        .subsystem(&declared.subsystem)
+        .discretize(spec.target.sample_time)
+        .map_err(|error| cannot(format!("the discretization: {error}")))?;
     let control_loop = design::gains::pole_placement_loop(&discrete, gains);
     let options = design::certificates::decay::DecayOptions::default();
-    Some(
+    Ok(Some(
         quantized_certificate(
             "pole_placement.decay.firmware_gains",
             &control_loop,
@@ -197,7 +251,7 @@ fn certify_quantized_gains(
             &options,
         )
         .0,
-    )
+    ))
 }
 
 impl GeneratedFirmware {

@@ -63,6 +63,52 @@ pub struct StateVariable {
     pub doc: String,
 }
 
+/// A named constant of a program: a gain, a limit or a scale written once, referenced
+/// from the expressions by its name, and carried by identity through the compiler, so that
+/// the compiled module can say how it holds it ([`crate::fixed::CompiledModule::held`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Constant {
+    /// The name used in expressions, after the spec's symbol (`K_THETA`, `KP`, `TAU`, ...).
+    pub name: String,
+    /// Its value.
+    pub value: f64,
+    /// Its unit.
+    pub unit: String,
+    /// Where it comes from: the spec entry or design result, and how it is derived.
+    pub origin: String,
+}
+
+/// A reference to a named constant from a value that holds it: the constant itself, or its
+/// negation (constant folding keeps the name through a negation, e.g. the lower bound of
+/// `sat(x, LIMIT)`).
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct NamedRef {
+    /// The constant's name.
+    pub name: String,
+    /// Whether the value is the constant's negation.
+    pub negated: bool,
+}
+
+impl NamedRef {
+    /// The negation of this reference.
+    pub fn negate(&self) -> NamedRef {
+        NamedRef {
+            name: self.name.clone(),
+            negated: !self.negated,
+        }
+    }
+}
+
+impl std::fmt::Display for NamedRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.negated {
+            write!(f, "-{}", self.name)
+        } else {
+            f.write_str(&self.name)
+        }
+    }
+}
+
 /// A named intermediate value.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Binding {
@@ -107,6 +153,9 @@ pub struct Program {
     pub doc: String,
     /// The spec entry it came from, e.g. `controllers.pole_placement`.
     pub origin: String,
+    /// Named constants, usable in every expression by name (they share the namespace of
+    /// inputs and states).
+    pub constants: Vec<Constant>,
     /// Inputs, in struct order.
     pub inputs: Vec<InputSignal>,
     /// Persistent states, in struct order.
@@ -146,10 +195,15 @@ impl Program {
             ));
         }
         let mut values: Vec<(&str, f64)> = self
-            .inputs
+            .constants
             .iter()
-            .map(|i| i.name.as_str())
-            .zip(inputs.iter().copied())
+            .map(|c| (c.name.as_str(), c.value))
+            .chain(
+                self.inputs
+                    .iter()
+                    .map(|i| i.name.as_str())
+                    .zip(inputs.iter().copied()),
+            )
             .chain(
                 self.states
                     .iter()

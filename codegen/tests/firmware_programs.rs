@@ -205,3 +205,64 @@ fn the_kalman_filter_tracks_the_compensated_angle_of_the_free_robot() {
         "θ̂ = {estimate} for θ = {theta}"
     );
 }
+
+/// Compiles one module of the bundled firmware.
+fn compiled(name: &str) -> codegen::fixed::CompiledModule {
+    let programs = programs();
+    match codegen::fixed::compile(program(&programs, name), &Default::default()) {
+        Ok(module) => module,
+        Err(error) => panic!("{name}: {error}"),
+    }
+}
+
+#[test]
+fn each_pole_placement_gain_is_held_by_its_name() {
+    let spec = bundled();
+    let report = design::design(&spec);
+    let Some(gains) = report.controllers.pole_placement.as_ref() else {
+        panic!("no pole-placement gain")
+    };
+    let module = compiled("pole_placement");
+    for (name, &k) in ["K_THETA", "K_THETA_DOT", "K_X", "K_X_DOT"].iter().zip(&gains.k) {
+        let held = module.held(name);
+        assert_eq!(held.len(), 1, "{name}: {held:?}");
+        let lsb = held[0].format.lsb();
+        assert!(
+            (held[0].value() - k).abs() <= lsb / 2.0,
+            "{name} = {k} held as {} ({:?})",
+            held[0].value(),
+            held[0]
+        );
+    }
+    assert!(module.held("NOT_A_GAIN").is_empty());
+}
+
+#[test]
+fn a_negated_constant_keeps_its_name() {
+    // The position PD clamps to [-POSITION_CLAMP, POSITION_CLAMP]: both bounds are held,
+    // the lower one as the negation of the same constant.
+    let module = compiled("position");
+    let held = module.held("POSITION_CLAMP");
+    let negations: Vec<bool> = held.iter().map(|h| h.negated).collect();
+    assert!(
+        negations.contains(&true) && negations.contains(&false),
+        "{held:?}"
+    );
+    let value = held[0].value();
+    assert!(held.iter().all(|h| h.value() == value), "{held:?}");
+}
+
+#[test]
+fn a_balancer_that_cannot_be_wired_is_an_error_not_code() {
+    use codegen::balancer::{WiringError, balancer_module};
+    let spec = bundled();
+    assert_eq!(
+        balancer_module(&spec, &[]).err(),
+        Some(WiringError::NoPitchLaw)
+    );
+    let law = compiled("pole_placement");
+    assert_eq!(
+        balancer_module(&spec, std::slice::from_ref(&law)).err(),
+        Some(WiringError::MissingModule("kalman".into()))
+    );
+}

@@ -369,7 +369,7 @@ pub fn check_backstepping(spec: &Spec) -> Option<NonlinearCheck> {
 /// [`check_backstepping`] on an extracted plant (e.g. with another torque limit).
 pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> NonlinearCheck {
     let name = BACKSTEPPING_CHECK;
-    let Backstepping { k1, k2, c1 } = *gains;
+    let Backstepping { k1, k2, c1, .. } = *gains;
     if !(k1.is_finite() && k2.is_finite() && c1.is_finite() && c1 >= 0.0) {
         return failed(
             name,

@@ -10,10 +10,13 @@
 //!   has a spectral radius of 1.006 (unstable), whatever the filter's tuning within reason.
 //!   So the base acceleration the model predicts from the torque commanded at the previous
 //!   sample, `ẍ̂ = F_ẋ(θ⁻, θ̇̂, x̂, ẋ̂, C_prev)` (the spec's `x_dot` equation), is added back
-//!   before the angle: `θ_acc = atan2(a_x + ẍ̂·cosθ⁻, max(a_z − ẍ̂·sinθ⁻, 0.2·g))`, which
-//!   restores the pole-placement radius (0.995). The floor keeps atan2 away from its
-//!   singular point when a wild prediction would cancel gravity on the up axis (the design
-//!   decision in ARCHITECTURE.md; upright, `a_z ≈ g`, so it never binds in normal motion).
+//!   before the angle: `θ_acc = atan2(a_x + ẍ̂·cosθ⁻, max(a_z − ẍ̂·sinθ⁻, floor))`, which
+//!   restores the pole-placement radius (0.995). The floor (`estimator.accel_z_floor`,
+//!   0.2·g by default) keeps atan2 away from its singular point when a wild prediction
+//!   would cancel gravity on the up axis (the design decision in ARCHITECTURE.md; upright,
+//!   `a_z ≈ g`, so it never binds in normal motion).
+//! - **Bias limit.** The bias estimate is held within `±estimator.bias_limit`, as the
+//!   firmware holds its state (the rate of the same sample uses the unclamped update).
 //! - **First sample.** There is no prior: the filter starts from the angle that reproduces
 //!   itself at rest, `θ = θ_acc(θ)` with `θ̇ = 0` and no torque, found by six chord steps
 //!   from 0, `θ ← θ + (θ_acc(θ) − θ)/(1 − A41/g)`, with `A41 = ∂ẍ/∂θ` of the linearization
@@ -33,6 +36,7 @@
 
 use design::gains::KalmanDesign;
 use model_spec::Spec;
+use model_spec::spec::GRAVITY;
 
 use crate::VerifyError;
 use crate::compile::Program;
@@ -57,7 +61,7 @@ pub struct AccelerationModel {
     program: Program,
     layout: Layout,
     variables: Vec<f64>,
-    /// The floor of the compensated up-axis acceleration, `0.2·g`, m/s².
+    /// The floor of the compensated up-axis acceleration (`estimator.accel_z_floor`), m/s².
     up_floor: f64,
     /// The chord step's gain `1/(1 − A41/g)` of the first-sample solve.
     chord_gain: f64,
@@ -66,9 +70,6 @@ pub struct AccelerationModel {
 /// The chord steps of the first-sample solve (the design's choice: converged well below
 /// the filter's own error from 20°).
 pub const INITIAL_CHORD_STEPS: usize = 6;
-
-/// The floor of the compensated up-axis acceleration, as a fraction of `g`.
-pub const UP_AXIS_FLOOR_G: f64 = 0.2;
 
 impl AccelerationModel {
     /// Compiles the spec's `x_dot` equation with the nominal parameters.
@@ -82,7 +83,9 @@ impl AccelerationModel {
             .collect();
         let x_ddot = spec.expand(&spec.states[layout.x_dot].derivative);
         let program = Program::compile(&[x_ddot], &names, &|name| spec.parameter(name))?;
-        let gravity = spec.parameter("g").unwrap_or(9.80665);
+        let gravity = spec
+            .parameter(GRAVITY)
+            .ok_or_else(|| VerifyError::MissingParameter(GRAVITY.into()))?;
         let a41 = spec
             .linearize_upright()
             .map_err(VerifyError::Design)?
@@ -101,7 +104,7 @@ impl AccelerationModel {
             program,
             layout,
             variables: vec![0.0; names.len()],
-            up_floor: UP_AXIS_FLOOR_G * gravity,
+            up_floor: spec.estimator.accel_z_floor,
             chord_gain,
         })
     }
@@ -147,6 +150,8 @@ pub struct Estimator {
     decoding: SensorDecoding,
     ts: f64,
     gain: [f64; 2],
+    /// The bias estimate is held within ± this (`estimator.bias_limit`), rad/s.
+    bias_limit: f64,
     started: bool,
     theta: f64,
     bias: f64,
@@ -159,12 +164,14 @@ pub struct Estimator {
 }
 
 impl Estimator {
-    /// An estimator with the design's Kalman gain.
+    /// An estimator with the design's Kalman gain, its bias estimate held within
+    /// `±bias_limit` (the spec's `estimator.bias_limit`).
     /// `compensation`: the model for [`Compensation::Model`], `None` for the plain filter.
     pub fn new(
         decoding: SensorDecoding,
         kalman: &KalmanDesign,
         ts: f64,
+        bias_limit: f64,
         compensation: Option<AccelerationModel>,
     ) -> Result<Estimator, VerifyError> {
         let gain = match kalman.gain.as_slice() {
@@ -180,10 +187,16 @@ impl Estimator {
                 "the sample time must be positive, got {ts}"
             )));
         }
+        if !(bias_limit.is_finite() && bias_limit > 0.0) {
+            return Err(VerifyError::Design(format!(
+                "the bias limit must be positive, got {bias_limit}"
+            )));
+        }
         Ok(Estimator {
             decoding,
             ts,
             gain,
+            bias_limit,
             started: false,
             theta: 0.0,
             bias: 0.0,
@@ -295,7 +308,9 @@ impl Estimator {
         let theta_acc = self.compensated_angle(readings, &around, torques);
         let innovation = theta_acc - prior;
         self.theta = prior + self.gain[0] * innovation;
-        self.bias += self.gain[1] * innovation;
+        // The rate uses this sample's corrected bias; the stored one is held to its limit.
+        let bias = self.bias + self.gain[1] * innovation;
+        self.bias = bias.clamp(-self.bias_limit, self.bias_limit);
         for (count, (&new, old)) in self.counts.iter_mut().zip(raw.iter().zip(self.raw)) {
             *count += encoders.difference(new, old);
         }
@@ -315,7 +330,7 @@ impl Estimator {
         self.delta = delta;
         self.last = StateEstimate {
             theta: self.theta,
-            theta_dot: omega - self.bias,
+            theta_dot: omega - bias,
             x,
             x_dot,
             delta,

@@ -8,7 +8,9 @@
 //! runs any [`Firmware`] in the closed loop exactly as the float reference runs:
 //!
 //! - readings go in as the raw codes and counters (ADC codes are at most 16 bits on a
-//!   spec the firmware accepts; counters wrap at 16 bits);
+//!   spec the firmware accepts; counters arrive wrapped at the spec's `counter_bits`, and
+//!   the adapter hands them over in the firmware's register type, `u16` up to 16 bits and
+//!   `u32` above);
 //! - an operation is handed to `Balancer::command` when it changes, before the step,
 //!   with its argument rounded to the published format (`POSITION_FRAC`, `LEAN_FRAC`,
 //!   `RATE_FRAC`) and saturated to 16 bits;
@@ -70,7 +72,7 @@ pub enum RawCommand {
     },
 }
 
-/// The raw readings as the firmware's 16-bit registers.
+/// The raw readings as the firmware's registers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RawReadings {
     /// Gyro ADC code.
@@ -79,24 +81,24 @@ pub struct RawReadings {
     pub accel_x: u16,
     /// Accelerometer up code.
     pub accel_z: u16,
-    /// Left encoder counter (low 16 bits).
-    pub encoder_left: u16,
-    /// Right encoder counter (low 16 bits).
-    pub encoder_right: u16,
+    /// Left encoder counter, wrapped at the spec's `counter_bits` (≤ 32).
+    pub encoder_left: u32,
+    /// Right encoder counter, wrapped at the spec's `counter_bits`.
+    pub encoder_right: u32,
 }
 
 impl RawReadings {
     /// The registers of a reading: codes saturate at `u16::MAX` (never reached by a spec
-    /// of ≤ 16-bit ADCs), counters keep their low 16 bits (the hardware wraps).
+    /// of ≤ 16-bit ADCs); counters are the sensor model's, already wrapped at the counter's
+    /// width, so they fit the firmware's register type unchanged.
     pub fn of(readings: &SensorReadings) -> RawReadings {
         let code = |value: u32| u16::try_from(value).unwrap_or(u16::MAX);
-        let counter = |value: u32| (value & 0xFFFF) as u16;
         RawReadings {
             gyro: code(readings.gyro),
             accel_x: code(readings.accel_x),
             accel_z: code(readings.accel_z),
-            encoder_left: counter(readings.encoder_left),
-            encoder_right: counter(readings.encoder_right),
+            encoder_left: readings.encoder_left,
+            encoder_right: readings.encoder_right,
         }
     }
 }
@@ -168,8 +170,10 @@ macro_rules! firmware_adapter {
                     gyro: readings.gyro,
                     accel_x: readings.accel_x,
                     accel_z: readings.accel_z,
-                    encoder_left: readings.encoder_left,
-                    encoder_right: readings.encoder_right,
+                    // The register type is u16 up to 16 counter bits, u32 above; the
+                    // counter is wrapped at its width, so the cast keeps every bit.
+                    encoder_left: readings.encoder_left as _,
+                    encoder_right: readings.encoder_right as _,
                 });
                 (torques.left, torques.right)
             }

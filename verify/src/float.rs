@@ -24,9 +24,11 @@
 //!   same clamp (the paper: all four laws share the clamped inner position loop); it is
 //!   dropped when the position loop is off.
 //! - **PID multi-loop:** `C_T = −(kp·e + ki·z + kd·ė)`, `e = θr − θ̂`, `ė = −θ̇̂` (derivative on
-//!   the measurement, as the design's loop), `z ← z + Ts·e` after use (forward Euler);
+//!   the measurement, as the design's loop), `z ← sat(z + Ts·e, integral_limit)` after use
+//!   (forward Euler; the spec's `controllers.pid.integral_limit` is the anti-windup);
 //!   gains from the design's PID loop `K = [−kp, −kd, −kpx, −kdx, ki]`. `C = C_T + C_X`.
-//! - **PD-backstepping:** `e1 = θr − θ̂`, `z1 ← z1 + Ts·e1` after use,
+//! - **PD-backstepping:** `e1 = θr − θ̂`, `z1 ← sat(z1 + Ts·e1, integral_limit)` after use
+//!   (`controllers.backstepping.integral_limit`),
 //!   `e2 = k1·e1 + c1·z1 − θ̇̂`, law `[(1 + c1 − k1²)·e1 + (k1 + k2)·e2 − k1·c1·z1 − f]/g1`.
 //! - **PD-sliding mode:** `e = θr − θ̂`, `ė = −θ̇̂`, `S = τ·ė + e`,
 //!   law `[−f + (K·sat(S, sat_limit) + ė)/τ]/g1`.
@@ -36,7 +38,7 @@
 //!   are always additive.
 //! - **Yaw PD:** `Cd = kp·(δ_ref − δ̂) + kd·(δ̇_ref − δ̇̂)`, gains from the design.
 //! - **Split and limits:** `CL = (C − Cd)/2`, `CR = (C + Cd)/2`, each clipped to
-//!   `±torque_limit`. No anti-windup: the paper has none.
+//!   `±torque_limit`. The paper has no anti-windup; the integral limits are the spec's.
 //!
 //! # Operations
 //! - `balance`: `θr = 0`, position loop on, holding the position and heading at the time of
@@ -47,8 +49,8 @@
 //!   position held as for `balance` (or, coming from a free motion, from the command on).
 //! - `goto`: `θr = 0`, position loop on with `x_ref = x`.
 //!
-//! Commands are clamped to the robot's command limits ([`COMMAND_LIMITS`]: lean, yaw rate,
-//! and the yaw error the yaw PD acts on), which are part of the firmware's interface.
+//! Commands are clamped to the spec's `[commands]` limits (lean, yaw rate, and the heading
+//! error the yaw PD acts on), which the firmware holds them to as well.
 //!
 //! A step whose torque is not finite (a singular `g1`, a corrupted reading) outputs zero
 //! torque and flags a fault in [`StepInfo`].
@@ -56,7 +58,7 @@
 use design::DesignReport;
 use model_spec::Spec;
 use model_spec::expr::Expr;
-use model_spec::spec::{Operation, PositionCombine};
+use model_spec::spec::{CommandLimits, Operation, PositionCombine};
 
 use crate::VerifyError;
 use crate::compile::Program;
@@ -64,26 +66,6 @@ use crate::controller::{Controller, StateEstimate, StepInfo};
 use crate::estimation::{AccelerationModel, Compensation, Estimator, SensorDecoding};
 use crate::plant::{Layout, WheelTorques};
 use crate::sensors::{Adc, EncoderGeometry, SensorReadings};
-
-/// The limits a command is held to.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct CommandLimits {
-    /// The largest lean a `forward`/`backward` may ask, rad.
-    pub lean: f64,
-    /// The largest yaw rate a turn may ask, rad/s.
-    pub yaw_rate: f64,
-    /// The largest heading error the yaw PD acts on, rad.
-    pub yaw_error: f64,
-}
-
-/// The robot's command limits: a lean of at most 0.1 rad (5.7°, inside every law's
-/// certified region), at most 2 rad/s of yaw rate, at most 1 rad of heading error. The
-/// firmware publishes the same (`balancer::LEAN_LIMIT`, `RATE_LIMIT`; a test holds them).
-pub const COMMAND_LIMITS: CommandLimits = CommandLimits {
-    lean: 0.1,
-    yaw_rate: 2.0,
-    yaw_error: 1.0,
-};
 
 /// The reference controllers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
@@ -196,11 +178,13 @@ enum PitchLaw {
         kp: f64,
         ki: f64,
         kd: f64,
+        integral_limit: f64,
     },
     Backstepping {
         k1: f64,
         k2: f64,
         c1: f64,
+        integral_limit: f64,
         model: Box<PitchModel>,
     },
     SlidingMode {
@@ -240,6 +224,7 @@ pub struct FloatController {
     law: PitchLaw,
     position: Option<PositionGains>,
     yaw: Option<[f64; 2]>,
+    limits: CommandLimits,
     torque_limit: f64,
     ts: f64,
     estimator: Estimator,
@@ -329,6 +314,12 @@ impl FloatController {
                         .pid
                         .as_ref()
                         .ok_or_else(|| missing("PID loop"))?;
+                    let integral_limit = spec
+                        .controllers
+                        .pid
+                        .as_ref()
+                        .ok_or_else(|| VerifyError::Design("the spec has no PID".into()))?
+                        .integral_limit;
                     match design.k.as_slice() {
                         &[k_theta, k_rate, _, _, k_integral] => {
                             finite(&design.k, "the PID loop")?;
@@ -336,6 +327,7 @@ impl FloatController {
                                 kp: -k_theta,
                                 kd: -k_rate,
                                 ki: k_integral,
+                                integral_limit,
                             }
                         }
                         other => {
@@ -355,6 +347,7 @@ impl FloatController {
                         k1: gains.k1,
                         k2: gains.k2,
                         c1: gains.c1,
+                        integral_limit: gains.integral_limit,
                         model: Box::new(PitchModel::new(spec, layout)?),
                     }
                 }
@@ -421,12 +414,14 @@ impl FloatController {
             law,
             position,
             yaw,
+            limits: spec.commands,
             torque_limit: spec.actuators.wheel.torque_limit,
             ts,
             estimator: Estimator::new(
                 decoding,
                 kalman,
                 ts,
+                spec.estimator.bias_limit,
                 match compensation {
                     Compensation::Model => Some(AccelerationModel::new(spec)?),
                     Compensation::Off => None,
@@ -469,7 +464,7 @@ impl FloatController {
         if self.mode.last.as_ref() == Some(command) {
             return;
         }
-        let limits = COMMAND_LIMITS;
+        let limits = self.limits;
         let mode = &mut self.mode;
         let hold_position_from_free_motion = |mode: &mut Mode| {
             if !mode.position_on {
@@ -495,7 +490,7 @@ impl FloatController {
                 } else {
                     -1.0
                 };
-                mode.theta_ref = sign * theta.clamp(0.0, limits.lean);
+                mode.theta_ref = sign * theta.clamp(0.0, limits.max_lean);
                 mode.position_on = false;
                 stop_turning(mode);
             }
@@ -508,7 +503,7 @@ impl FloatController {
                 mode.theta_ref = 0.0;
                 hold_position_from_free_motion(mode);
                 mode.turning = true;
-                mode.delta_rate_ref = sign * yaw_rate.clamp(0.0, limits.yaw_rate);
+                mode.delta_rate_ref = sign * yaw_rate.clamp(0.0, limits.max_yaw_rate);
             }
             Operation::Goto { x } => {
                 mode.theta_ref = 0.0;
@@ -554,18 +549,29 @@ impl FloatController {
                 };
                 (pitch + c_x, c_x, clamped)
             }
-            PitchLaw::Pid { kp, ki, kd } => {
+            PitchLaw::Pid {
+                kp,
+                ki,
+                kd,
+                integral_limit,
+            } => {
                 let e = theta_ref - estimate.theta;
                 let e_dot = -estimate.theta_dot;
                 let c_t = -(*kp * e + *ki * self.integral + *kd * e_dot);
-                self.integral += ts * e;
+                self.integral = (self.integral + ts * e).clamp(-*integral_limit, *integral_limit);
                 (c_t + c_x, c_x, clamped)
             }
-            PitchLaw::Backstepping { k1, k2, c1, model } => {
+            PitchLaw::Backstepping {
+                k1,
+                k2,
+                c1,
+                integral_limit,
+                model,
+            } => {
                 let e1 = theta_ref - estimate.theta;
                 let z1 = self.integral;
                 let e2 = *k1 * e1 + *c1 * z1 - estimate.theta_dot;
-                self.integral += ts * e1;
+                self.integral = (self.integral + ts * e1).clamp(-*integral_limit, *integral_limit);
                 let law = model.eval(estimate).map_or(f64::NAN, |(f, g1)| {
                     ((1.0 + *c1 - *k1 * *k1) * e1 + (*k1 + *k2) * e2 - *k1 * *c1 * z1 - f) / g1
                 });
@@ -595,7 +601,7 @@ impl FloatController {
     fn yaw_torque(&self, estimate: &StateEstimate) -> f64 {
         match self.yaw {
             Some([kp, kd]) => {
-                let limit = COMMAND_LIMITS.yaw_error;
+                let limit = self.limits.max_heading_error;
                 kp * (self.mode.delta_ref - estimate.delta).clamp(-limit, limit)
                     + kd * (self.mode.delta_rate_ref - estimate.delta_dot)
             }

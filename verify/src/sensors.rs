@@ -27,6 +27,7 @@
 //! reproducible bit for bit.
 
 use model_spec::Spec;
+use model_spec::spec::{GRAVITY, TRACK_WIDTH, WHEEL_RADIUS};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 
@@ -124,9 +125,11 @@ impl EncoderGeometry {
         parameter: &dyn Fn(&str) -> Option<f64>,
     ) -> Result<EncoderGeometry, VerifyError> {
         let encoders = &spec.sensors.encoders;
-        let wheel_radius =
-            parameter("R").ok_or_else(|| VerifyError::MissingParameter("R".into()))?;
-        let track = parameter("D").ok_or_else(|| VerifyError::MissingParameter("D".into()))?;
+        let required = |name: &str| {
+            parameter(name).ok_or_else(|| VerifyError::MissingParameter(name.into()))
+        };
+        let wheel_radius = required(WHEEL_RADIUS)?;
+        let track = required(TRACK_WIDTH)?;
         let usable = encoders.counts_per_rev > 0
             && (1..=32).contains(&encoders.counter_bits)
             && wheel_radius > 0.0
@@ -277,7 +280,7 @@ pub struct SensorModel {
     pub accelerometer: Adc,
     /// The encoders.
     pub encoders: EncoderGeometry,
-    /// Gravity, m/s² (the spec's `g`, else 9.80665).
+    /// Gravity, m/s² (the spec's `g`).
     pub gravity: f64,
     /// The options of the run.
     pub options: SensorOptions,
@@ -328,11 +331,13 @@ impl SensorModel {
                 0.0
             }
         };
+        let gravity =
+            parameter(GRAVITY).ok_or_else(|| VerifyError::MissingParameter(GRAVITY.into()))?;
         Ok(SensorModel {
             gyro,
             accelerometer,
             encoders,
-            gravity: parameter("g").unwrap_or(9.80665),
+            gravity,
             options,
             biases,
             gyro_noise: noise(sensors.gyro.noise_std),

@@ -4,13 +4,14 @@
 mod common;
 
 use verify::fixed::{RawCommand, check_linked, from_raw, raw_command, to_raw};
-use verify::float::COMMAND_LIMITS;
 use verify::monte_carlo::{Draw, run_draw, splitmix64, template};
 use verify::suite::{SuiteOptions, back_to_back, region_violations, run_suite};
 use verify::{ControllerKind, Firmware, FixedController, Linked, RunOptions, TimeSeries};
 
+/// The firmware and the float reference read the same `[commands]` limits of the spec.
 #[test]
 fn command_limits_match_the_firmware() {
+    let limits = common::bundled().0.commands;
     let lean = from_raw(
         generated::balancer::LEAN_LIMIT,
         generated::balancer::LEAN_FRAC,
@@ -20,8 +21,8 @@ fn command_limits_match_the_firmware() {
         generated::balancer::RATE_FRAC,
     );
     let lsb = |frac: i32| 2f64.powi(-frac);
-    assert!((lean - COMMAND_LIMITS.lean).abs() <= lsb(generated::balancer::LEAN_FRAC));
-    assert!((rate - COMMAND_LIMITS.yaw_rate).abs() <= lsb(generated::balancer::RATE_FRAC));
+    assert!((lean - limits.max_lean).abs() <= lsb(generated::balancer::LEAN_FRAC));
+    assert!((rate - limits.max_yaw_rate).abs() <= lsb(generated::balancer::RATE_FRAC));
 }
 
 #[test]

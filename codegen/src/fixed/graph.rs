@@ -6,6 +6,11 @@
 //! `sat` becomes `clamp`, division by a constant becomes multiplication by its reciprocal,
 //! and every state update becomes `clamp(update, lo, hi)`. Each node remembers the first
 //! program item and source expression it came from, for error messages.
+//!
+//! A program's named constants are constant nodes that carry their name ([`NamedRef`]):
+//! two constants of equal value but different names stay two nodes, and folding keeps the
+//! name through a negation, so that the lowered value holding a gain can be found by the
+//! gain's name rather than by its magnitude.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -13,7 +18,7 @@ use model_spec::expr::{Expr, Func};
 use model_spec::interval::Interval;
 
 use super::CompileError;
-use crate::program::{InputKind, Program};
+use crate::program::{InputKind, NamedRef, Program};
 
 /// Index of a node in [`Graph::nodes`].
 pub(crate) type NodeId = usize;
@@ -23,10 +28,12 @@ pub(crate) type NodeId = usize;
 pub(crate) enum Node {
     Input(usize),
     State(usize),
-    /// A constant known to lie in `[value - radius, value + radius]`.
+    /// A constant known to lie in `[value - radius, value + radius]`; `name` when it is
+    /// (the negation of) one of the program's named constants.
     Const {
         value: f64,
         radius: f64,
+        name: Option<NamedRef>,
     },
     Neg(NodeId),
     Add(NodeId, NodeId),
@@ -118,9 +125,11 @@ impl Graph {
                 program.name
             )));
         }
-        // Inputs and states share the expression namespace; outputs have their own.
+        // Constants, inputs and states share the expression namespace; outputs have their
+        // own.
         let mut seen = BTreeSet::new();
-        let signals = program.inputs.iter().map(|i| ("variable", &i.name));
+        let signals = program.constants.iter().map(|c| ("variable", &c.name));
+        let signals = signals.chain(program.inputs.iter().map(|i| ("variable", &i.name)));
         let signals = signals.chain(program.states.iter().map(|s| ("variable", &s.name)));
         let signals = signals.chain(program.outputs.iter().map(|o| ("output", &o.name)));
         for (kind, name) in signals {
@@ -179,6 +188,16 @@ impl Graph {
             updates: vec![None; program.states.len()],
             keys: BTreeMap::new(),
         };
+        for constant in &program.constants {
+            if !constant.value.is_finite() {
+                return Err(invalid(format!(
+                    "constant '{}' is not finite: {}",
+                    constant.name, constant.value
+                )));
+            }
+        }
+        // Constants are interned where they are first used (see `build_expr`), so that
+        // each node's origin is the program item that first needs it.
         let mut env: Vec<(String, NodeId)> = Vec::new();
         for (index, input) in program.inputs.iter().enumerate() {
             let origin = Origin {
@@ -234,9 +253,26 @@ impl Graph {
     }
 
     fn constant(&mut self, value: f64, radius: f64, origin: &Origin) -> NodeId {
+        self.named_constant(value, radius, None, origin)
+    }
+
+    fn named_constant(
+        &mut self,
+        value: f64,
+        radius: f64,
+        name: Option<NamedRef>,
+        origin: &Origin,
+    ) -> NodeId {
         // Normalize -0 to +0 so that equal constants share a node.
         let value = if value == 0.0 { 0.0 } else { value };
-        self.intern(Node::Const { value, radius }, origin)
+        self.intern(
+            Node::Const {
+                value,
+                radius,
+                name,
+            },
+            origin,
+        )
     }
 
     fn intern(&mut self, node: Node, origin: &Origin) -> NodeId {
@@ -262,7 +298,15 @@ impl Graph {
     /// The constant a node stands for, if it is one.
     pub(crate) fn as_const(&self, id: NodeId) -> Option<(f64, f64)> {
         match self.nodes[id] {
-            Node::Const { value, radius } => Some((value, radius)),
+            Node::Const { value, radius, .. } => Some((value, radius)),
+            _ => None,
+        }
+    }
+
+    /// The named constant a node holds, if it is one (or its negation).
+    pub(crate) fn constant_name(&self, id: NodeId) -> Option<&NamedRef> {
+        match &self.nodes[id] {
+            Node::Const { name, .. } => name.as_ref(),
             _ => None,
         }
     }
@@ -318,15 +362,20 @@ impl Graph {
                 return Ok(self.constant(*value, 0.0, &origin));
             }
             Expr::Var(name) => {
-                return env
-                    .iter()
-                    .rev()
-                    .find(|(n, _)| n == name)
-                    .map(|(_, id)| *id)
-                    .ok_or_else(|| CompileError::InvalidProgram {
+                if let Some((_, id)) = env.iter().rev().find(|(n, _)| n == name) {
+                    return Ok(*id);
+                }
+                let Some(constant) = program.constants.iter().find(|c| &c.name == name) else {
+                    return Err(CompileError::InvalidProgram {
                         program: program.name.clone(),
                         reason: format!("{item}: unknown variable '{name}' in `{expr}`"),
                     });
+                };
+                let name = NamedRef {
+                    name: constant.name.clone(),
+                    negated: false,
+                };
+                return Ok(self.named_constant(constant.value, 0.0, Some(name), &origin));
             }
             Expr::Neg(a) => Node::Neg(sub(self, a)?),
             Expr::Add(a, b) => Node::Add(sub(self, a)?, sub(self, b)?),
@@ -442,7 +491,13 @@ impl Graph {
             let mid = value.mid();
             let radius = (value.hi - mid).max(mid - value.lo).next_up();
             let radius = if value.lo == value.hi { 0.0 } else { radius };
-            return Ok(self.constant(mid, radius, origin));
+            // A negated named constant is still that constant, negated (exactly: negation
+            // is exact in f64 and in every fixed-point format).
+            let name = match &node {
+                Node::Neg(a) => self.constant_name(*a).map(NamedRef::negate),
+                _ => None,
+            };
+            return Ok(self.named_constant(mid, radius, name, origin));
         }
         let node = match node {
             Node::Mul(a, b)

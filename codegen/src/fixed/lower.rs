@@ -59,7 +59,7 @@ use super::graph::{Graph, Node, NodeId};
 use super::ranges::Ranges;
 use super::tables::{self, ATAN_FRAC, Table, TableFunction};
 use super::{CompileError, CompileOptions};
-use crate::program::{InputKind, Program};
+use crate::program::{InputKind, NamedRef, Program};
 
 /// Index of a value in [`LoweredProgram::values`].
 pub type ValueId = usize;
@@ -280,6 +280,9 @@ pub struct Value {
     pub format: Format,
     /// The real quantity it approximates.
     pub(crate) node: NodeId,
+    /// For an [`Op::Const`], the program constant it holds (or its negation), when it
+    /// holds one of the program's named constants.
+    pub constant: Option<NamedRef>,
     /// Proven after the analysis ([`mark_saturation_free`]): the operation's exact integer
     /// result always fits the result type, so its saturation (or wrap) never acts and the
     /// emitter may use the plain operation.
@@ -831,10 +834,15 @@ impl Lowerer<'_> {
 
     fn push(&mut self, op: Op, format: Format, node: NodeId) -> ValueId {
         let id = self.values.len();
+        let constant = match op {
+            Op::Const { .. } => self.graph.constant_name(node).cloned(),
+            _ => None,
+        };
         self.values.push(Value {
             op,
             format,
             node,
+            constant,
             saturation_free: false,
         });
         for (piece, ranges) in self.ranges.ranges.iter().enumerate() {
@@ -1014,7 +1022,7 @@ impl Lowerer<'_> {
             Node::Input(_) | Node::State(_) => {
                 return Err(self.unsupported(node, "input or state without a read".into()));
             }
-            Node::Const { value, radius } => {
+            Node::Const { value, radius, .. } => {
                 let range = Interval {
                     lo: value - radius,
                     hi: value + radius,

@@ -288,6 +288,25 @@ pub struct OpCounts {
     pub compares: usize,
 }
 
+/// How a compiled module holds one of its program's named constants: one lowered constant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct HeldConstant {
+    /// The raw integer.
+    pub raw: i32,
+    /// Its format: the value held is `raw · 2^-frac`.
+    pub format: Format,
+    /// Whether it holds the constant's negation.
+    pub negated: bool,
+}
+
+impl HeldConstant {
+    /// The value of the named constant it stands for (the negation undone).
+    pub fn value(&self) -> f64 {
+        let held = self.format.to_real(i64::from(self.raw));
+        if self.negated { -held } else { held }
+    }
+}
+
 /// A compiled module: its formats, ranges, error bounds, integer program and emitter.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CompiledModule {
@@ -955,6 +974,27 @@ impl CompiledModule {
             .map(|v| v.format.bits as usize / 8)
             .sum();
         tables + constants
+    }
+
+    /// Every lowered constant that holds the program constant `name` (or its negation), in
+    /// value order, one per format it is held in; empty when the compiler folded it away
+    /// (a gain of exactly 0 or 1 multiplies nothing).
+    pub fn held(&self, name: &str) -> Vec<HeldConstant> {
+        let mut held: Vec<HeldConstant> = Vec::new();
+        for value in &self.lowered.values {
+            let (Op::Const { raw }, Some(constant)) = (&value.op, &value.constant) else {
+                continue;
+            };
+            let entry = HeldConstant {
+                raw: *raw,
+                format: value.format,
+                negated: constant.negated,
+            };
+            if constant.name == name && !held.contains(&entry) {
+                held.push(entry);
+            }
+        }
+        held
     }
 
     /// The gains multiplied in 32 bits ([`Op::MulWide`]), by the bits of their f64 value,

@@ -46,7 +46,7 @@ fn evaluate(
         let value = match *node {
             Node::Input(i) => piece[i],
             Node::State(j) => piece[inputs + j],
-            Node::Const { value, radius } => {
+            Node::Const { value, radius, .. } => {
                 if radius == 0.0 {
                     Interval::point(value)
                 } else {

@@ -119,6 +119,7 @@ pub fn program(name: &str, inputs: Vec<InputSignal>, outputs: Vec<Output>) -> Pr
         name: name.into(),
         doc: format!("Test program {name}."),
         origin: format!("tests.{name}"),
+        constants: Vec::new(),
         inputs,
         states: Vec::new(),
         bindings: Vec::new(),

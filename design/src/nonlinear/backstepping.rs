@@ -50,7 +50,7 @@ pub fn backstepping_point(
     z1: f64,
     saturate: bool,
 ) -> Result<BacksteppingPoint, String> {
-    let Backstepping { k1, k2, c1 } = *gains;
+    let Backstepping { k1, k2, c1, .. } = *gains;
     let e1 = -theta;
     let e2 = k1 * e1 + c1 * z1 - theta_dot;
     let v2 = c1 / 2.0 * z1 * z1 + e1 * e1 / 2.0 + e2 * e2 / 2.0;
@@ -131,7 +131,7 @@ impl SublevelProblem<'_> {
 impl Problem<3> for SublevelProblem<'_> {
     fn classify(&self, cell: &[Interval; 3], scratch: &mut Vec<Interval>) -> Verdict {
         let [e1, e2, z1] = *cell;
-        let Backstepping { k1, k2, c1 } = self.gains;
+        let Backstepping { k1, k2, c1, .. } = self.gains;
         let k = Self::coefficient;
         let (e1_sq, e2_sq) = (e1.sq(), e2.sq());
         let v2 = k(c1) * k(0.5) * z1.sq() + k(0.5) * e1_sq + k(0.5) * e2_sq;
@@ -215,7 +215,7 @@ impl Problem<3> for SublevelProblem<'_> {
 
     fn point(&self, x: &[f64; 3]) -> PointVerdict {
         let [e1, e2, z1] = *x;
-        let Backstepping { k1, k2, c1 } = self.gains;
+        let Backstepping { k1, k2, c1, .. } = self.gains;
         let theta = -e1;
         let rate = k1 * e1 + c1 * z1 - e2;
         // Screen with the compiled f and g; confirm anything suspicious on the spec's tree.

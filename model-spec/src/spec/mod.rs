@@ -6,6 +6,7 @@
 //! differentiable at the upright equilibrium, so later stages need not re-check any of it.
 
 mod decode;
+pub mod defaults;
 pub(crate) mod raw;
 mod validate;
 
@@ -27,8 +28,39 @@ pub const BUNDLED_SPEC_TEXT: &str = include_str!("../../robots/asac2011.toml");
 /// The bundled spec's path as printed in diagnostics.
 pub const BUNDLED_SPEC_DISPLAY_PATH: &str = "model-spec/robots/asac2011.toml";
 
+/// The parameter that is gravity, m/s² (a required name; README "Required names").
+pub const GRAVITY: &str = "g";
+
+/// The parameter that is the wheel radius, m (a required name).
+pub const WHEEL_RADIUS: &str = "R";
+
+/// The parameter that is the distance between the wheels' contact patches, m (a required
+/// name when the spec declares the heading state `delta`).
+pub const TRACK_WIDTH: &str = "D";
+
 /// A validated robot spec.
+///
+/// It exists only through validation: the struct is `#[non_exhaustive]`, so no other crate
+/// can write one, not even as a modified copy of a valid one. Its fields stay public for
+/// reading and for the Monte Carlo draws, which clone a spec and change parameter values:
+///
+/// ```
+/// let mut spec = model_spec::Spec::bundled().map_err(|d| d.to_string())?;
+/// if let Some(body) = spec.parameters.get_mut("Mb") {
+///     body.value *= 1.1;
+/// }
+/// # Ok::<(), String>(())
+/// ```
+///
+/// Building one by hand does not compile:
+///
+/// ```compile_fail,E0639
+/// let valid = model_spec::Spec::bundled().map_err(|d| d.to_string())?;
+/// let forged = model_spec::Spec { ..valid };
+/// # Ok::<(), String>(())
+/// ```
 #[derive(Clone, Debug)]
+#[non_exhaustive]
 pub struct Spec {
     /// The source it was read from.
     pub source: SourceFile,
@@ -49,6 +81,8 @@ pub struct Spec {
     pub actuators: Actuators,
     /// `[controllers]`.
     pub controllers: Controllers,
+    /// `[commands]`, with the derived defaults filled in.
+    pub commands: CommandLimits,
     /// `[estimator]`.
     pub estimator: Estimator,
     /// `[target]`.
@@ -277,6 +311,9 @@ pub struct Pid {
     pub ki: f64,
     /// Derivative gain, N*m*s/rad.
     pub kd: f64,
+    /// Anti-windup: the integral of the pitch error is held within +/- this, rad*s
+    /// (default C_max/ki, [`defaults::pid_integral_limit`]).
+    pub integral_limit: f64,
 }
 
 /// PD-backstepping gains.
@@ -288,6 +325,9 @@ pub struct Backstepping {
     pub k2: f64,
     /// Gain on the integral z1, 1/s^2.
     pub c1: f64,
+    /// Anti-windup: z1 is held within +/- this, rad*s (default C_max*|g1(0)|/(k1*c1),
+    /// [`defaults::backstepping_integral_limit`]).
+    pub integral_limit: f64,
 }
 
 /// PD-sliding-mode gains.
@@ -340,7 +380,22 @@ pub struct YawLoop {
     pub kd: f64,
 }
 
-/// The angle / gyro-bias Kalman filter's noise parameters.
+/// The limits the firmware (and the float reference) hold the robot's operations to.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CommandLimits {
+    /// The largest lean a `forward`/`backward` may ask, rad (default a sixth of the smaller
+    /// bound of the `theta` range, [`defaults::max_lean`]).
+    pub max_lean: f64,
+    /// The largest yaw rate a turn may ask, rad/s (default two thirds of the smaller bound
+    /// of the `delta_dot` range, [`defaults::max_yaw_rate`]; 0 when the spec has no
+    /// `delta_dot`, i.e. the robot does not turn).
+    pub max_yaw_rate: f64,
+    /// The largest heading error the yaw PD acts on, rad (default the heading turned in
+    /// half a second at `max_yaw_rate`, [`defaults::max_heading_error`]).
+    pub max_heading_error: f64,
+}
+
+/// The angle / gyro-bias Kalman filter: its noise parameters and its limits.
 #[derive(Clone, Debug, Serialize)]
 pub struct Estimator {
     /// Angle process noise spectral density, rad^2/s.
@@ -349,6 +404,12 @@ pub struct Estimator {
     pub q_bias: f64,
     /// Variance of the accelerometer angle, rad^2.
     pub r_angle: f64,
+    /// The floor on the compensated up-axis acceleration before the accelerometer angle is
+    /// taken, m/s^2 (default 0.2 g, [`defaults::accel_z_floor`]).
+    pub accel_z_floor: f64,
+    /// The gyro-bias estimate is held within +/- this, rad/s (default twice
+    /// `sensors.gyro.bias`, at least a few gyro LSBs, [`defaults::bias_limit`]).
+    pub bias_limit: f64,
 }
 
 /// The microcontroller the firmware targets.
@@ -559,6 +620,12 @@ impl Spec {
     /// The nominal value of a parameter by name.
     pub fn parameter(&self, name: &str) -> Option<f64> {
         self.parameters.get(name).map(|parameter| parameter.value)
+    }
+
+    /// Whether the spec models the heading: it declares the state `delta` (and then, by
+    /// validation, the parameter [`TRACK_WIDTH`]).
+    pub fn has_heading(&self) -> bool {
+        self.state_index("delta").is_some()
     }
 
     /// Inlines every definition into `expr`, leaving parameters, states and inputs.

@@ -155,6 +155,8 @@ pub(crate) struct RawPid {
     pub kp: Spanned<f64>,
     pub ki: Spanned<f64>,
     pub kd: Spanned<f64>,
+    #[serde(default)]
+    pub integral_limit: Option<Spanned<f64>>,
 }
 
 /// `[controllers.backstepping]`.
@@ -164,6 +166,8 @@ pub(crate) struct RawBackstepping {
     pub k1: Spanned<f64>,
     pub k2: Spanned<f64>,
     pub c1: Spanned<f64>,
+    #[serde(default)]
+    pub integral_limit: Option<Spanned<f64>>,
 }
 
 /// `[controllers.sliding_mode]`.
@@ -200,6 +204,22 @@ pub(crate) struct RawEstimator {
     pub q_angle: Spanned<f64>,
     pub q_bias: Spanned<f64>,
     pub r_angle: Spanned<f64>,
+    #[serde(default)]
+    pub accel_z_floor: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub bias_limit: Option<Spanned<f64>>,
+}
+
+/// `[commands]`: the limits the firmware holds operations to (each optional).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCommandLimits {
+    #[serde(default)]
+    pub max_lean: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub max_yaw_rate: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub max_heading_error: Option<Spanned<f64>>,
 }
 
 /// `[target]`.

@@ -23,6 +23,10 @@ const BALANCE_STATES: [&str; 4] = ["theta", "theta_dot", "x", "x_dot"];
 const YAW_STATES: [&str; 2] = ["delta", "delta_dot"];
 const TORQUE_SUM_INPUT: &str = "C";
 const TORQUE_DIFFERENCE_INPUT: &str = "Cd";
+/// The heading state: declaring it makes [`TRACK_WIDTH`] a required parameter.
+const HEADING_STATE: &str = "delta";
+/// The pitch laws the firmware's `Balancer` can run (LQR is designed and analysed only).
+const FIRMWARE_PITCH_LAWS: [&str; 4] = ["pole_placement", "pid", "backstepping", "sliding_mode"];
 
 /// Names that scenario quantities may use.
 const SCENARIO_CONSTANTS: [(&str, f64); 2] = [
@@ -52,7 +56,7 @@ pub(super) fn validate(source: SourceFile) -> Result<Spec, Diagnostics> {
     }
     let diagnostics = collector.finish();
     match spec {
-        Some(fields) if diagnostics.is_empty() => Ok(fields.into_spec(source)),
+        Some(spec) if diagnostics.is_empty() => Ok(spec),
         _ => Err(diagnostics),
     }
 }
@@ -67,6 +71,7 @@ struct Checked {
     sensors: Sensors,
     actuators: Actuators,
     controllers: Controllers,
+    commands: CommandLimits,
     estimator: Estimator,
     target: Target,
     scenarios: Vec<Scenario>,
@@ -84,6 +89,7 @@ impl Checked {
             sensors: self.sensors,
             actuators: self.actuators,
             controllers: self.controllers,
+            commands: self.commands,
             estimator: self.estimator,
             target: self.target,
             scenarios: self.scenarios,
@@ -124,7 +130,7 @@ struct SourcedExpr {
 }
 
 impl Checker<'_, '_, '_> {
-    fn check(&mut self) -> Option<Checked> {
+    fn check(&mut self) -> Option<Spec> {
         let symbols = self.check_names();
         let robot = self.check_robot();
         let parameters = self.check_parameters();
@@ -133,10 +139,12 @@ impl Checker<'_, '_, '_> {
         let definitions = self.check_definitions(&symbols, &states, &inputs);
         let dynamics = self.check_dynamics(&symbols, &definitions, &states, &inputs);
         self.check_required_names(&states, &inputs);
+        self.check_required_parameters(&parameters, &states);
         let sensors = self.check_sensors(&states);
         let actuators = self.check_actuators();
         let controllers = self.check_controllers(&states, &inputs);
-        let estimator = self.check_estimator();
+        let commands = self.check_commands(&states);
+        let estimator = self.check_estimator(&parameters, sensors.as_ref());
         let target = self.check_target();
         let scenarios = self.check_scenarios(&states, &inputs, controllers.as_ref());
 
@@ -173,14 +181,20 @@ impl Checker<'_, '_, '_> {
             sensors: sensors?,
             actuators: actuators?,
             controllers: controllers?,
+            commands: commands?,
             estimator: estimator?,
             target: target?,
             scenarios,
         };
+        let mut spec = checked.into_spec(self.c.source.clone());
         if self.c.count() == 0 {
-            self.check_linearization(&checked);
+            self.check_linearization(&spec);
         }
-        Some(checked)
+        if self.c.count() == 0 {
+            self.fill_backstepping_integral_limit(&mut spec);
+            self.check_counter_width(&spec);
+        }
+        Some(spec)
     }
 
     // ---- names ------------------------------------------------------------------------
@@ -414,6 +428,68 @@ impl Checker<'_, '_, '_> {
                 "inputs",
                 format!("a two-wheeled robot needs the input `{TORQUE_SUM_INPUT}` (sum of the wheel torques)"),
             );
+        }
+    }
+
+    /// The parameters the firmware and the verifier read by role: gravity and the wheel
+    /// radius always, the track width when the spec models the heading. Each must be
+    /// declared with its unit and be positive. A parameter that failed its own checks has
+    /// been reported already and is not reported again.
+    fn check_required_parameters(
+        &mut self,
+        parameters: &IndexMap<String, Parameter>,
+        states: &[Signal],
+    ) {
+        if self.raw.damaged.contains(&"parameters") {
+            return;
+        }
+        let mut required = vec![
+            (GRAVITY, Dimension::METRE.div(SECOND.powi(2)), "m/s^2", "gravity"),
+            (WHEEL_RADIUS, Dimension::METRE, "m", "the wheel radius"),
+        ];
+        if states.iter().any(|s| s.name == HEADING_STATE) {
+            required.push((
+                TRACK_WIDTH,
+                Dimension::METRE,
+                "m",
+                "the distance between the wheels (the heading is modelled)",
+            ));
+        }
+        let section_span = self.raw.parameters.first().map_or(0..0, |(k, _)| k.span());
+        for (name, dimension, unit, meaning) in required {
+            let Some((_, entry)) = self.raw.parameters.iter().find(|(k, _)| k.get_ref() == name)
+            else {
+                if !self.undecoded(name) {
+                    self.c.error(
+                        section_span.clone(),
+                        "parameters",
+                        format!(
+                            "a two-wheeled robot needs the parameter `{name}`, {meaning}, in {unit} (see README, required names)"
+                        ),
+                    );
+                }
+                continue;
+            };
+            // Absent from the checked map: its own problem was reported.
+            let Some(parameter) = parameters.get(name) else {
+                continue;
+            };
+            if parameter.dimension != dimension {
+                self.c.error(
+                    entry.get_ref().unit.span(),
+                    format!("parameters.{name}.unit"),
+                    format!(
+                        "`{name}` is {meaning} and must be in {unit}, got `{}`",
+                        parameter.unit
+                    ),
+                );
+            } else if parameter.value <= 0.0 {
+                self.c.error(
+                    entry.get_ref().value.span(),
+                    format!("parameters.{name}.value"),
+                    format!("`{name}` is {meaning} and must be > 0, got {}", parameter.value),
+                );
+            }
         }
     }
 
@@ -728,21 +804,7 @@ impl Checker<'_, '_, '_> {
     }
 
     /// Differentiability and equilibrium at the upright point; runs only on a clean spec.
-    fn check_linearization(&mut self, checked: &Checked) {
-        let spec_like = Spec {
-            source: self.c.source.clone(),
-            robot: checked.robot.clone(),
-            parameters: checked.parameters.clone(),
-            definitions: checked.definitions.clone(),
-            states: checked.states.clone(),
-            inputs: checked.inputs.clone(),
-            sensors: checked.sensors.clone(),
-            actuators: checked.actuators.clone(),
-            controllers: checked.controllers.clone(),
-            estimator: checked.estimator.clone(),
-            target: checked.target.clone(),
-            scenarios: checked.scenarios.clone(),
-        };
+    fn check_linearization(&mut self, spec_like: &Spec) {
         let dynamics_span = |name: &str| {
             self.raw
                 .dynamics
@@ -1007,6 +1069,21 @@ impl Checker<'_, '_, '_> {
                 );
                 ok = false;
             }
+            if let Some(subsystem) = &subsystem
+                && (subsystem.states != BALANCE_STATES || subsystem.input != TORQUE_SUM_INPUT)
+            {
+                self.c.error(
+                    pp.states.span(),
+                    format!("{path}.states"),
+                    format!(
+                        "the firmware's pole-placement law acts on the states [{}] and the input `{TORQUE_SUM_INPUT}`, in that order; got [{}] and `{}`",
+                        BALANCE_STATES.join(", "),
+                        subsystem.states.join(", "),
+                        subsystem.input
+                    ),
+                );
+                ok = false;
+            }
             match (subsystem, poles) {
                 (Some(subsystem), Some(poles)) => {
                     controllers.pole_placement = Some(PolePlacement {
@@ -1062,14 +1139,24 @@ impl Checker<'_, '_, '_> {
                 self.require_non_negative(&pid.ki, &format!("{path}.ki")),
                 self.require_non_negative(&pid.kd, &format!("{path}.kd")),
             ];
-            if fine.contains(&false) {
-                ok = false;
-            } else {
-                controllers.pid = Some(Pid {
-                    kp: *pid.kp.get_ref(),
-                    ki: *pid.ki.get_ref(),
-                    kd: *pid.kd.get_ref(),
-                });
+            let limit = self.optional_positive(&pid.integral_limit, &format!("{path}.integral_limit"));
+            match limit {
+                Some(limit) if !fine.contains(&false) => {
+                    let ki = *pid.ki.get_ref();
+                    controllers.pid = Some(Pid {
+                        kp: *pid.kp.get_ref(),
+                        ki,
+                        kd: *pid.kd.get_ref(),
+                        integral_limit: limit.unwrap_or_else(|| {
+                            defaults::pid_integral_limit(
+                                torque_max(inputs),
+                                ki,
+                                signal_range(states, "theta"),
+                            )
+                        }),
+                    });
+                }
+                _ => ok = false,
             }
         }
 
@@ -1081,14 +1168,20 @@ impl Checker<'_, '_, '_> {
                 self.require_positive(&bs.k2, &format!("{path}.k2")),
                 self.require_non_negative(&bs.c1, &format!("{path}.c1")),
             ];
-            if fine.contains(&false) {
-                ok = false;
-            } else {
-                controllers.backstepping = Some(Backstepping {
-                    k1: *bs.k1.get_ref(),
-                    k2: *bs.k2.get_ref(),
-                    c1: *bs.c1.get_ref(),
-                });
+            let limit = self.optional_positive(&bs.integral_limit, &format!("{path}.integral_limit"));
+            match limit {
+                Some(limit) if !fine.contains(&false) => {
+                    controllers.backstepping = Some(Backstepping {
+                        k1: *bs.k1.get_ref(),
+                        k2: *bs.k2.get_ref(),
+                        c1: *bs.c1.get_ref(),
+                        // Without an explicit limit, the default needs g1 at upright, which
+                        // `fill_backstepping_integral_limit` computes once the dynamics are
+                        // known to linearize; 0 until then.
+                        integral_limit: limit.unwrap_or(0.0),
+                    });
+                }
+                _ => ok = false,
             }
         }
 
@@ -1203,7 +1296,36 @@ impl Checker<'_, '_, '_> {
                 });
             }
         }
+        self.check_pitch_law_declared();
         ok.then_some(controllers)
+    }
+
+    /// The firmware's `Balancer` runs one of the pitch laws: a spec with none (LQR alone
+    /// included) validates as a model but cannot be wired into firmware.
+    fn check_pitch_law_declared(&mut self) {
+        let raw = &self.raw.controllers;
+        let declared = [
+            raw.pole_placement.is_some(),
+            raw.pid.is_some(),
+            raw.backstepping.is_some(),
+            raw.sliding_mode.is_some(),
+        ];
+        if declared.contains(&true) || self.raw.damaged.contains(&"controllers") {
+            return;
+        }
+        let span = raw.span.clone().unwrap_or(0..0);
+        let laws: Vec<String> = FIRMWARE_PITCH_LAWS
+            .iter()
+            .map(|law| format!("[controllers.{law}]"))
+            .collect();
+        self.c.error(
+            span,
+            "controllers",
+            format!(
+                "no pitch law: the firmware balances with one of {} (lqr is designed and analysed, but not in the firmware)",
+                laws.join(", ")
+            ),
+        );
     }
 
     /// Poles: finite, strictly in the left half plane, and closed under conjugation.
@@ -1273,21 +1395,209 @@ impl Checker<'_, '_, '_> {
         ok.then_some(list)
     }
 
-    fn check_estimator(&mut self) -> Option<Estimator> {
+    /// `[commands]`: each limit positive and inside the range it commands; absent ones
+    /// derived from the ranges ([`defaults`]).
+    fn check_commands(&mut self, states: &[Signal]) -> Option<CommandLimits> {
+        let raw = self.raw.commands.as_ref().map(|c| c.get_ref());
+        let empty = RawCommandLimits::default();
+        let raw = raw.unwrap_or(&empty);
+        let theta = signal_range(states, "theta");
+        let rate_range = states
+            .iter()
+            .find(|s| s.name == "delta_dot")
+            .map(|s| s.range);
+        let has_heading = states.iter().any(|s| s.name == HEADING_STATE);
+        let max_lean = self.optional_positive(&raw.max_lean, "commands.max_lean")?;
+        let max_yaw_rate = self.optional_positive(&raw.max_yaw_rate, "commands.max_yaw_rate")?;
+        let max_heading_error =
+            self.optional_positive(&raw.max_heading_error, "commands.max_heading_error")?;
+        let mut ok = true;
+        if let (Some(lean), Some(field)) = (max_lean, &raw.max_lean)
+            && lean > defaults::inner_magnitude(theta)
+        {
+            self.c.error(
+                field.span(),
+                "commands.max_lean",
+                format!(
+                    "a lean of {lean} rad leaves the theta range [{}, {}]",
+                    theta[0], theta[1]
+                ),
+            );
+            ok = false;
+        }
+        if let (Some(rate), Some(field)) = (max_yaw_rate, &raw.max_yaw_rate) {
+            match rate_range {
+                None => {
+                    self.c.error(
+                        field.span(),
+                        "commands.max_yaw_rate",
+                        "the spec has no `delta_dot` state, so the robot takes no turn commands",
+                    );
+                    ok = false;
+                }
+                Some(range) if rate > defaults::inner_magnitude(range) => {
+                    self.c.error(
+                        field.span(),
+                        "commands.max_yaw_rate",
+                        format!(
+                            "a yaw rate of {rate} rad/s leaves the delta_dot range [{}, {}]",
+                            range[0], range[1]
+                        ),
+                    );
+                    ok = false;
+                }
+                Some(_) => {}
+            }
+        }
+        if let (Some(_), Some(field), false) =
+            (max_heading_error, &raw.max_heading_error, has_heading)
+        {
+            self.c.error(
+                field.span(),
+                "commands.max_heading_error",
+                "the spec has no `delta` state, so there is no heading to hold",
+            );
+            ok = false;
+        }
+        if !ok {
+            return None;
+        }
+        let max_yaw_rate =
+            max_yaw_rate.unwrap_or_else(|| rate_range.map_or(0.0, defaults::max_yaw_rate));
+        Some(CommandLimits {
+            max_lean: max_lean.unwrap_or_else(|| defaults::max_lean(theta)),
+            max_yaw_rate,
+            max_heading_error: max_heading_error.unwrap_or_else(|| {
+                if has_heading {
+                    defaults::max_heading_error(max_yaw_rate)
+                } else {
+                    0.0
+                }
+            }),
+        })
+    }
+
+    fn check_estimator(
+        &mut self,
+        parameters: &IndexMap<String, Parameter>,
+        sensors: Option<&Sensors>,
+    ) -> Option<Estimator> {
         let estimator = self.raw.estimator.as_ref()?.get_ref();
         let fine = [
             self.require_positive(&estimator.q_angle, "estimator.q_angle"),
             self.require_positive(&estimator.q_bias, "estimator.q_bias"),
             self.require_positive(&estimator.r_angle, "estimator.r_angle"),
         ];
+        let floor = self.optional_positive(&estimator.accel_z_floor, "estimator.accel_z_floor");
+        let bias_limit = self.optional_positive(&estimator.bias_limit, "estimator.bias_limit");
+        // A missing or invalid `g` has been reported by the required-parameter check.
+        let gravity = parameters.get(GRAVITY).map(|g| g.value);
+        if let (Some(Some(floor)), Some(field), Some(gravity)) =
+            (floor, &estimator.accel_z_floor, gravity)
+            && floor >= gravity
+        {
+            self.c.error(
+                field.span(),
+                "estimator.accel_z_floor",
+                format!(
+                    "must be below gravity ({gravity} m/s^2): upright, the up axis reads about g, and the floor must not bind there; got {floor}"
+                ),
+            );
+            return None;
+        }
         if fine.contains(&false) {
             return None;
         }
+        let gyro = sensors.map(|s| &s.gyro);
         Some(Estimator {
             q_angle: *estimator.q_angle.get_ref(),
             q_bias: *estimator.q_bias.get_ref(),
             r_angle: *estimator.r_angle.get_ref(),
+            accel_z_floor: floor?.unwrap_or_else(|| gravity.map_or(0.0, defaults::accel_z_floor)),
+            bias_limit: bias_limit?.unwrap_or_else(|| {
+                gyro.map_or(0.0, |gyro| {
+                    let lsb = gyro.full_scale / f64::from(1u32 << (gyro.adc_bits - 1));
+                    defaults::bias_limit(gyro.bias, lsb)
+                })
+            }),
         })
+    }
+
+    /// The backstepping integral limit when the spec leaves it out:
+    /// `C_max·|g1(0)|/(k1·c1)` ([`defaults::backstepping_integral_limit`]), with
+    /// `g1(0) = ∂θ̈/∂C` at upright. Runs on a spec whose dynamics linearize.
+    fn fill_backstepping_integral_limit(&mut self, spec: &mut Spec) {
+        let explicit = self
+            .raw
+            .controllers
+            .backstepping
+            .as_ref()
+            .is_some_and(|b| b.get_ref().integral_limit.is_some());
+        if explicit || spec.controllers.backstepping.is_none() {
+            return;
+        }
+        let g1 = match spec.linearize_upright() {
+            Ok(linearization) => spec
+                .state_index("theta_dot")
+                .zip(spec.input_index(TORQUE_SUM_INPUT))
+                .and_then(|(row, column)| linearization.b.get(row)?.get(column).copied()),
+            Err(_) => None,
+        };
+        let span = self.raw.controllers.backstepping.as_ref().map_or(0..0, |b| b.span());
+        let Some(g1) = g1 else {
+            self.c.error(
+                span,
+                "controllers.backstepping.integral_limit",
+                "cannot derive the default from d(theta_ddot)/dC at upright; give it explicitly",
+            );
+            return;
+        };
+        let torque = spec
+            .input_index(TORQUE_SUM_INPUT)
+            .map_or(0.0, |i| defaults::outer_magnitude(spec.inputs[i].range));
+        let theta = spec
+            .state_index("theta")
+            .map_or([0.0, 0.0], |i| spec.states[i].range);
+        if let Some(gains) = &mut spec.controllers.backstepping {
+            gains.integral_limit =
+                defaults::backstepping_integral_limit(torque, g1, gains.k1, gains.c1, theta);
+        }
+    }
+
+    /// The encoder counters must be wide enough that one sample's change, at the fastest
+    /// wheel motion the declared rate ranges allow, is less than half the counter's range:
+    /// the firmware takes wrapping differences and could not tell a large step from a wrap.
+    fn check_counter_width(&mut self, spec: &Spec) {
+        let range_of = |name: &str| {
+            spec.state_index(name)
+                .map_or(0.0, |i| defaults::outer_magnitude(spec.states[i].range))
+        };
+        let (Some(radius), Some(sensors)) = (
+            spec.parameter(WHEEL_RADIUS),
+            self.raw.sensors.as_ref().map(|s| s.get_ref()),
+        ) else {
+            return;
+        };
+        let track = spec.parameter(TRACK_WIDTH).unwrap_or(0.0);
+        let wheel_rate = range_of("x_dot") / radius
+            + range_of("theta_dot")
+            + range_of("delta_dot") * track / (2.0 * radius);
+        let encoders = &spec.sensors.encoders;
+        let counts_per_sample = wheel_rate * f64::from(encoders.counts_per_rev)
+            / std::f64::consts::TAU
+            * spec.target.sample_time;
+        let half = 2f64.powi(encoders.counter_bits as i32 - 1);
+        // One count more for the floor of the count on either side.
+        if counts_per_sample + 1.0 >= half {
+            self.c.error(
+                sensors.encoders.get_ref().counter_bits.span(),
+                "sensors.encoders.counter_bits",
+                format!(
+                    "a {}-bit counter wraps at +-{half} counts, but one sample can move a wheel {counts_per_sample:.1} counts at the declared x_dot, theta_dot and delta_dot ranges; the firmware could not tell a step from a wrap",
+                    encoders.counter_bits
+                ),
+            );
+        }
     }
 
     fn check_target(&mut self) -> Option<Target> {
@@ -1822,6 +2132,17 @@ impl Checker<'_, '_, '_> {
         ok
     }
 
+    /// An optional value that must be finite and > 0 when given: `Some(None)` when absent,
+    /// `Some(Some(v))` when valid, `None` when invalid (reported).
+    fn optional_positive(&mut self, value: &Option<Spanned<f64>>, path: &str) -> Option<Option<f64>> {
+        match value {
+            None => Some(None),
+            Some(value) => self
+                .require_positive(value, path)
+                .then_some(Some(*value.get_ref())),
+        }
+    }
+
     fn require_integer_in(
         &mut self,
         value: &Spanned<i64>,
@@ -1861,6 +2182,20 @@ fn all_have_dimensions(sourced: &SourcedExpr, dimensions: &HashMap<String, Dimen
         .identifiers
         .iter()
         .all(|(name, _)| dimensions.contains_key(name))
+}
+
+/// The range of a state or input by name, `[0, 0]` when it is not declared (which the
+/// required-name checks report).
+fn signal_range(signals: &[Signal], name: &str) -> [f64; 2] {
+    signals
+        .iter()
+        .find(|s| s.name == name)
+        .map_or([0.0, 0.0], |s| s.range)
+}
+
+/// The largest magnitude of the total torque `C`.
+fn torque_max(inputs: &[Signal]) -> f64 {
+    defaults::outer_magnitude(signal_range(inputs, TORQUE_SUM_INPUT))
 }
 
 /// One second, for the dimension of a time derivative.
