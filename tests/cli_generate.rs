@@ -129,9 +129,15 @@ fn counter_spec(bits: u32, root: &Path) -> PathBuf {
     }
     let text = bundled_text();
     let line = "counter_bits = 16 #";
-    assert!(text.contains(line), "the bundled spec no longer has `{line}`");
+    assert!(
+        text.contains(line),
+        "the bundled spec no longer has `{line}`"
+    );
     let path = root.join(format!("counter_bits_{bits}.toml"));
-    if let Err(error) = std::fs::write(&path, text.replace(line, &format!("counter_bits = {bits} #"))) {
+    if let Err(error) = std::fs::write(
+        &path,
+        text.replace(line, &format!("counter_bits = {bits} #")),
+    ) {
         panic!("cannot write {}: {error}", path.display());
     }
     path

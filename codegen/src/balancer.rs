@@ -104,7 +104,10 @@ impl Module<'_> {
 }
 
 /// The `balancer` module, or why it cannot be wired.
-pub fn balancer_module(spec: &Spec, modules: &[CompiledModule]) -> Result<TokenStream, WiringError> {
+pub fn balancer_module(
+    spec: &Spec,
+    modules: &[CompiledModule],
+) -> Result<TokenStream, WiringError> {
     Emitter::new(spec, modules).emit()
 }
 

@@ -508,8 +508,18 @@ impl Writer<'_> {
             "sensors.gyro.full_scale / 2^(adc_bits - 1), one LSB",
         );
         let ts = c.add("TS", self.ts(), "s", "target.sample_time");
-        let l_theta = c.add("L_THETA", l_theta, "1", "the design's Kalman gain, kalman.gain[0]");
-        let l_bias = c.add("L_BIAS", l_bias, "1/s", "the design's Kalman gain, kalman.gain[1]");
+        let l_theta = c.add(
+            "L_THETA",
+            l_theta,
+            "1",
+            "the design's Kalman gain, kalman.gain[0]",
+        );
+        let l_bias = c.add(
+            "L_BIAS",
+            l_bias,
+            "1/s",
+            "the design's Kalman gain, kalman.gain[1]",
+        );
         let floor = self.accel_z_floor(&mut c);
         let bias_limit = self.spec.estimator.bias_limit;
         let theta_range = self.state_range("theta");
@@ -728,8 +738,8 @@ impl Writer<'_> {
         // Relative wheel angle at the edges of the declared x and θ ranges, plus the yaw
         // difference: the accumulated counts the front end saturates to.
         let heading_angle = track.map_or(0.0, |d| delta_range.mag() * d / (2.0 * r));
-        let wheel_limit =
-            ((x_range.mag() / r + self.state_range("theta").mag()) + heading_angle) / radians_per_count;
+        let wheel_limit = ((x_range.mag() / r + self.state_range("theta").mag()) + heading_angle)
+            / radians_per_count;
         let wheel_limit = wheel_limit.ceil().min(f64::from(i16::MAX));
         let wheel = |name: &str, doc: &str| InputSignal {
             name: name.into(),
@@ -962,12 +972,16 @@ impl Writer<'_> {
         let mut c = Constants::default();
         let k1_gain = c.add("K1", k1, "1/s", "controllers.backstepping.k1");
         let c1_gain = c.add("C1", c1, "1/s^2", "controllers.backstepping.c1");
-        let e1_gain = c.add("K_E1", 1.0 + c1 - k1 * k1, "1/s^2", "1 + c1 − k1² (controllers.backstepping)");
+        let e1_gain = c.add(
+            "K_E1",
+            1.0 + c1 - k1 * k1,
+            "1/s^2",
+            "1 + c1 − k1² (controllers.backstepping)",
+        );
         let e2_gain = c.add("K_E2", k1 + k2, "1/s", "k1 + k2 (controllers.backstepping)");
         let z1_gain = c.add("K_Z1", k1 * c1, "1/s^3", "k1·c1 (controllers.backstepping)");
         let ts = c.add("TS", self.ts(), "s", "target.sample_time");
-        let numerator =
-            e1_gain * var("e1") + e2_gain * var("e2") - z1_gain * var("z1") - var("f");
+        let numerator = e1_gain * var("e1") + e2_gain * var("e2") - z1_gain * var("z1") - var("f");
         let torque = self.clamped_quotient(&mut c, numerator, var("g"));
         let limit = gains.integral_limit;
         Ok(Program {
@@ -1001,8 +1015,18 @@ impl Writer<'_> {
         let mut c = Constants::default();
         let tau = c.add("TAU", gains.tau, "s", "controllers.sliding_mode.tau");
         let k = c.add("K", gains.k, "1/s", "controllers.sliding_mode.k");
-        let sat_limit = c.add("SAT_LIMIT", gains.sat_limit, "rad", "controllers.sliding_mode.sat_limit");
-        let inverse_tau = c.add("INV_TAU", 1.0 / gains.tau, "1/s", "1/controllers.sliding_mode.tau");
+        let sat_limit = c.add(
+            "SAT_LIMIT",
+            gains.sat_limit,
+            "rad",
+            "controllers.sliding_mode.sat_limit",
+        );
+        let inverse_tau = c.add(
+            "INV_TAU",
+            1.0 / gains.tau,
+            "1/s",
+            "1/controllers.sliding_mode.tau",
+        );
         let numerator =
             (k * var("surface").sat(sat_limit) - var("theta_dot")) * inverse_tau - var("f");
         let torque = self.clamped_quotient(&mut c, numerator, var("g"));
@@ -1059,7 +1083,12 @@ impl Writer<'_> {
                         limits.max_yaw_rate
                     ),
                 ),
-                quantity("delta_dot", self.state_range("delta_dot"), "rad/s", "yaw rate"),
+                quantity(
+                    "delta_dot",
+                    self.state_range("delta_dot"),
+                    "rad/s",
+                    "yaw rate",
+                ),
             ],
             states: Vec::new(),
             bindings: Vec::new(),

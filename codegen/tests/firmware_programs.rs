@@ -223,7 +223,10 @@ fn each_pole_placement_gain_is_held_by_its_name() {
         panic!("no pole-placement gain")
     };
     let module = compiled("pole_placement");
-    for (name, &k) in ["K_THETA", "K_THETA_DOT", "K_X", "K_X_DOT"].iter().zip(&gains.k) {
+    for (name, &k) in ["K_THETA", "K_THETA_DOT", "K_X", "K_X_DOT"]
+        .iter()
+        .zip(&gains.k)
+    {
         let held = module.held(name);
         assert_eq!(held.len(), 1, "{name}: {held:?}");
         let lsb = held[0].format.lsb();

@@ -11,12 +11,21 @@ use proc_macro2::{TokenStream, TokenTree};
 
 /// Values that are mathematics, not properties of a robot.
 const MATHEMATICAL: &[(f64, &str)] = &[
-    (0.0, "zero: initial values, empty offsets, the upright point"),
+    (
+        0.0,
+        "zero: initial values, empty offsets, the upright point",
+    ),
     (1.0, "one: unit steps, `1 << n`, the smallest raw limit"),
-    (2.0, "two: the width of a symmetric range, the two wheels, halving"),
+    (
+        2.0,
+        "two: the width of a symmetric range, the two wheels, halving",
+    ),
     (0.5, "one half: the torque split's (C ± Cd)/2"),
     (16.0, "the 16-bit word of the target and its registers"),
-    (32.0, "the 32-bit double word of the target and its registers"),
+    (
+        32.0,
+        "the 32-bit double word of the target and its registers",
+    ),
 ];
 
 /// Named constants whose values are analysis settings: each literal inside the named

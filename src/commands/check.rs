@@ -47,6 +47,7 @@ pub fn summary_json(spec: &Spec, linearization: &Linearization) -> serde_json::V
         "sensors": spec.sensors,
         "actuators": spec.actuators,
         "controllers": spec.controllers,
+        "commands": spec.commands,
         "estimator": spec.estimator,
         "target": spec.target,
         "scenarios": spec.scenarios.iter().map(|s| &s.name).collect::<Vec<_>>(),
@@ -109,6 +110,12 @@ pub fn summary_text(spec: &Spec, linearization: &Linearization) -> String {
     .filter_map(|(name, present)| present.then_some(name))
     .collect();
     let _ = writeln!(out, "\ncontrollers: {}", declared.join(", "));
+    let limits = &spec.commands;
+    let _ = writeln!(
+        out,
+        "command limits: lean {} rad, yaw rate {} rad/s, heading error {} rad",
+        limits.max_lean, limits.max_yaw_rate, limits.max_heading_error
+    );
     let _ = writeln!(
         out,
         "target: {} ({}-bit), Ts = {} s, bus {} MHz",

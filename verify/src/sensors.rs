@@ -125,9 +125,8 @@ impl EncoderGeometry {
         parameter: &dyn Fn(&str) -> Option<f64>,
     ) -> Result<EncoderGeometry, VerifyError> {
         let encoders = &spec.sensors.encoders;
-        let required = |name: &str| {
-            parameter(name).ok_or_else(|| VerifyError::MissingParameter(name.into()))
-        };
+        let required =
+            |name: &str| parameter(name).ok_or_else(|| VerifyError::MissingParameter(name.into()));
         let wheel_radius = required(WHEEL_RADIUS)?;
         let track = required(TRACK_WIDTH)?;
         let usable = encoders.counts_per_rev > 0

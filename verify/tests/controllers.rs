@@ -96,18 +96,33 @@ fn additive_position_loop_tracks_3m_and_printed_does_not() {
 #[test]
 fn plain_accelerometer_angle_loses_the_robot() {
     // The finding behind the default compensation: without it the sampled loop is unstable.
-    let entry = common::run(
-        ControllerSetup::plain_accelerometer(ControllerKind::PolePlacement),
-        "tilt_5deg",
-        1,
-        &common::ideal(),
-    );
-    assert!(
-        matches!(entry.run.termination, Termination::Fallen { .. }),
-        "{:?}",
-        entry.run.termination
-    );
-    assert!(!entry.verdict.pass);
+    // The robot tips past the scenario's fall limit (45°): from 20° it falls within the
+    // run; from 5° the growth is slower (the bias estimate, held to the spec's
+    // `bias_limit` as the firmware holds it, saturates) and it is past 45° and tipping
+    // when the run ends.
+    for scenario in ["tilt_5deg", "tilt_20deg"] {
+        let entry = common::run(
+            ControllerSetup::plain_accelerometer(ControllerKind::PolePlacement),
+            scenario,
+            1,
+            &common::ideal(),
+        );
+        let limit = std::f64::consts::FRAC_PI_4;
+        assert!(
+            entry.metrics.max_abs_theta > limit,
+            "{scenario}: max |theta| {} ({:?})",
+            entry.metrics.max_abs_theta,
+            entry.run.termination
+        );
+        assert!(!entry.verdict.pass, "{scenario}");
+        if scenario == "tilt_20deg" {
+            assert!(
+                matches!(entry.run.termination, Termination::Fallen { .. }),
+                "{:?}",
+                entry.run.termination
+            );
+        }
+    }
 }
 
 #[test]

@@ -155,3 +155,48 @@ fn wrapping_difference_is_signed() {
     assert_eq!(geometry.wrap(-1), 65_535);
     assert_eq!(geometry.count(-1e-9), -1);
 }
+
+/// The bundled spec with `sensors.encoders.counter_bits` set to `bits`.
+fn with_counter_bits(bits: u32) -> model_spec::Spec {
+    let text = model_spec::spec::BUNDLED_SPEC_TEXT
+        .replace("counter_bits = 16 #", &format!("counter_bits = {bits} #"));
+    model_spec::Spec::parse("counter_bits.toml", &text).expect("the spec validates")
+}
+
+#[test]
+fn counters_wrap_at_the_declared_width() {
+    for bits in [8u32, 12, 16, 32] {
+        let spec = with_counter_bits(bits);
+        let geometry = EncoderGeometry::of(&spec).expect("geometry");
+        let modulus = 1i64 << bits;
+        for count in [
+            -3 * modulus - 5,
+            -modulus / 2,
+            -1,
+            0,
+            1,
+            modulus / 2 - 1,
+            5 * modulus + 7,
+        ] {
+            let register = geometry.wrap(count);
+            assert!(i64::from(register) < modulus, "{bits} bits: {register}");
+            assert_eq!((i64::from(register) - count).rem_euclid(modulus), 0);
+        }
+        // A change of less than half the range is recovered across the wrap.
+        for (old, step) in [(modulus - 3, 10), (2, -7), (modulus / 2, modulus / 2 - 1)] {
+            let new = geometry.wrap(old + step);
+            assert_eq!(
+                geometry.difference(new, geometry.wrap(old)),
+                step,
+                "{bits} bits"
+            );
+        }
+        // The firmware's registers get the counter unchanged (no 16-bit truncation).
+        let readings = verify::sensors::SensorReadings {
+            encoder_left: geometry.wrap(modulus - 1),
+            ..Default::default()
+        };
+        let raw = verify::fixed::RawReadings::of(&readings);
+        assert_eq!(i64::from(raw.encoder_left), modulus - 1);
+    }
+}

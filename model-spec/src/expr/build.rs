@@ -132,7 +132,10 @@ mod tests {
             (y.clone().atan2(x.clone().max(1.5)), "atan2(y, max(x, 1.5))"),
             (x.clone().clamp(0.0, y.clone()), "clamp(x, 0, y)"),
             (x.clone().sat(0.4).abs(), "abs(sat(x, 0.4))"),
-            (x.clone().min(y.clone()).sqrt().tan(), "tan(sqrt(min(x, y)))"),
+            (
+                x.clone().min(y.clone()).sqrt().tan(),
+                "tan(sqrt(min(x, y)))",
+            ),
         ];
         for (built, text) in cases {
             let parsed: Result<Expr, _> = text.parse();

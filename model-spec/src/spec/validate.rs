@@ -444,7 +444,12 @@ impl Checker<'_, '_, '_> {
             return;
         }
         let mut required = vec![
-            (GRAVITY, Dimension::METRE.div(SECOND.powi(2)), "m/s^2", "gravity"),
+            (
+                GRAVITY,
+                Dimension::METRE.div(SECOND.powi(2)),
+                "m/s^2",
+                "gravity",
+            ),
             (WHEEL_RADIUS, Dimension::METRE, "m", "the wheel radius"),
         ];
         if states.iter().any(|s| s.name == HEADING_STATE) {
@@ -457,7 +462,11 @@ impl Checker<'_, '_, '_> {
         }
         let section_span = self.raw.parameters.first().map_or(0..0, |(k, _)| k.span());
         for (name, dimension, unit, meaning) in required {
-            let Some((_, entry)) = self.raw.parameters.iter().find(|(k, _)| k.get_ref() == name)
+            let Some((_, entry)) = self
+                .raw
+                .parameters
+                .iter()
+                .find(|(k, _)| k.get_ref() == name)
             else {
                 if !self.undecoded(name) {
                     self.c.error(
@@ -487,7 +496,10 @@ impl Checker<'_, '_, '_> {
                 self.c.error(
                     entry.get_ref().value.span(),
                     format!("parameters.{name}.value"),
-                    format!("`{name}` is {meaning} and must be > 0, got {}", parameter.value),
+                    format!(
+                        "`{name}` is {meaning} and must be > 0, got {}",
+                        parameter.value
+                    ),
                 );
             }
         }
@@ -1139,7 +1151,8 @@ impl Checker<'_, '_, '_> {
                 self.require_non_negative(&pid.ki, &format!("{path}.ki")),
                 self.require_non_negative(&pid.kd, &format!("{path}.kd")),
             ];
-            let limit = self.optional_positive(&pid.integral_limit, &format!("{path}.integral_limit"));
+            let limit =
+                self.optional_positive(&pid.integral_limit, &format!("{path}.integral_limit"));
             match limit {
                 Some(limit) if !fine.contains(&false) => {
                     let ki = *pid.ki.get_ref();
@@ -1168,7 +1181,8 @@ impl Checker<'_, '_, '_> {
                 self.require_positive(&bs.k2, &format!("{path}.k2")),
                 self.require_non_negative(&bs.c1, &format!("{path}.c1")),
             ];
-            let limit = self.optional_positive(&bs.integral_limit, &format!("{path}.integral_limit"));
+            let limit =
+                self.optional_positive(&bs.integral_limit, &format!("{path}.integral_limit"));
             match limit {
                 Some(limit) if !fine.contains(&false) => {
                     controllers.backstepping = Some(Backstepping {
@@ -1543,7 +1557,12 @@ impl Checker<'_, '_, '_> {
                 .and_then(|(row, column)| linearization.b.get(row)?.get(column).copied()),
             Err(_) => None,
         };
-        let span = self.raw.controllers.backstepping.as_ref().map_or(0..0, |b| b.span());
+        let span = self
+            .raw
+            .controllers
+            .backstepping
+            .as_ref()
+            .map_or(0..0, |b| b.span());
         let Some(g1) = g1 else {
             self.c.error(
                 span,
@@ -2134,7 +2153,11 @@ impl Checker<'_, '_, '_> {
 
     /// An optional value that must be finite and > 0 when given: `Some(None)` when absent,
     /// `Some(Some(v))` when valid, `None` when invalid (reported).
-    fn optional_positive(&mut self, value: &Option<Spanned<f64>>, path: &str) -> Option<Option<f64>> {
+    fn optional_positive(
+        &mut self,
+        value: &Option<Spanned<f64>>,
+        path: &str,
+    ) -> Option<Option<f64>> {
         match value {
             None => Some(None),
             Some(value) => self
