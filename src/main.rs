@@ -4,6 +4,7 @@
 //! check held, 1 when something failed (a certificate, a verification), 2 for invalid
 //! input (a spec that does not validate, a bad command line).
 
+mod cache;
 mod commands;
 
 use std::path::PathBuf;
@@ -42,9 +43,14 @@ enum Command {
     Generate {
         /// The spec (TOML). Defaults to the bundled spec.
         spec: Option<PathBuf>,
-        /// The directory to write the crate into.
+        /// The directory to write the crate into: new, empty, or written by an earlier
+        /// `twsbr generate`.
         #[arg(long)]
         out: PathBuf,
+        /// Write into a directory that holds other files (they are left alone: twsbr never
+        /// overwrites or deletes a file it did not write).
+        #[arg(long)]
+        force: bool,
     },
     /// Processor-in-the-loop: run the committed generated firmware on a simulated 16-bit MCU
     /// (MSP430), check it bit for bit against the host, measure its cost, estimate the HCS12X.
@@ -56,21 +62,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Run the fixed-point firmware against the float reference in closed loop: every
-    /// controller on every scenario, the paper's claims, Monte Carlo; exit 1 if a check fails.
+    /// Run the spec's fixed-point firmware against the float reference in closed loop:
+    /// every controller on every scenario, the paper's claims, Monte Carlo; exit 1 if a
+    /// check fails. The firmware is generated and built for the spec (cached in
+    /// target/twsbr/).
     Verify {
-        /// The spec (TOML). Defaults to the bundled spec; it must be the spec the linked
-        /// firmware was generated from.
+        /// The spec (TOML). Defaults to the bundled spec.
         spec: Option<PathBuf>,
-        /// The report directory (Markdown, JSON, figures).
-        #[arg(long, default_value = commands::verify::DEFAULT_REPORT_DIR)]
-        report: PathBuf,
-        /// Monte Carlo draws (at most 10^6).
-        #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
-        monte_carlo: u32,
-        /// Print the result as JSON on stdout.
-        #[arg(long)]
-        json: bool,
+        /// The report, the Monte Carlo draws and the output format.
+        #[command(flatten)]
+        options: verify::command::Options,
     },
 }
 
@@ -79,14 +80,11 @@ fn main() -> ExitCode {
     let outcome = match cli.command {
         Command::Check { spec, json } => commands::check::run(spec.as_deref(), json),
         Command::Design { spec, json } => commands::design::run(spec.as_deref(), json),
-        Command::Generate { spec, out } => commands::generate::run(spec.as_deref(), &out),
+        Command::Generate { spec, out, force } => {
+            commands::generate::run(spec.as_deref(), &out, force)
+        }
         Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
-        Command::Verify {
-            spec,
-            report,
-            monte_carlo,
-            json,
-        } => commands::verify::run(spec.as_deref(), &report, monte_carlo as usize, json),
+        Command::Verify { spec, options } => commands::verify::run(spec.as_deref(), &options),
     };
     outcome.exit_code()
 }

@@ -1,8 +1,11 @@
-//! End-to-end tests of `twsbr verify`'s input handling: a spec the linked firmware was not
-//! generated from, and an invalid spec, both exit 2 with a clear message before anything
-//! runs. (The full suite on the bundled spec is `cargo run --release -- verify`; its checks
-//! are tested in `verify/tests/`.)
+//! End-to-end tests of `twsbr verify`: any valid spec is verified on its merits through its
+//! cached runner (a second run builds nothing), the runner refuses a spec other than its
+//! own, an invalid spec exits 2, and a report directory holding a user's file is refused
+//! (or, forced, written beside it) without the file ever being lost. The full suite with
+//! 1000 draws on the bundled spec is `cargo run --release -- verify`; its checks are tested
+//! in `verify/tests/`.
 
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn twsbr(arguments: &[&str]) -> Output {
@@ -15,55 +18,189 @@ fn twsbr(arguments: &[&str]) -> Output {
     }
 }
 
-fn scratch(name: &str) -> std::path::PathBuf {
-    let directory = std::env::temp_dir().join(format!("twsbr-cli-verify-{}", std::process::id()));
+/// A fresh scratch directory outside the repository.
+fn scratch(name: &str) -> PathBuf {
+    let directory =
+        std::env::temp_dir().join(format!("twsbr-cli-verify-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&directory);
     if let Err(error) = std::fs::create_dir_all(&directory) {
         panic!("cannot create {}: {error}", directory.display());
     }
-    directory.join(name)
+    directory
 }
 
-#[test]
-fn another_spec_than_the_linked_firmware_exits_2() {
-    let bundled = std::fs::read_to_string(concat!(
+fn bundled_text() -> String {
+    std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/model-spec/robots/asac2011.toml"
     ))
-    .unwrap_or_default();
-    // A valid spec with one gain changed: the linked firmware does not implement it.
-    let edited = bundled.replacen("kp = 9.1", "kp = 9.2", 1);
-    assert_ne!(edited, bundled, "the bundled spec has the PID gain");
-    let path = scratch("edited.toml");
-    if let Err(error) = std::fs::write(&path, edited) {
-        panic!("cannot write {}: {error}", path.display());
-    }
-    let report = scratch("report-not-written");
+    .unwrap_or_default()
+}
+
+fn code_and_stderr(output: &Output) -> (Option<i32>, String) {
+    (
+        output.status.code(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
+
+/// The runner directory a run names on stderr (`... (DIR)` after "runner cached" or
+/// "runner built in").
+fn runner_directory(stderr: &str) -> PathBuf {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("runner cached (") || l.contains("runner built in"))
+        .unwrap_or_else(|| panic!("no runner line in:\n{stderr}"));
+    let start = line.rfind('(').map_or(0, |i| i + 1);
+    PathBuf::from(line[start..].trim_end_matches(')'))
+}
+
+fn binary_of(runner: &Path) -> PathBuf {
+    runner.join("bin").join(format!(
+        "twsbr-verify-runner{}",
+        std::env::consts::EXE_SUFFIX
+    ))
+}
+
+#[test]
+fn a_foreign_spec_is_verified_on_its_merits_and_its_runner_is_cached() {
+    let root = scratch("foreign");
+    // A copy of the bundled spec outside the repository, with a heavier body.
+    let text = bundled_text().replace("Mb = { value = 7.0,", "Mb = { value = 7.5,");
+    assert!(
+        text.contains("Mb = { value = 7.5,"),
+        "the bundled spec has Mb = 7.0"
+    );
+    let spec = root.join("heavier.toml");
+    std::fs::write(&spec, &text).expect("writable");
+    let report = root.join("report");
+    let arguments = [
+        "verify",
+        spec.to_str().expect("utf-8 path"),
+        "--report",
+        report.to_str().expect("utf-8 path"),
+        "--monte-carlo",
+        "10",
+        "--json",
+    ];
+    let first = twsbr(&arguments);
+    let (code, stderr) = code_and_stderr(&first);
+    // Pass or fail, but never "not the linked firmware".
+    assert!(matches!(code, Some(0 | 1)), "exit {code:?}:\n{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&first.stdout).expect("the result as JSON");
+    assert_eq!(json["passed"], serde_json::Value::Bool(code == Some(0)));
+    assert_eq!(json["spec"], spec.to_str().expect("utf-8 path"));
+    assert_eq!(json["monte_carlo"]["runs"], 10);
+    assert!(report.join("report.md").is_file());
+    let runner = runner_directory(&stderr);
+    let binary = binary_of(&runner);
+    let built = std::fs::metadata(&binary)
+        .and_then(|m| m.modified())
+        .expect("the runner's binary");
+
+    // The second run on the unchanged spec starts no cargo and rebuilds nothing.
+    let second = twsbr(&arguments);
+    let (again, stderr) = code_and_stderr(&second);
+    assert_eq!(again, code, "{stderr}");
+    assert!(stderr.contains("runner cached"), "{stderr}");
+    assert!(!stderr.contains("building the runner"), "{stderr}");
+    assert_eq!(runner_directory(&stderr), runner);
+    let unchanged = std::fs::metadata(&binary)
+        .and_then(|m| m.modified())
+        .expect("the runner's binary");
+    assert_eq!(built, unchanged, "the binary was rebuilt");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_runner_refuses_a_spec_other_than_its_own() {
+    let root = scratch("other");
+    let report = root.join("report");
     let output = twsbr(&[
         "verify",
-        &path.display().to_string(),
         "--report",
-        &report.display().to_string(),
+        report.to_str().expect("utf-8 path"),
+        "--monte-carlo",
+        "0",
     ]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("not generated from this spec"), "{stderr}");
+    let (code, stderr) = code_and_stderr(&output);
+    assert!(matches!(code, Some(0 | 1)), "exit {code:?}:\n{stderr}");
+    let binary = binary_of(&runner_directory(&stderr));
+    // The bundled spec's runner, handed a spec with one gain changed.
+    let edited = bundled_text().replacen("kp = 9.1", "kp = 9.2", 1);
+    assert_ne!(edited, bundled_text(), "the bundled spec has the PID gain");
+    let spec = root.join("edited.toml");
+    std::fs::write(&spec, edited).expect("writable");
+    let refused_report = root.join("not-written");
+    let output = Command::new(&binary)
+        .arg(&spec)
+        .args(["--report", refused_report.to_str().expect("utf-8 path")])
+        .output()
+        .expect("the runner runs");
+    let (code, stderr) = code_and_stderr(&output);
+    assert_eq!(code, Some(2), "{stderr}");
     assert!(
-        stderr.contains("model-spec/robots/asac2011.toml"),
+        stderr.contains("this firmware was not generated from this spec"),
         "{stderr}"
     );
-    assert!(stderr.contains("twsbr generate"), "{stderr}");
-    assert!(!report.exists(), "no report for refused input");
+    assert!(stderr.contains("twsbr verify"), "{stderr}");
+    assert!(!refused_report.exists(), "no report for refused input");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_users_file_in_the_report_directory_survives() {
+    let root = scratch("users-file");
+    let report = root.join("report");
+    let notes = report.join("notes.txt");
+    std::fs::create_dir_all(&report).expect("writable");
+    std::fs::write(&notes, "my notes").expect("writable");
+    let run = |force: bool| {
+        let mut arguments = vec![
+            "verify",
+            "--report",
+            report.to_str().expect("utf-8 path"),
+            "--monte-carlo",
+            "0",
+        ];
+        if force {
+            arguments.push("--force");
+        }
+        code_and_stderr(&twsbr(&arguments))
+    };
+    // Refused before anything is built or run.
+    let (code, stderr) = run(false);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains(&report.display().to_string()), "{stderr}");
+    assert!(stderr.contains("notes.txt"), "{stderr}");
+    assert!(stderr.contains("--force"), "{stderr}");
+    assert!(!stderr.contains("runner"), "{stderr}");
+    assert!(!report.join("report.md").exists());
+    // Forced: written beside the user's file.
+    let (code, stderr) = run(true);
+    assert!(matches!(code, Some(0 | 1)), "exit {code:?}:\n{stderr}");
+    assert!(report.join("report.md").is_file());
+    assert!(report.join(".twsbr-output").is_file());
+    // The tool's own directory now: a second run needs no --force.
+    let (code, stderr) = run(false);
+    assert!(matches!(code, Some(0 | 1)), "exit {code:?}:\n{stderr}");
+    assert_eq!(
+        std::fs::read_to_string(&notes).unwrap_or_default(),
+        "my notes"
+    );
+    let _ = std::fs::remove_dir_all(&root);
 }
 
 #[test]
 fn an_invalid_spec_exits_2_with_diagnostics() {
-    let path = scratch("invalid.toml");
-    if let Err(error) = std::fs::write(&path, "[robot]\nname = 3\n") {
-        panic!("cannot write {}: {error}", path.display());
-    }
-    let output = twsbr(&["verify", &path.display().to_string()]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    let root = scratch("invalid");
+    let path = root.join("invalid.toml");
+    std::fs::write(&path, "[robot]\nname = 3\n").expect("writable");
+    let output = twsbr(&["verify", path.to_str().expect("utf-8 path")]);
+    let (code, stderr) = code_and_stderr(&output);
+    assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("invalid.toml:"), "{stderr}");
     assert!(stderr.contains(": error: "), "{stderr}");
+    let _ = std::fs::remove_dir_all(&root);
 }

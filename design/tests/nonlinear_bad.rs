@@ -7,7 +7,14 @@ use design::nonlinear::{
     check_sliding_mode, sliding_point,
 };
 use model_spec::Spec;
-use model_spec::spec::BUNDLED_SPEC_TEXT;
+
+/// The bundled spec's text (read at run time), once per test binary.
+fn bundled_text() -> &'static str {
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(|| {
+        model_spec::spec::bundled_spec_text().expect("the bundled spec is readable")
+    })
+}
 
 const TORQUE_LINE: &str = r#"C = { unit = "N*m", range = [-5.0, 5.0]"#;
 
@@ -19,10 +26,8 @@ fn spec_from(text: &str) -> Spec {
 }
 
 fn weak_torque_spec() -> Spec {
-    assert!(BUNDLED_SPEC_TEXT.contains(TORQUE_LINE));
-    spec_from(
-        &BUNDLED_SPEC_TEXT.replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-0.05, 0.05]"#),
-    )
+    assert!(bundled_text().contains(TORQUE_LINE));
+    spec_from(&bundled_text().replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-0.05, 0.05]"#))
 }
 
 fn checks(spec: &Spec) -> (NonlinearCheck, NonlinearCheck) {
@@ -112,7 +117,7 @@ fn a_tiny_torque_limit_breaks_the_reaching_condition_with_genuine_counterexample
 #[test]
 fn a_one_newton_metre_limit_certifies_less_than_the_whole_box() {
     // With a 1 N·m limit the reaching law cannot hold the corners of the box.
-    let text = BUNDLED_SPEC_TEXT.replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-1.0, 1.0]"#);
+    let text = bundled_text().replace(TORQUE_LINE, r#"C = { unit = "N*m", range = [-1.0, 1.0]"#);
     let spec = spec_from(&text);
     let (_, check) = checks(&spec);
     let CertifiedRegion::Box {
@@ -137,11 +142,11 @@ fn a_one_newton_metre_limit_certifies_less_than_the_whole_box() {
 
 #[test]
 fn non_affine_dynamics_are_reported_not_certified() {
-    let text = BUNDLED_SPEC_TEXT.replace(
+    let text = bundled_text().replace(
         r#"theta_dot = "f1 + f2 + g1*C""#,
         r#"theta_dot = "f1 + f2 + g1*C*cos(0.1*C/(Mb*g*L))""#,
     );
-    assert_ne!(text, BUNDLED_SPEC_TEXT);
+    assert_ne!(text, bundled_text());
     let spec = spec_from(&text);
     let (bs, sm) = checks(&spec);
     for check in [&bs, &sm] {
@@ -154,7 +159,7 @@ fn non_affine_dynamics_are_reported_not_certified() {
 
 #[test]
 fn missing_controllers_give_none() {
-    let text = BUNDLED_SPEC_TEXT
+    let text = bundled_text()
         .replace(
             "[controllers.backstepping]",
             "[controllers.unused_backstepping]",
@@ -181,7 +186,7 @@ fn missing_controllers_give_none() {
                 format!("{}{}", &text[..start], &text[end..])
             };
             let text = cut(
-                &cut(BUNDLED_SPEC_TEXT, "[controllers.backstepping]"),
+                &cut(bundled_text(), "[controllers.backstepping]"),
                 "[controllers.sliding_mode]",
             );
             let spec = spec_from(&text);

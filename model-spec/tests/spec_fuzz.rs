@@ -10,9 +10,16 @@
 //! The case count comes from `TWSBR_FUZZ_CASES` (default 2000); CI runs 10^6 in release.
 
 use model_spec::Spec;
-use model_spec::spec::BUNDLED_SPEC_TEXT;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
+
+/// The bundled spec's text (read at run time), once per test binary.
+fn bundled_text() -> &'static str {
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(|| {
+        model_spec::spec::bundled_spec_text().expect("the bundled spec is readable")
+    })
+}
 
 /// The path diagnostics are reported under.
 const PATH: &str = "fuzz.toml";
@@ -352,7 +359,7 @@ fn fuzz(cases: u32) -> Result<(), String> {
     let mutants = prop::collection::vec(mutation(), 1..=4);
     runner
         .run(&mutants, |mutations| {
-            let mut bytes = BUNDLED_SPEC_TEXT.as_bytes().to_vec();
+            let mut bytes = bundled_text().as_bytes().to_vec();
             for mutation in &mutations {
                 apply(&mut bytes, mutation);
             }
@@ -406,7 +413,7 @@ fn mutations_change_the_text_as_described() {
     assert_eq!(nth_occurrence("a+b+c", "+", 3), Some((3, 4)));
     assert_eq!(nth_occurrence("abc", "+", 0), None);
     assert!(
-        check(BUNDLED_SPEC_TEXT).is_ok(),
+        check(bundled_text()).is_ok(),
         "the unmutated spec must pass the property"
     );
 }

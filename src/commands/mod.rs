@@ -1,4 +1,5 @@
-//! One module per subcommand, and what they share: loading a spec, and exit codes.
+//! One module per subcommand, and what they share: loading a spec, output-directory
+//! refusals, and exit codes.
 
 pub mod check;
 pub mod design;
@@ -48,6 +49,17 @@ pub fn load_spec(path: Option<&Path>) -> Result<Spec, Outcome> {
         );
         Outcome::InvalidInput
     })
+}
+
+/// Reports an output-directory error: a refusal is the user's input (exit 2), an I/O error
+/// a failure (exit 1).
+pub fn directory_refused(error: &::verify::directory::DirectoryError) -> Outcome {
+    eprintln!("error: {error}");
+    if error.is_refusal() {
+        Outcome::InvalidInput
+    } else {
+        Outcome::Failed
+    }
 }
 
 /// Prints a value as pretty JSON on stdout.

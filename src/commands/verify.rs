@@ -1,95 +1,82 @@
-//! `twsbr verify`: the fixed-point firmware against the float reference in closed loop.
+//! `twsbr verify`: the fixed-point firmware of a spec against the float reference in closed
+//! loop, for any valid spec.
 //!
-//! The firmware is linked at build time from the bundled spec (the `generated` crate), so a
-//! spec whose content differs from it is refused (exit 2) rather than compared with the
-//! wrong firmware. The report directory (Markdown, JSON, figures) is written whole or not
-//! at all; `--json` prints the same JSON on stdout.
+//! The firmware is the code codegen emits for the spec, compiled by rustc: the command
+//! generates it, builds the spec's runner (the firmware crate and a thin crate that links it
+//! with `verify`'s suite, cached under `target/twsbr/`, see [`crate::cache`]) and runs it
+//! with the options. The report directory is checked before anything is built; the runner
+//! writes it whole or not at all, and never over a file twsbr did not write.
 
 use std::io::IsTerminal;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use verify::suite::{SuiteOptions, run_count, run_suite};
+use verify::command::Options;
+use verify::directory::OutputDirectory;
 
-use super::{Outcome, load_spec};
+use super::{Outcome, directory_refused, load_spec};
+use crate::cache;
 
-/// The report directory when `--report` is not given.
-pub const DEFAULT_REPORT_DIR: &str = "target/twsbr-verify";
-
-/// Runs `twsbr verify [SPEC] [--report DIR] [--monte-carlo N] [--json]`: exit 0 when every
-/// check passes, 1 when one fails (the report is still written), 2 for invalid input.
-pub fn run(path: Option<&Path>, directory: &Path, monte_carlo: usize, as_json: bool) -> Outcome {
+/// Runs `twsbr verify [SPEC] [OPTIONS]`: exit 0 when every check passes, 1 when one fails
+/// or the firmware cannot be generated or built, 2 for invalid input (the spec, the report
+/// directory).
+pub fn run(path: Option<&Path>, options: &Options) -> Outcome {
     let spec = match load_spec(path) {
         Ok(spec) => spec,
         Err(outcome) => return outcome,
     };
-    if let Err(message) = verify::fixed::check_linked(&spec.source.text, &spec.source.path) {
-        eprintln!("error: {message}");
-        return Outcome::InvalidInput;
+    // Refuse a report directory that is not the tool's before anything is built.
+    if let Err(error) = OutputDirectory::claim(&options.report, "verify", options.force) {
+        return directory_refused(&error);
     }
-    let design = design::design(&spec);
-    let options = SuiteOptions {
-        monte_carlo,
-        ..SuiteOptions::default()
+    let show_progress = !options.json && std::io::stderr().is_terminal();
+    // A design that does not certify or a module that cannot be lowered fails (exit 1),
+    // as in `twsbr generate`; so does a build.
+    let runner = match cache::cached_runner(&spec, show_progress) {
+        Ok(runner) => runner,
+        Err(error) => {
+            eprintln!("error: {error}");
+            return Outcome::Failed;
+        }
     };
-    let bar = ProgressBar::with_draw_target(
-        Some(run_count(&spec, &options)),
-        if as_json || !std::io::stderr().is_terminal() {
-            ProgressDrawTarget::hidden()
-        } else {
-            ProgressDrawTarget::stderr()
-        },
+    match (runner.timings.codegen, runner.timings.build) {
+        (None, None) => eprintln!(
+            "twsbr verify: runner cached ({})",
+            runner.directory.display()
+        ),
+        (codegen, build) => eprintln!(
+            "twsbr verify: firmware generated in {}, runner built in {} ({})",
+            codegen.map_or("— (cached)".to_string(), |d| format!(
+                "{:.1} s",
+                d.as_secs_f64()
+            )),
+            build.map_or("—".to_string(), |d| format!("{:.1} s", d.as_secs_f64())),
+            runner.directory.display()
+        ),
+    }
+    // The runner reads the spec again (and refuses it if it changed since).
+    let spec_path = path.map_or_else(
+        || PathBuf::from(model_spec::spec::BUNDLED_SPEC_PATH),
+        Path::to_path_buf,
     );
-    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs ({eta})") {
-        bar.set_style(style);
-    }
-    bar.set_message("verify");
-    let result = run_suite::<verify::Linked>(&spec, &design, &options, &|| bar.inc(1));
-    bar.finish_and_clear();
-    let result = match result {
-        Ok(result) => result,
+    let status = std::process::Command::new(&runner.binary)
+        .arg(&spec_path)
+        .args(options.to_args())
+        .status();
+    match status.map(|s| s.code()) {
+        Ok(Some(0)) => Outcome::Success,
+        Ok(Some(2)) => Outcome::InvalidInput,
+        Ok(Some(1)) => Outcome::Failed,
+        Ok(other) => {
+            eprintln!(
+                "error: the runner {} ended abnormally ({})",
+                runner.binary.display(),
+                other.map_or("killed by a signal".to_string(), |c| format!("exit {c}"))
+            );
+            Outcome::Failed
+        }
         Err(error) => {
-            eprintln!("error: verify could not run: {error}");
-            return Outcome::Failed;
+            eprintln!("error: cannot run {}: {error}", runner.binary.display());
+            Outcome::Failed
         }
-    };
-    let written = verify::output::write_report(&result, directory);
-    if as_json {
-        match serde_json::to_string_pretty(&result) {
-            Ok(text) => println!("{text}"),
-            Err(error) => {
-                eprintln!("error: cannot write JSON: {error}");
-                return Outcome::Failed;
-            }
-        }
-    }
-    let written = match written {
-        Ok(files) => files,
-        Err(error) => {
-            eprintln!("error: cannot write the report: {error}");
-            return Outcome::Failed;
-        }
-    };
-    if !as_json {
-        let pairs = result.runs.len();
-        let passed = result.runs.iter().filter(|r| r.passed).count();
-        println!(
-            "twsbr verify: {} ({passed}/{pairs} back-to-back pairs pass, {} Monte Carlo draws)",
-            if result.passed { "PASS" } else { "FAIL" },
-            result.monte_carlo.runs
-        );
-        for failure in &result.failures {
-            println!("  FAIL {failure}");
-        }
-        println!(
-            "report: {} ({} files)",
-            directory.join("report.md").display(),
-            written.len()
-        );
-    }
-    if result.passed {
-        Outcome::Success
-    } else {
-        Outcome::Failed
     }
 }

@@ -3,6 +3,12 @@
 //! spec, with each float reference controller and each controller of the linked
 //! fixed-point firmware. The target is under 5 ms per run.
 
+// The bundled spec's firmware adapter (`Linked`), shared with the integration tests.
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::Linked;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use model_spec::Spec;
 use verify::report::ControllerSetup;
@@ -32,7 +38,7 @@ fn bench_closed_loop(c: &mut Criterion) {
             Ok(controller) => controller,
             Err(error) => panic!("{kind}: {error}"),
         };
-        let Some(fixed) = FixedController::linked(kind) else {
+        let Some(fixed) = FixedController::named(&Linked, kind) else {
             panic!("the firmware has {kind}");
         };
         let controllers: [(&str, Box<dyn Controller>); 2] =

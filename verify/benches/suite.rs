@@ -3,10 +3,15 @@
 //! `twsbr verify` runs it minus the report files. The target is under 60 s on 2 cores.
 //! Prints each wall time and the median of `TWSBR_SUITE_BENCH_RUNS` runs (default 3).
 
+// The bundled spec's firmware adapter (`Linked`), shared with the integration tests.
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::Linked;
+
 use std::time::Instant;
 
 use model_spec::Spec;
-use verify::Linked;
 use verify::suite::{SuiteOptions, run_suite};
 
 fn main() {
@@ -28,7 +33,7 @@ fn main() {
         let start = Instant::now();
         // The design is part of what `twsbr verify` does.
         let design = design::design(&spec);
-        let result = match run_suite::<Linked>(&spec, &design, &SuiteOptions::default(), &|| {}) {
+        let result = match run_suite(&Linked, &spec, &design, &SuiteOptions::default(), &|| {}) {
             Ok(result) => result,
             Err(error) => panic!("the suite could not run: {error}"),
         };

@@ -1,5 +1,6 @@
 //! Writes the committed firmware (`generated/asac2011/src/lib.rs`) and mutants of it into
-//! OUT_DIR, one file each, for `src/lib.rs` to include as modules. Every mutation names the
+//! OUT_DIR, one file each, for `src/lib.rs` to include as modules, and the SHA-256 of the
+//! spec it was generated from (from its header). Every mutation names the
 //! text it changes and must find it exactly once, so a change of the generated code breaks
 //! this build loudly instead of making a test vacuous.
 
@@ -11,6 +12,13 @@ fn main() {
     println!("cargo:rerun-if-changed={}", source_path.display());
     let source = std::fs::read_to_string(&source_path)
         .unwrap_or_else(|e| panic!("{}: {e}", source_path.display()));
+    // The header names the spec the firmware was generated from; the mutants claim the same.
+    let spec_sha256 = source
+        .lines()
+        .find_map(|line| line.strip_prefix("//! - spec SHA-256: `"))
+        .and_then(|rest| rest.strip_suffix('`'))
+        .filter(|hash| hash.len() == 64 && hash.chars().all(|c| c.is_ascii_hexdigit()))
+        .unwrap_or_else(|| panic!("{} names no spec SHA-256", source_path.display()));
     // A crate root becomes a module: drop its inner doc and attributes.
     let body: String = source
         .lines()
@@ -21,6 +29,7 @@ fn main() {
     let write = |name: &str, text: &str| {
         std::fs::write(out.join(format!("{name}.rs")), text).expect("OUT_DIR is writable");
     };
+    std::fs::write(out.join("spec_sha256.txt"), spec_sha256).expect("OUT_DIR is writable");
     write("original", &body);
     write(
         "init_shift",

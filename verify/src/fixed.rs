@@ -2,10 +2,13 @@
 //!
 //! The firmware is a `Balancer` module with a fixed public API (`balancer::Balancer`,
 //! `PitchLaw`, `Command`, `SensorReadings`, `WheelTorques` and the `*_FRAC` constants).
-//! [`firmware_adapter!`](crate::firmware_adapter) implements [`Firmware`] for any module
-//! with that API: the firmware linked from the bundled spec ([`Linked`], the `generated`
-//! crate) and, in the fault-injection tests, mutated copies of it. [`FixedController`] then
-//! runs any [`Firmware`] in the closed loop exactly as the float reference runs:
+//! [`firmware_adapter!`](crate::firmware_adapter) implements the object-safe [`Firmware`]
+//! for any module with that API: the firmware of a spec in the runner `twsbr verify` builds
+//! for it, the `generated` crate in `verify`'s own tests, and mutated copies of the
+//! committed firmware in the fault-injection tests. The suite takes a `&dyn Firmware`, so
+//! all of its code is compiled once here and a runner adds only the adapter.
+//! [`FixedController`] runs any [`Firmware`] in the closed loop exactly as the float
+//! reference runs:
 //!
 //! - readings go in as the raw codes and counters (ADC codes are at most 16 bits on a
 //!   spec the firmware accepts; counters wrap at 16 bits);
@@ -14,9 +17,7 @@
 //!   `RATE_FRAC`) and saturated to 16 bits;
 //! - the wheel torques come back as `raw / 2^TORQUE_FRAC` N·m.
 //!
-//! Nothing here reads codegen: `verify` links the generated crate only.
-
-use std::marker::PhantomData;
+//! Nothing here reads codegen, nor links any firmware: the firmware comes in at run time.
 
 use model_spec::spec::Operation;
 
@@ -101,91 +102,105 @@ impl RawReadings {
     }
 }
 
-/// A firmware with the Balancer API, as [`firmware_adapter!`](crate::firmware_adapter)
-/// implements it.
-pub trait Firmware {
-    /// The firmware's controller state.
-    type Balancer;
+/// One firmware controller instance, as [`firmware_adapter!`](crate::firmware_adapter)
+/// wraps the firmware's own `Balancer`.
+pub trait Balancer: Send {
+    /// Gives an operation.
+    fn command(&mut self, command: RawCommand);
+    /// One sample: raw torques `(left, right)` in the torque format.
+    fn step(&mut self, readings: &RawReadings) -> (i16, i16);
+}
+
+/// A firmware with the Balancer API, given at run time: a factory of [`Balancer`]s per
+/// pitch law, its interface formats and the spec it was generated from. Object-safe, so
+/// that the suite is compiled once in `verify` and a per-spec runner only implements this
+/// (through [`firmware_adapter!`](crate::firmware_adapter)).
+pub trait Firmware: Sync {
     /// Its interface formats.
-    const FORMATS: Formats;
+    fn formats(&self) -> Formats;
+    /// The SHA-256 (hex) of the spec text the firmware was generated from.
+    fn spec_sha256(&self) -> String;
     /// A balancer at power-up with the pitch law of `kind`, or `None` when the firmware has
     /// no such law.
-    fn new(kind: ControllerKind) -> Option<Self::Balancer>;
-    /// Gives an operation.
-    fn command(balancer: &mut Self::Balancer, command: RawCommand);
-    /// One sample: raw torques `(left, right)` in the torque format.
-    fn step(balancer: &mut Self::Balancer, readings: &RawReadings) -> (i16, i16);
+    fn balancer(&self, kind: ControllerKind) -> Option<Box<dyn Balancer>>;
 }
 
 /// Implements [`Firmware`](crate::fixed::Firmware) on a new unit struct `$name` for the
-/// firmware at the module path `$root` (which holds `balancer::Balancer`).
+/// firmware at the module path `$root` (which holds `balancer::Balancer`), generated from
+/// the spec whose SHA-256 (hex) the expression `$sha` gives.
+///
+/// The readings are converted with `as _`, so the firmware's `SensorReadings` may hold the
+/// encoder counters as `u16` or `u32` (the counter's declared width is the firmware's
+/// business: it wraps the difference at that width).
 #[macro_export]
 macro_rules! firmware_adapter {
-    ($(#[$meta:meta])* $name:ident, $($root:ident)::+) => {
+    ($(#[$meta:meta])* $name:ident, $($root:ident)::+, spec_sha256 = $sha:expr $(,)?) => {
         $(#[$meta])*
         #[derive(Clone, Copy, Debug, Default)]
         pub struct $name;
 
-        impl $crate::fixed::Firmware for $name {
-            type Balancer = $($root)::+::balancer::Balancer;
-            const FORMATS: $crate::fixed::Formats = $crate::fixed::Formats {
-                position_frac: $($root)::+::balancer::POSITION_FRAC,
-                lean_frac: $($root)::+::balancer::LEAN_FRAC,
-                rate_frac: $($root)::+::balancer::RATE_FRAC,
-                torque_frac: $($root)::+::balancer::TORQUE_FRAC,
-            };
+        const _: () = {
+            // The firmware's own `Balancer`, behind verify's trait of the same name.
+            struct Instance($($root)::+::balancer::Balancer);
 
-            fn new(kind: $crate::ControllerKind) -> Option<Self::Balancer> {
-                use $($root)::+::balancer::{Balancer, PitchLaw};
-                let law = match kind {
-                    $crate::ControllerKind::PolePlacement => PitchLaw::PolePlacement,
-                    $crate::ControllerKind::Pid => PitchLaw::Pid,
-                    $crate::ControllerKind::Backstepping => PitchLaw::Backstepping,
-                    $crate::ControllerKind::SlidingMode => PitchLaw::SlidingMode,
-                    $crate::ControllerKind::Lqr => return None,
-                };
-                Some(Balancer::new(law))
+            impl $crate::fixed::Balancer for Instance {
+                fn command(&mut self, command: $crate::fixed::RawCommand) {
+                    use $($root)::+::balancer::Command;
+                    use $crate::fixed::RawCommand;
+                    self.0.command(match command {
+                        RawCommand::Balance => Command::Balance,
+                        RawCommand::Forward { lean } => Command::Forward { lean },
+                        RawCommand::Backward { lean } => Command::Backward { lean },
+                        RawCommand::TurnLeft { rate } => Command::TurnLeft { rate },
+                        RawCommand::TurnRight { rate } => Command::TurnRight { rate },
+                        RawCommand::GoTo { x } => Command::GoTo { x },
+                    });
+                }
+
+                #[allow(clippy::unnecessary_cast)]
+                fn step(&mut self, readings: &$crate::fixed::RawReadings) -> (i16, i16) {
+                    let torques = self.0.step(&$($root)::+::balancer::SensorReadings {
+                        gyro: readings.gyro as _,
+                        accel_x: readings.accel_x as _,
+                        accel_z: readings.accel_z as _,
+                        encoder_left: readings.encoder_left as _,
+                        encoder_right: readings.encoder_right as _,
+                    });
+                    (torques.left, torques.right)
+                }
             }
 
-            fn command(balancer: &mut Self::Balancer, command: $crate::fixed::RawCommand) {
-                use $($root)::+::balancer::Command;
-                use $crate::fixed::RawCommand;
-                balancer.command(match command {
-                    RawCommand::Balance => Command::Balance,
-                    RawCommand::Forward { lean } => Command::Forward { lean },
-                    RawCommand::Backward { lean } => Command::Backward { lean },
-                    RawCommand::TurnLeft { rate } => Command::TurnLeft { rate },
-                    RawCommand::TurnRight { rate } => Command::TurnRight { rate },
-                    RawCommand::GoTo { x } => Command::GoTo { x },
-                });
-            }
+            impl $crate::fixed::Firmware for $name {
+                fn formats(&self) -> $crate::fixed::Formats {
+                    $crate::fixed::Formats {
+                        position_frac: $($root)::+::balancer::POSITION_FRAC,
+                        lean_frac: $($root)::+::balancer::LEAN_FRAC,
+                        rate_frac: $($root)::+::balancer::RATE_FRAC,
+                        torque_frac: $($root)::+::balancer::TORQUE_FRAC,
+                    }
+                }
 
-            fn step(
-                balancer: &mut Self::Balancer,
-                readings: &$crate::fixed::RawReadings,
-            ) -> (i16, i16) {
-                let torques = balancer.step(&$($root)::+::balancer::SensorReadings {
-                    gyro: readings.gyro,
-                    accel_x: readings.accel_x,
-                    accel_z: readings.accel_z,
-                    encoder_left: readings.encoder_left,
-                    encoder_right: readings.encoder_right,
-                });
-                (torques.left, torques.right)
+                fn spec_sha256(&self) -> ::std::string::String {
+                    ::std::string::ToString::to_string(&$sha)
+                }
+
+                fn balancer(
+                    &self,
+                    kind: $crate::ControllerKind,
+                ) -> ::std::option::Option<::std::boxed::Box<dyn $crate::fixed::Balancer>> {
+                    use $($root)::+::balancer::{Balancer, PitchLaw};
+                    let law = match kind {
+                        $crate::ControllerKind::PolePlacement => PitchLaw::PolePlacement,
+                        $crate::ControllerKind::Pid => PitchLaw::Pid,
+                        $crate::ControllerKind::Backstepping => PitchLaw::Backstepping,
+                        $crate::ControllerKind::SlidingMode => PitchLaw::SlidingMode,
+                        $crate::ControllerKind::Lqr => return ::std::option::Option::None,
+                    };
+                    ::std::option::Option::Some(::std::boxed::Box::new(Instance(Balancer::new(law))))
+                }
             }
-        }
+        };
     };
-}
-
-firmware_adapter!(
-    /// The firmware linked at build time from the bundled spec (the `generated` crate).
-    Linked,
-    generated
-);
-
-/// The spec text the linked firmware was generated from.
-pub fn linked_spec_toml() -> &'static [u8] {
-    generated::SPEC_TOML
 }
 
 /// The SHA-256 of a text, hex.
@@ -197,23 +212,19 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
-/// Checks that a spec is the one the linked firmware was generated from (same content);
-/// the error says which one it was and how to regenerate.
-pub fn check_linked(spec_text: &str, spec_path: &str) -> Result<(), String> {
-    let linked = linked_spec_toml();
-    if spec_text.as_bytes() == linked {
+/// Checks that a spec is the one the firmware was generated from (same SHA-256); the error
+/// names both hashes and the command that builds the firmware of this spec.
+pub fn check_spec(firmware: &dyn Firmware, spec_text: &str, spec_path: &str) -> Result<(), String> {
+    let this = sha256_hex(spec_text.as_bytes());
+    let generated_from = firmware.spec_sha256();
+    if this == generated_from {
         return Ok(());
     }
     Err(format!(
-        "{spec_path}: the linked firmware was not generated from this spec\n  \
-         this spec: SHA-256 {}\n  \
-         the firmware linked into twsbr: SHA-256 {}, generated at build time from \
-         model-spec/robots/asac2011.toml by the `generated` crate\n  \
-         to verify this spec, copy it over model-spec/robots/asac2011.toml and rebuild \
-         (`cargo run --release -- verify`); `twsbr generate {spec_path} --out DIR` writes its \
-         firmware as a standalone crate",
-        sha256_hex(spec_text.as_bytes()),
-        sha256_hex(linked)
+        "{spec_path}: this firmware was not generated from this spec\n  \
+         this spec: SHA-256 {this}\n  \
+         the firmware under test: generated from the spec with SHA-256 {generated_from}\n  \
+         `twsbr verify {spec_path}` generates and builds the firmware of this spec"
     ))
 }
 
@@ -255,25 +266,36 @@ pub fn raw_command(operation: &Operation, formats: &Formats) -> RawCommand {
 }
 
 /// A firmware in the closed loop.
-pub struct FixedController<F: Firmware> {
+pub struct FixedController<'a> {
+    firmware: &'a dyn Firmware,
+    formats: Formats,
     kind: ControllerKind,
     name: String,
-    balancer: F::Balancer,
+    balancer: Box<dyn Balancer>,
     last: Option<Operation>,
-    firmware: PhantomData<F>,
 }
 
-impl<F: Firmware> FixedController<F> {
+impl<'a> FixedController<'a> {
     /// The firmware's controller of `kind`, named `name` in reports; `None` when the
     /// firmware has no such law (LQR).
-    pub fn new(kind: ControllerKind, name: &str) -> Option<FixedController<F>> {
+    pub fn new(
+        firmware: &'a dyn Firmware,
+        kind: ControllerKind,
+        name: &str,
+    ) -> Option<FixedController<'a>> {
         Some(FixedController {
+            firmware,
+            formats: firmware.formats(),
             kind,
             name: name.to_string(),
-            balancer: F::new(kind)?,
+            balancer: firmware.balancer(kind)?,
             last: None,
-            firmware: PhantomData,
         })
+    }
+
+    /// The firmware's controller of `kind`, named `<kind>(fixed)` as in every report.
+    pub fn named(firmware: &'a dyn Firmware, kind: ControllerKind) -> Option<FixedController<'a>> {
+        FixedController::new(firmware, kind, &format!("{}(fixed)", kind.name()))
     }
 
     /// Which controller this is.
@@ -282,21 +304,14 @@ impl<F: Firmware> FixedController<F> {
     }
 }
 
-impl FixedController<Linked> {
-    /// The linked firmware's controller of `kind`, named `<kind>(fixed)`.
-    pub fn linked(kind: ControllerKind) -> Option<FixedController<Linked>> {
-        FixedController::new(kind, &format!("{}(fixed)", kind.name()))
-    }
-}
-
-impl<F: Firmware> Controller for FixedController<F> {
+impl Controller for FixedController<'_> {
     fn name(&self) -> &str {
         &self.name
     }
 
     fn reset(&mut self) {
         // `new` succeeded for this kind, so it succeeds again.
-        if let Some(balancer) = F::new(self.kind) {
+        if let Some(balancer) = self.firmware.balancer(self.kind) {
             self.balancer = balancer;
         }
         self.last = None;
@@ -304,11 +319,11 @@ impl<F: Firmware> Controller for FixedController<F> {
 
     fn step(&mut self, sensors: &SensorReadings, command: &Operation) -> WheelTorques {
         if self.last.as_ref() != Some(command) {
-            F::command(&mut self.balancer, raw_command(command, &F::FORMATS));
+            self.balancer.command(raw_command(command, &self.formats));
             self.last = Some(command.clone());
         }
-        let (left, right) = F::step(&mut self.balancer, &RawReadings::of(sensors));
-        let frac = F::FORMATS.torque_frac;
+        let (left, right) = self.balancer.step(&RawReadings::of(sensors));
+        let frac = self.formats.torque_frac;
         WheelTorques {
             left: from_raw(left, frac),
             right: from_raw(right, frac),

@@ -11,14 +11,17 @@
 //! - [`controller`]: the [`Controller`] trait.
 //! - [`estimation`]: the float Kalman filter and encoder odometry.
 //! - [`float`]: the float reference controllers ([`FloatController`], [`ControllerKind`]).
-//! - [`fixed`]: any firmware with the Balancer API as a [`Controller`] ([`FixedController`],
-//!   [`Linked`] for the `generated` crate, [`firmware_adapter!`] for others).
+//! - [`fixed`]: any firmware with the Balancer API, given at run time as a `&dyn`
+//!   [`Firmware`] ([`firmware_adapter!`] implements it), as a [`Controller`]
+//!   ([`FixedController`]).
 //! - [`runner`]: one scenario with one controller and one seed ([`run_scenario`]).
 //! - [`metrics`](mod@metrics): settling, overshoot, torque, saturation, pass/fail, run comparison.
 //! - [`report`]: controller × scenario matrices and the paper's claims.
 //! - [`suite`]: the whole suite, back to back, judged into one pass/fail.
 //! - [`monte_carlo`]: robustness draws, each reproducible from its seed.
-//! - [`figures`] and [`output`]: the report directory (Markdown, JSON, SVG and PNG).
+//! - [`figures`] and [`output`]: the report directory (Markdown, JSON, SVG and PNG);
+//!   [`directory`]: output directories written whole, never at a user file's expense.
+//! - [`command`]: the command a per-spec runner runs ([`command::main`]).
 //!
 //! Nothing here panics: every failure is a [`VerifyError`] or a [`runner::Termination`] of
 //! the run.
@@ -29,8 +32,10 @@
 //! sees ẍ makes the sampled closed loop unstable on the bundled spec; the firmware does
 //! the same.
 
+pub mod command;
 pub mod compile;
 pub mod controller;
+pub mod directory;
 pub mod estimation;
 pub mod figures;
 pub mod fixed;
@@ -46,7 +51,7 @@ pub mod suite;
 
 pub use controller::{Controller, StateEstimate, StepInfo};
 pub use estimation::Compensation;
-pub use fixed::{Firmware, FixedController, Linked};
+pub use fixed::{Firmware, FixedController};
 pub use float::{ControllerKind, FloatController};
 pub use metrics::{Comparison, Metrics, Verdict, compare, judge, metrics};
 pub use plant::{Plant, WheelTorques};

@@ -248,7 +248,8 @@ fn stats(draws: &[Draw], outcomes: Vec<Outcome>) -> SideStats {
 }
 
 /// `draws` draws from `base_seed`, every paper controller float and fixed, in parallel.
-pub fn run<F: Firmware>(
+pub fn run(
+    firmware: &dyn Firmware,
     spec: &Spec,
     design: &DesignReport,
     draws: usize,
@@ -272,10 +273,9 @@ pub fn run<F: Firmware>(
             .par_iter()
             .map(|draw| {
                 let mut float = ControllerSetup::nominal(kind).build(spec, design)?;
-                let mut fixed = FixedController::<F>::new(kind, &format!("{kind}(fixed)"))
-                    .ok_or_else(|| {
-                        VerifyError::Design(format!("the firmware has no {kind} law"))
-                    })?;
+                let mut fixed = FixedController::named(firmware, kind).ok_or_else(|| {
+                    VerifyError::Design(format!("the firmware has no {kind} law"))
+                })?;
                 let a = run_draw(spec, &scenario, draw, &mut float, options)?;
                 progress();
                 let b = run_draw(spec, &scenario, draw, &mut fixed, options)?;

@@ -1,13 +1,15 @@
 //! The report directory: `report.md`, `report.json` and `figures/` (SVG and PNG of every
 //! scenario).
 //!
-//! The directory is written in full next to its final place (`<DIR>.partial-<pid>`) and
-//! only then renamed over it, so a failed or interrupted run never leaves a half-written
-//! report (a previous report at `DIR` is replaced only once the new one is complete).
+//! The report is written in full into a staging directory beside `DIR` and only then
+//! committed into it by [`crate::directory`]: a failed run leaves `DIR` as it was, a
+//! directory holding a user's files is refused (or, forced, written beside them), and no
+//! file twsbr did not write is ever replaced or removed.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::directory::{DirectoryError, OutputDirectory};
 use crate::figures::{Trace, write_figure, write_scenario_figure};
 use crate::suite::{BackToBack, SuiteResult};
 
@@ -135,55 +137,29 @@ fn by_scenario(runs: &[BackToBack]) -> Vec<(String, Vec<&BackToBack>)> {
     out
 }
 
-/// Writes the report into `directory` (see the module doc); returns the files.
-pub fn write_report(result: &SuiteResult, directory: &Path) -> Result<Vec<PathBuf>, String> {
-    let name = directory
-        .file_name()
-        .ok_or_else(|| format!("{} is not a directory name", directory.display()))?;
-    let parent = directory
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
-    let staging = parent.join(format!(
-        "{}.partial-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let outcome = write_into(result, &staging);
-    let files = match outcome {
-        Ok(files) => files,
-        Err(error) => {
-            let _ = std::fs::remove_dir_all(&staging);
-            return Err(error);
-        }
-    };
-    if directory.exists() {
-        std::fs::remove_dir_all(directory).map_err(|e| {
-            let _ = std::fs::remove_dir_all(&staging);
-            format!("{}: {e}", directory.display())
-        })?;
+/// Writes the report into `directory`, which [`OutputDirectory::claim`] allowed: whole
+/// into a staging directory, then committed (see [`crate::directory`]); returns the files.
+pub fn write_report(
+    result: &SuiteResult,
+    directory: &OutputDirectory,
+) -> Result<Vec<PathBuf>, DirectoryError> {
+    let staging = directory.staging()?;
+    if let Err(message) = write_into(result, &staging) {
+        directory.discard(&staging);
+        return Err(DirectoryError::Io {
+            path: directory.path().to_path_buf(),
+            message,
+        });
     }
-    std::fs::rename(&staging, directory).map_err(|e| {
-        let _ = std::fs::remove_dir_all(&staging);
-        format!("{}: {e}", directory.display())
-    })?;
-    Ok(files
-        .into_iter()
-        .filter_map(|f| f.strip_prefix(&staging).ok().map(|r| directory.join(r)))
-        .collect())
+    directory.commit(&staging)
 }
 
-fn write_into(result: &SuiteResult, staging: &Path) -> Result<Vec<PathBuf>, String> {
-    if staging.exists() {
-        std::fs::remove_dir_all(staging).map_err(|e| format!("{}: {e}", staging.display()))?;
-    }
+fn write_into(result: &SuiteResult, staging: &Path) -> Result<(), String> {
     let figures_dir = staging.join("figures");
     std::fs::create_dir_all(&figures_dir).map_err(|e| format!("{}: {e}", figures_dir.display()))?;
-    let mut files = Vec::new();
     let mut names = Vec::new();
     for (scenario, pairs) in by_scenario(&result.runs) {
-        files.extend(write_scenario_figure(&figures_dir, &scenario, &pairs)?);
+        write_scenario_figure(&figures_dir, &scenario, &pairs)?;
         names.push(scenario);
     }
     if !result.erratum_runs.is_empty() {
@@ -209,12 +185,12 @@ fn write_into(result: &SuiteResult, staging: &Path) -> Result<Vec<PathBuf>, Stri
             })
             .collect();
         let name = "erratum1_goto_3m";
-        files.extend(write_figure(
+        write_figure(
             &figures_dir,
             name,
             "erratum 1 on goto_3m (ideal sensors): additive position loop (solid) vs printed (dashed)",
             &traces,
-        )?);
+        )?;
         names.push(name.to_string());
     }
     let json = serde_json::to_string_pretty(result).map_err(|e| e.to_string())?;
@@ -222,7 +198,6 @@ fn write_into(result: &SuiteResult, staging: &Path) -> Result<Vec<PathBuf>, Stri
     for (file, text) in [("report.json", json), ("report.md", md)] {
         let path = staging.join(file);
         std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
-        files.push(path);
     }
-    Ok(files)
+    Ok(())
 }

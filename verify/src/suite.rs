@@ -217,8 +217,9 @@ pub fn judged_run(
     })
 }
 
-/// The float reference and firmware `F` back to back on one scenario.
-pub fn back_to_back<F: Firmware>(
+/// The float reference and `firmware` back to back on one scenario.
+pub fn back_to_back(
+    firmware: &dyn Firmware,
     spec: &Spec,
     design: &DesignReport,
     kind: ControllerKind,
@@ -227,7 +228,7 @@ pub fn back_to_back<F: Firmware>(
     options: &RunOptions,
 ) -> Result<BackToBack, VerifyError> {
     let mut float = ControllerSetup::nominal(kind).build(spec, design)?;
-    let mut fixed = FixedController::<F>::new(kind, &format!("{kind}(fixed)"))
+    let mut fixed = FixedController::named(firmware, kind)
         .ok_or_else(|| VerifyError::Design(format!("the firmware has no {kind} law")))?;
     let float = judged_run(spec, &mut float, scenario, seed, options)?;
     let fixed = judged_run(spec, &mut fixed, scenario, seed, options)?;
@@ -266,7 +267,8 @@ pub fn back_to_back<F: Firmware>(
 }
 
 /// Every paper controller × every scenario, back to back, in parallel.
-pub fn back_to_back_all<F: Firmware>(
+pub fn back_to_back_all(
+    firmware: &dyn Firmware,
     spec: &Spec,
     design: &DesignReport,
     seed: u64,
@@ -280,7 +282,7 @@ pub fn back_to_back_all<F: Firmware>(
     cases
         .par_iter()
         .map(|&(kind, scenario)| {
-            let pair = back_to_back::<F>(spec, design, kind, scenario, seed, options);
+            let pair = back_to_back(firmware, spec, design, kind, scenario, seed, options);
             progress();
             progress();
             pair
@@ -456,17 +458,19 @@ pub fn erratum_runs(
     Ok(runs)
 }
 
-/// Runs the whole suite against firmware `F`.
-pub fn run_suite<F: Firmware + Sync>(
+/// Runs the whole suite against `firmware`.
+pub fn run_suite(
+    firmware: &dyn Firmware,
     spec: &Spec,
     design: &DesignReport,
     options: &SuiteOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<SuiteResult, VerifyError> {
-    let runs = back_to_back_all::<F>(spec, design, options.seed, &options.run, progress)?;
+    let runs = back_to_back_all(firmware, spec, design, options.seed, &options.run, progress)?;
     let paper_claims = claims(spec, design, &options.run, progress)?;
     let erratum_runs = erratum_runs(spec, design, &options.run, progress)?;
-    let monte_carlo = monte_carlo::run::<F>(
+    let monte_carlo = monte_carlo::run(
+        firmware,
         spec,
         design,
         options.monte_carlo,

@@ -3,11 +3,13 @@
 
 mod common;
 
-use verify::fixed::{RawCommand, check_linked, from_raw, raw_command, to_raw};
+use common::Linked;
+use verify::directory::OutputDirectory;
+use verify::fixed::{RawCommand, check_spec, from_raw, raw_command, to_raw};
 use verify::float::COMMAND_LIMITS;
 use verify::monte_carlo::{Draw, run_draw, splitmix64, template};
 use verify::suite::{SuiteOptions, back_to_back, region_violations, run_suite};
-use verify::{ControllerKind, Firmware, FixedController, Linked, RunOptions, TimeSeries};
+use verify::{ControllerKind, Firmware, FixedController, RunOptions, TimeSeries};
 
 #[test]
 fn command_limits_match_the_firmware() {
@@ -26,7 +28,7 @@ fn command_limits_match_the_firmware() {
 
 #[test]
 fn commands_and_torques_convert_with_the_published_formats() {
-    let formats = Linked::FORMATS;
+    let formats = Linked.formats();
     assert_eq!(formats.torque_frac, generated::balancer::TORQUE_FRAC);
     assert_eq!(to_raw(1.5, 12), 6144);
     assert_eq!(to_raw(1e9, 12), i16::MAX);
@@ -40,22 +42,22 @@ fn commands_and_torques_convert_with_the_published_formats() {
             x: to_raw(3.0, generated::balancer::POSITION_FRAC)
         }
     );
-    assert!(FixedController::linked(ControllerKind::Lqr).is_none());
+    assert!(FixedController::named(&Linked, ControllerKind::Lqr).is_none());
 }
 
 #[test]
 fn the_spec_must_be_the_one_the_firmware_was_generated_from() {
     let (spec, _) = common::bundled();
-    assert_eq!(check_linked(&spec.source.text, "bundled"), Ok(()));
+    assert_eq!(check_spec(&Linked, &spec.source.text, "bundled"), Ok(()));
     let edited = format!("{}\n# edited\n", spec.source.text);
-    let error = check_linked(&edited, "mine.toml").expect_err("a different spec is refused");
+    let error = check_spec(&Linked, &edited, "mine.toml").expect_err("a different spec is refused");
     assert!(error.contains("mine.toml"), "{error}");
     assert!(
         error.contains(&verify::fixed::sha256_hex(edited.as_bytes())),
         "{error}"
     );
-    assert!(error.contains("model-spec/robots/asac2011.toml"), "{error}");
-    assert!(error.contains("twsbr generate"), "{error}");
+    assert!(error.contains(&Linked.spec_sha256()), "{error}");
+    assert!(error.contains("twsbr verify mine.toml"), "{error}");
 }
 
 #[test]
@@ -63,8 +65,16 @@ fn the_firmware_balances_from_20_degrees_like_its_reference() {
     let (spec, design) = common::bundled();
     let scenario = common::scenario("tilt_20deg");
     for kind in ControllerKind::PAPER {
-        let pair = back_to_back::<Linked>(spec, design, kind, scenario, 1, &RunOptions::default())
-            .expect("the pair runs");
+        let pair = back_to_back(
+            &Linked,
+            spec,
+            design,
+            kind,
+            scenario,
+            1,
+            &RunOptions::default(),
+        )
+        .expect("the pair runs");
         assert!(pair.float.passed, "{kind}: {:?}", pair.float.failures);
         assert!(pair.fixed.passed, "{kind}: {:?}", pair.fixed.failures);
         assert!(pair.deviation.same_length);
@@ -116,7 +126,7 @@ fn monte_carlo_draws_are_reproducible_from_their_seed() {
     }
     assert_ne!(draw, Draw::from_seed(spec, splitmix64(2012), theta_max));
     let run = |kind| {
-        let mut fixed = FixedController::linked(kind).expect("the firmware has it");
+        let mut fixed = FixedController::named(&Linked, kind).expect("the firmware has it");
         run_draw(spec, &scenario, &draw, &mut fixed, &RunOptions::default()).expect("runs")
     };
     assert_eq!(
@@ -132,7 +142,7 @@ fn the_report_is_written_whole_or_not_at_all() {
         monte_carlo: 2,
         ..SuiteOptions::default()
     };
-    let result = run_suite::<Linked>(spec, design, &options, &|| {}).expect("the suite runs");
+    let result = run_suite(&Linked, spec, design, &options, &|| {}).expect("the suite runs");
     assert_eq!(result.runs.len(), 4 * spec.scenarios.len());
     assert_eq!(result.monte_carlo.runs, 2);
     assert_eq!(result.monte_carlo.per_controller.len(), 4);
@@ -143,7 +153,8 @@ fn the_report_is_written_whole_or_not_at_all() {
     let base = std::env::temp_dir().join(format!("twsbr-verify-test-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
     let directory = base.join("report");
-    let files = verify::output::write_report(&result, &directory).expect("written");
+    let claimed = OutputDirectory::claim(&directory, "verify", false).expect("a new directory");
+    let files = verify::output::write_report(&result, &claimed).expect("written");
     assert!(files.iter().all(|f| f.exists()), "{files:?}");
     for scenario in &spec.scenarios {
         for ext in ["svg", "png"] {
@@ -186,7 +197,11 @@ fn the_report_is_written_whole_or_not_at_all() {
     // A report that cannot be written leaves nothing behind, and the old one intact.
     let blocker = base.join("not-a-directory");
     std::fs::write(&blocker, "a file").expect("writable");
-    assert!(verify::output::write_report(&result, &blocker.join("report")).is_err());
+    assert!(
+        OutputDirectory::claim(&blocker.join("report"), "verify", false)
+            .and_then(|claimed| verify::output::write_report(&result, &claimed))
+            .is_err()
+    );
     let leftovers: Vec<_> = std::fs::read_dir(&base)
         .expect("readable")
         .flatten()

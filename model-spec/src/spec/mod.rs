@@ -21,8 +21,14 @@ use crate::units::Dimension;
 /// The path of the bundled spec inside the workspace, relative to the `model-spec` crate.
 pub const BUNDLED_SPEC_RELATIVE_PATH: &str = "robots/asac2011.toml";
 
-/// The bundled spec's text, compiled in so the CLI works from any directory.
-pub const BUNDLED_SPEC_TEXT: &str = include_str!("../../robots/asac2011.toml");
+/// The bundled spec's absolute path. It is read at run time, not compiled in, so that
+/// editing the spec recompiles nothing that depends on this crate.
+pub const BUNDLED_SPEC_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/asac2011.toml");
+
+/// The bundled spec's text, read from [`BUNDLED_SPEC_PATH`].
+pub fn bundled_spec_text() -> std::io::Result<String> {
+    std::fs::read_to_string(BUNDLED_SPEC_PATH)
+}
 
 /// The bundled spec's path as printed in diagnostics.
 pub const BUNDLED_SPEC_DISPLAY_PATH: &str = "model-spec/robots/asac2011.toml";
@@ -488,7 +494,12 @@ pub struct Linearization {
 impl Spec {
     /// Reads and validates the spec at `path`; every problem is reported at once.
     pub fn load(path: &std::path::Path) -> Result<Spec, Diagnostics> {
-        let display = path.display().to_string();
+        Spec::load_as(path, &path.display().to_string())
+    }
+
+    /// [`Spec::load`], with `display` as the path in diagnostics and in the spec's source.
+    fn load_as(path: &std::path::Path, display: &str) -> Result<Spec, Diagnostics> {
+        let display = display.to_string();
         match std::fs::read_to_string(path) {
             Ok(text) => Spec::parse(&display, &text),
             Err(error) => Err(Diagnostics {
@@ -503,9 +514,12 @@ impl Spec {
         }
     }
 
-    /// The bundled spec of the paper's robot.
+    /// The bundled spec of the paper's robot, read from [`BUNDLED_SPEC_PATH`].
     pub fn bundled() -> Result<Spec, Diagnostics> {
-        Spec::parse(BUNDLED_SPEC_DISPLAY_PATH, BUNDLED_SPEC_TEXT)
+        Spec::load_as(
+            std::path::Path::new(BUNDLED_SPEC_PATH),
+            BUNDLED_SPEC_DISPLAY_PATH,
+        )
     }
 
     /// Validates spec text; `path` is only used in diagnostics.

@@ -1,5 +1,5 @@
 //! Shared setup of the integration tests: the bundled spec and its design, computed once
-//! per test binary.
+//! per test binary, and its firmware (the `generated` crate) behind the adapter.
 
 #![allow(dead_code)]
 
@@ -10,6 +10,13 @@ use model_spec::Spec;
 use model_spec::spec::Scenario;
 use verify::report::{ControllerSetup, Entry, run_case};
 use verify::{RunOptions, SensorOptions};
+
+verify::firmware_adapter!(
+    /// The bundled spec's firmware, generated at build time (the `generated` crate).
+    Linked,
+    generated,
+    spec_sha256 = verify::fixed::sha256_hex(generated::SPEC_TOML)
+);
 
 /// The bundled spec and its design.
 pub fn bundled() -> &'static (Spec, DesignReport) {
