@@ -1,7 +1,8 @@
 //! End-to-end tests of `twsbr verify`: any valid spec is verified on its merits through its
 //! cached runner (a second run builds nothing), the runner refuses a spec other than its
-//! own, an invalid spec exits 2, and a report directory holding a user's file is refused
-//! (or, forced, written beside it) without the file ever being lost. The full suite with
+//! own, a runner that does not build fails with cargo's output and leaves no entry, an
+//! invalid spec exits 2, and a report directory holding a user's file is refused (or,
+//! forced, written beside it) without the file ever being lost. The full suite with
 //! 1000 draws on the bundled spec is `cargo run --release -- verify`; its checks are tested
 //! in `verify/tests/`.
 
@@ -189,6 +190,64 @@ fn a_users_file_in_the_report_directory_survives() {
         std::fs::read_to_string(&notes).unwrap_or_default(),
         "my notes"
     );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_runner_that_does_not_build_fails_with_cargos_output_and_leaves_no_entry() {
+    let root = scratch("broken");
+    let text = bundled_text().replace("Mb = { value = 7.0,", "Mb = { value = 7.25,");
+    let spec = root.join("broken.toml");
+    std::fs::write(&spec, &text).expect("writable");
+    let report = root.join("report");
+    let arguments = [
+        "verify",
+        spec.to_str().expect("utf-8 path"),
+        "--report",
+        report.to_str().expect("utf-8 path"),
+        "--monte-carlo",
+        "0",
+    ];
+    let (code, stderr) = code_and_stderr(&twsbr(&arguments));
+    assert!(matches!(code, Some(0 | 1)), "exit {code:?}:\n{stderr}");
+    // Break this spec's cached firmware crate and drop its runner: the next run rebuilds
+    // the runner from the broken crate.
+    let runner = runner_directory(&stderr);
+    let entry = runner.parent().expect("the entry").to_path_buf();
+    let library = entry.join("firmware/src/lib.rs");
+    let source = std::fs::read_to_string(&library).expect("the cached firmware");
+    std::fs::write(
+        &library,
+        format!("{source}\ncompile_error!(\"injected fault\");\n"),
+    )
+    .expect("writable");
+    std::fs::remove_dir_all(&runner).expect("the runner is the cache's");
+    let (code, stderr) = code_and_stderr(&twsbr(&arguments));
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("injected fault"),
+        "cargo's output is passed through:\n{stderr}"
+    );
+    assert!(
+        stderr.contains("building the runner crate twsbr-verify-runner-"),
+        "{stderr}"
+    );
+    let log = stderr
+        .split("log: ")
+        .nth(1)
+        .and_then(|rest| rest.split(';').next())
+        .map(PathBuf::from)
+        .unwrap_or_else(|| panic!("no log named in:\n{stderr}"));
+    assert!(
+        std::fs::read_to_string(&log)
+            .unwrap_or_default()
+            .contains("injected fault"),
+        "{}",
+        log.display()
+    );
+    assert!(!runner.exists(), "no half-written runner entry");
+    // The cache's own entry, broken on purpose: remove it.
+    let _ = std::fs::remove_dir_all(&entry);
     let _ = std::fs::remove_dir_all(&root);
 }
 
