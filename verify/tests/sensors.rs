@@ -158,7 +158,8 @@ fn wrapping_difference_is_signed() {
 
 /// The bundled spec with `sensors.encoders.counter_bits` set to `bits`.
 fn with_counter_bits(bits: u32) -> model_spec::Spec {
-    let text = model_spec::spec::BUNDLED_SPEC_TEXT
+    let text = model_spec::spec::bundled_spec_text()
+        .expect("the bundled spec is readable")
         .replace("counter_bits = 16 #", &format!("counter_bits = {bits} #"));
     model_spec::Spec::parse("counter_bits.toml", &text).expect("the spec validates")
 }
