@@ -25,6 +25,12 @@
 /// `+inf`) for shifts and round-half-away-from-zero for division; both err by at most half
 /// an LSB of the result.
 pub mod fx {
+    /// The two's-complement reading of a 32-bit pattern (an unsigned raw code as the `i32` the
+    /// module computes with).
+    #[inline]
+    pub fn i32_of_bits(x: u32) -> i32 {
+        x as i32
+    }
     /// Saturates an `i32` to the `i16` range.
     ///
     /// Written on the two 16-bit halves (`x` fits an `i16` exactly when its high half is the
@@ -364,7 +370,7 @@ pub mod fx {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
@@ -387,19 +393,19 @@ pub mod accel_angle {
     pub const ACCEL_Z_CODE_MAX: u16 = 1023;
     /// Fraction bits of `Outputs::theta_raw`, Q1.14 (i16): [-2, 2) in steps of 2^-14: real = raw · 2^-14.
     pub const THETA_RAW_FRAC: i32 = 14;
-    /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, error 0.000e0.
+    /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
     pub const ACCEL_X_K0: i32 = 512;
-    /// The constant 0.038281 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 = 0.03828, error 7.629e-7.
+    /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
     ///
     /// Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
     pub const ACCEL_X_K1: i16 = 20070;
-    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_raw`) as Q7.24 (i32): raw 32883343 = 1.96, error 2.146e-8.
+    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_raw`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
     ///
     /// Q7.24 (i32): [-128, 128) in steps of 2^-24.
     pub const THETA_RAW_K0: i32 = 32883343;
-    /// `atan` over `[0, 1]` by linear interpolation: 129 entries spaced 2^8 raw argument steps (0.007812), argument UQ1.15 (u16), entries Q0.15 (i16).
+    /// `atan` over `[0, 1]` by linear interpolation: 129 entries spaced 2^8 raw argument steps (0.0078125), argument UQ1.15 (u16), entries Q0.15 (i16).
     ///
     /// Worst lookup error at an exact argument: 3.541e-5 (interpolation 5.023e-6, entry rounding 1.513e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const ATAN_TABLE: [i16; 129] = [
@@ -420,7 +426,7 @@ pub mod accel_angle {
     pub const ATAN_TABLE_SHIFT: u32 = 8;
     /// pi/2 with 15 fraction bits (the `atan2` angle format, Q16.15 (i32)).
     pub const ATAN2_HALF_PI: i32 = 51472;
-    /// pi with 15 fraction bits; together with `ATAN2_HALF_PI` off by at most 1.336e-5.
+    /// pi with 15 fraction bits; together with `ATAN2_HALF_PI` off by at most 1.337e-5.
     pub const ATAN2_PI: i32 = 102944;
     /// Inputs of `accel_angle::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -455,8 +461,8 @@ pub mod accel_angle {
     ///
     /// Locals (one-step error against the law at the real inputs):
     ///
-    /// - `accel_x`: Q7.24 (i32), range `[-19.6, 19.561719]`, error ≤ 3.906e-4
-    /// - `accel_z`: Q7.24 (i32), range `[-19.6, 19.561719]`, error ≤ 3.906e-4
+    /// - `accel_x`: Q7.24 (i32), range `[-19.60001, 19.56172]`, error ≤ 3.907e-4
+    /// - `accel_z`: Q7.24 (i32), range `[-19.60001, 19.56172]`, error ≤ 3.907e-4
     pub fn step(_state: &mut State, inputs: &Inputs) -> Outputs {
         let accel_x_code: i32 = i32::from(
             fx::clamp_u16(inputs.accel_x_code, ACCEL_X_CODE_MIN, ACCEL_X_CODE_MAX),
@@ -512,96 +518,96 @@ pub mod accel_angle {
 /// Each step clamps the inputs and states to their declared ranges, then computes, in order:
 ///
 /// - `theta_0 = 0` [rad]
-/// - `x_ddot_0 = -(15.692250000000003 * (sin(theta_0) * cos(theta_0)) / 0.3 / (8 - 1.6012500000000003 * cos(theta_0)^2 / 0.3))` [m/s^2]
+/// - `x_ddot_0 = -(15.69225 * (sin(theta_0) * cos(theta_0)) / 0.3 / (8 - 1.60125 * cos(theta_0)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_0 = theta_raw + atan2(x_ddot_0, G)` [rad]
 /// - `theta_1 = clamp(theta_0 + (theta_acc_0 - theta_0) * CHORD_GAIN, -0.6, 0.6)` [rad]
-/// - `x_ddot_1 = -(15.692250000000003 * (sin(theta_1) * cos(theta_1)) / 0.3 / (8 - 1.6012500000000003 * cos(theta_1)^2 / 0.3))` [m/s^2]
+/// - `x_ddot_1 = -(15.69225 * (sin(theta_1) * cos(theta_1)) / 0.3 / (8 - 1.60125 * cos(theta_1)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_1 = theta_raw + atan2(x_ddot_1, G)` [rad]
 /// - `theta_2 = clamp(theta_1 + (theta_acc_1 - theta_1) * CHORD_GAIN, -0.6, 0.6)` [rad]
-/// - `x_ddot_2 = -(15.692250000000003 * (sin(theta_2) * cos(theta_2)) / 0.3 / (8 - 1.6012500000000003 * cos(theta_2)^2 / 0.3))` [m/s^2]
+/// - `x_ddot_2 = -(15.69225 * (sin(theta_2) * cos(theta_2)) / 0.3 / (8 - 1.60125 * cos(theta_2)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_2 = theta_raw + atan2(x_ddot_2, G)` [rad]
 /// - `theta_3 = clamp(theta_2 + (theta_acc_2 - theta_2) * CHORD_GAIN, -0.6, 0.6)` [rad]
-/// - `x_ddot_3 = -(15.692250000000003 * (sin(theta_3) * cos(theta_3)) / 0.3 / (8 - 1.6012500000000003 * cos(theta_3)^2 / 0.3))` [m/s^2]
+/// - `x_ddot_3 = -(15.69225 * (sin(theta_3) * cos(theta_3)) / 0.3 / (8 - 1.60125 * cos(theta_3)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_3 = theta_raw + atan2(x_ddot_3, G)` [rad]
 /// - `theta_4 = clamp(theta_3 + (theta_acc_3 - theta_3) * CHORD_GAIN, -0.6, 0.6)` [rad]
-/// - `x_ddot_4 = -(15.692250000000003 * (sin(theta_4) * cos(theta_4)) / 0.3 / (8 - 1.6012500000000003 * cos(theta_4)^2 / 0.3))` [m/s^2]
+/// - `x_ddot_4 = -(15.69225 * (sin(theta_4) * cos(theta_4)) / 0.3 / (8 - 1.60125 * cos(theta_4)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_4 = theta_raw + atan2(x_ddot_4, G)` [rad]
 /// - `theta_5 = clamp(theta_4 + (theta_acc_4 - theta_4) * CHORD_GAIN, -0.6, 0.6)` [rad]
-/// - `x_ddot_5 = -(15.692250000000003 * (sin(theta_5) * cos(theta_5)) / 0.3 / (8 - 1.6012500000000003 * cos(theta_5)^2 / 0.3))` [m/s^2]
+/// - `x_ddot_5 = -(15.69225 * (sin(theta_5) * cos(theta_5)) / 0.3 / (8 - 1.60125 * cos(theta_5)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_5 = theta_raw + atan2(x_ddot_5, G)` [rad]
 /// - `theta_6 = clamp(theta_5 + (theta_acc_5 - theta_5) * CHORD_GAIN, -0.6, 0.6)` [rad]
 /// - output `theta = theta_6` [rad]
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1024 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1024 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `theta` | Q0.15 (i16) | `[-0.6, 0.6]` | 3.418e-4 | 2.998e-4 | 3.418e-4 |
+/// | `theta` | Q0.15 (i16) | `[-0.6, 0.6]` | 3.418e-4 | 2.999e-4 | 3.418e-4 |
 ///
 /// Cost per step: 26 multiplies, 10 divisions, 15 lookups, 46 adds, 52 shifts (487 bits), 108 compares; 0 bytes of state, 2540 bytes of tables and constants.
 pub mod kalman_init {
     use super::fx;
     /// Fraction bits of `Inputs::theta_raw`, Q1.14 (i16): [-2, 2) in steps of 2^-14: real = raw · 2^-14.
     pub const THETA_RAW_FRAC: i32 = 14;
-    /// Smallest raw `Inputs::theta_raw` that `step` keeps: -24119 = -1.472107 (declared -1.472128).
+    /// Smallest raw `Inputs::theta_raw` that `step` keeps: -24119 ≈ -1.472107 (declared -1.472127674304).
     pub const THETA_RAW_MIN: i16 = -24119;
-    /// Largest raw `Inputs::theta_raw` that `step` keeps: 24119 = 1.472107 (declared 1.472128).
+    /// Largest raw `Inputs::theta_raw` that `step` keeps: 24119 ≈ 1.472107 (declared 1.472127674304).
     pub const THETA_RAW_MAX: i16 = 24119;
     /// Fraction bits of `Outputs::theta`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const THETA_FRAC: i32 = 15;
-    /// The constant 0 (from `atan2(x_ddot_0, G)` in `theta_acc_0`) as Q17.14 (i32): raw 0 = 0, error 8.893e-323.
+    /// The constant 0 (from `atan2(x_ddot_0, G)` in `theta_acc_0`) as Q17.14 (i32): raw 0 = 0, error ≤ 8.894e-323.
     ///
     /// Q17.14 (i32): [-131072, 131072) in steps of 2^-14.
     pub const THETA_ACC_0_K0: i32 = 0;
-    /// The constant 0.332812 (from `CHORD_GAIN` in `theta_1`) as Q-1.16 (i16): raw 21811 = 0.332809, error 3.052e-6.
+    /// The constant 0.3328125 (from `CHORD_GAIN` in `theta_1`) as Q-1.16 (i16): raw 21811 ≈ 0.332809, error ≤ 3.052e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
     pub const THETA_1_K0: i16 = 21811;
-    /// The constant -0.6 (from `-0.6` in `theta_1`) as Q1.30 (i32): raw -644245094 = -0.6, error 3.725e-10.
+    /// The constant -0.6 (from `-0.6` in `theta_1`) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
     pub const THETA_1_K1: i32 = -644245094;
-    /// The constant 0.6 (from `0.6` in `theta_1`) as Q1.30 (i32): raw 644245094 = 0.6, error 3.725e-10.
+    /// The constant 0.6 (from `0.6` in `theta_1`) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
     pub const THETA_1_K2: i32 = 644245094;
-    /// The constant 1.60125 (from `1.6012500000000003` in `x_ddot_0`) as Q1.14 (i16): raw 26235 = 1.601257, error 7.324e-6.
+    /// The constant 1.60125 (from `1.60125` in `x_ddot_0`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const X_DDOT_0_K0: i16 = 26235;
-    /// The constant 0.5 (from `sin(theta_1) * cos(theta_1)` in `x_ddot_1`) as Q16.15 (i32): raw 16384 = 0.5, error 0.000e0.
+    /// The constant 0.5 (from `sin(theta_1) * cos(theta_1)` in `x_ddot_1`) as Q16.15 (i32): raw 16384 = 0.5, exact.
     ///
     /// Q16.15 (i32): [-65536, 65536) in steps of 2^-15.
     pub const X_DDOT_1_K0: i32 = 16384;
-    /// The constant 3.333333 (from `15.692250000000003 * (sin(theta_1) * cos(theta_1)) / 0.3` in `x_ddot_1`) as Q2.13 (i16): raw 27307 = 3.333374, error 4.069e-5.
+    /// The constant 3.333333333333 (from `15.69225 * (sin(theta_1) * cos(theta_1)) / 0.3` in `x_ddot_1`) as Q2.13 (i16): raw 27307 ≈ 3.333374, error ≤ 4.070e-5.
     ///
     /// Q2.13 (i16): [-4, 4) in steps of 2^-13.
     pub const X_DDOT_1_K1: i16 = 27307;
-    /// The constant 8 (from `8` in `x_ddot_0`) as Q4.27 (i32): raw 1073741824 = 8, error 0.000e0.
+    /// The constant 8 (from `8` in `x_ddot_0`) as Q4.27 (i32): raw 1073741824 = 8, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const X_DDOT_0_K1: i32 = 1073741824;
-    /// The constant 15.69225 (from `15.692250000000003` in `x_ddot_0`) as Q4.11 (i16): raw 32138 = 15.692383, error 1.328e-4.
+    /// The constant 15.69225 (from `15.69225` in `x_ddot_0`) as Q4.11 (i16): raw 32138 ≈ 15.692383, error ≤ 1.329e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const X_DDOT_0_K2: i16 = 32138;
-    /// The constant 9.8 (from `G` in `theta_acc_0`) as Q4.11 (i16): raw 20070 = 9.799805, error 1.953e-4.
+    /// The constant 9.8 (from `G` in `theta_acc_0`) as Q4.11 (i16): raw 20070 ≈ 9.799805, error ≤ 1.954e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const THETA_ACC_0_K1: i16 = 20070;
-    /// The constant -0.6 (from `-0.6` in `theta_1`) as Q0.31 (i32): raw -1288490189 = -0.6, error 9.313e-11.
+    /// The constant -0.6 (from `-0.6` in `theta_1`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const THETA_1_K3: i32 = -1288490189;
-    /// The constant 0.6 (from `0.6` in `theta_1`) as Q0.31 (i32): raw 1288490189 = 0.6, error 9.313e-11.
+    /// The constant 0.6 (from `0.6` in `theta_1`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const THETA_1_K4: i32 = 1288490189;
-    /// `cos` over `[-0.979889, 0.979889]` by linear interpolation: 252 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-0.979889, 0.979889]` by linear interpolation: 252 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.853e-5 (interpolation 7.629e-6, entry rounding 3.038e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.853e-5 (interpolation 7.630e-6, entry rounding 3.039e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_TABLE: [i16; 252] = [
         9128, 9234, 9339, 9444, 9548, 9652, 9755, 9858, 9960, 10061, 10162, 10262, 10361,
         10460, 10558, 10656, 10753, 10849, 10945, 11040, 11134, 11227, 11320, 11412,
@@ -631,7 +637,7 @@ pub mod kalman_init {
     pub const COS_TABLE_X0: i16 = -32109;
     /// Log2 of the spacing of `COS_TABLE` in raw argument steps.
     pub const COS_TABLE_SHIFT: u32 = 8;
-    /// `sin` over `[-0.979889, 0.979889]` by linear interpolation: 252 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-0.979889, 0.979889]` by linear interpolation: 252 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q0.15 (i16).
     ///
     /// Worst lookup error at an exact argument: 3.684e-5 (interpolation 6.341e-6, entry rounding 1.524e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_TABLE: [i16; 252] = [
@@ -892,7 +898,7 @@ pub mod kalman_init {
     pub const SIN_TABLE_X0: i16 = -32109;
     /// Log2 of the spacing of `SIN_TABLE` in raw argument steps.
     pub const SIN_TABLE_SHIFT: u32 = 8;
-    /// `atan` over `[0, 1]` by linear interpolation: 129 entries spaced 2^8 raw argument steps (0.007812), argument UQ1.15 (u16), entries Q0.15 (i16).
+    /// `atan` over `[0, 1]` by linear interpolation: 129 entries spaced 2^8 raw argument steps (0.0078125), argument UQ1.15 (u16), entries Q0.15 (i16).
     ///
     /// Worst lookup error at an exact argument: 3.541e-5 (interpolation 5.023e-6, entry rounding 1.513e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const ATAN_TABLE: [i16; 129] = [
@@ -911,9 +917,9 @@ pub mod kalman_init {
     ];
     /// Log2 of the spacing of `ATAN_TABLE` in raw argument steps.
     pub const ATAN_TABLE_SHIFT: u32 = 8;
-    /// `cos` over `[-1.200073, 1.200073]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.862e-5 (interpolation 7.629e-6, entry rounding 3.047e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.863e-5 (interpolation 7.630e-6, entry rounding 3.048e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_TABLE_2: [i16; 309] = [
         5936, 6055, 6174, 6292, 6410, 6528, 6645, 6762, 6878, 6994, 7109, 7225, 7339,
         7453, 7567, 7681, 7793, 7906, 8018, 8129, 8240, 8350, 8460, 8569, 8678, 8787,
@@ -947,9 +953,9 @@ pub mod kalman_init {
     pub const COS_TABLE_2_X0: i16 = -19662;
     /// Log2 of the spacing of `COS_TABLE_2` in raw argument steps.
     pub const COS_TABLE_2_SHIFT: u32 = 7;
-    /// `sin` over `[-1.200073, 1.200073]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q0.15 (i16).
     ///
-    /// Worst lookup error at an exact argument: 3.761e-5 (interpolation 7.128e-6, entry rounding 1.523e-5, interpolation rounding ½ LSB = 1.526e-5).
+    /// Worst lookup error at an exact argument: 3.762e-5 (interpolation 7.128e-6, entry rounding 1.523e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_TABLE_2: [i16; 309] = [
         -30542,
         -30448,
@@ -1267,7 +1273,7 @@ pub mod kalman_init {
     pub const SIN_TABLE_2_SHIFT: u32 = 7;
     /// pi/2 with 15 fraction bits (the `atan2` angle format, Q16.15 (i32)).
     pub const ATAN2_HALF_PI: i32 = 51472;
-    /// pi with 15 fraction bits; together with `ATAN2_HALF_PI` off by at most 1.336e-5.
+    /// pi with 15 fraction bits; together with `ATAN2_HALF_PI` off by at most 1.337e-5.
     pub const ATAN2_PI: i32 = 102944;
     /// Inputs of `kalman_init::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -1282,7 +1288,7 @@ pub mod kalman_init {
     pub struct Outputs {
         /// `theta` [rad]: initial pitch estimate
         ///
-        /// Q0.15 (i16): [-1, 1) in steps of 2^-15. Proven range `[-0.6, 0.6]`. Error ≤ 3.418e-4 against the law at the real inputs, ≤ 2.998e-4 at the quantized inputs; along any trajectory ≤ 3.418e-4.
+        /// Q0.15 (i16): [-1, 1) in steps of 2^-15. Proven range `[-0.6, 0.6]`. Error ≤ 3.418e-4 against the law at the real inputs, ≤ 2.999e-4 at the quantized inputs; along any trajectory ≤ 3.418e-4.
         ///
         /// `theta = theta_6`
         pub theta: i16,
@@ -1299,22 +1305,22 @@ pub mod kalman_init {
     /// Locals (one-step error against the law at the real inputs):
     ///
     /// - `theta_acc_0`: Q17.14 (i32), range `[-1.472128, 1.472128]`, error ≤ 3.052e-5
-    /// - `theta_1`: Q1.30 (i32), range `[-0.489942, 0.489942]`, error ≤ 1.465e-5
-    /// - `x_ddot_1`: Q3.12 (i16), range `[-5.655677, 5.655677]`, error ≤ 1.746e-3
-    /// - `theta_acc_1`: Q16.15 (i32), range `[-0.949743, 0.949743]`, error ≤ 2.524e-4
-    /// - `theta_2`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 9.391e-5
+    /// - `theta_1`: Q1.30 (i32), range `[-0.4899425, 0.4899425]`, error ≤ 1.465e-5
+    /// - `x_ddot_1`: Q3.12 (i16), range `[-5.655678, 5.655678]`, error ≤ 1.746e-3
+    /// - `theta_acc_1`: Q16.15 (i32), range `[-0.9497432, 0.9497432]`, error ≤ 2.524e-4
+    /// - `theta_2`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 9.392e-5
     /// - `x_ddot_2`: Q3.12 (i16), range `[-5.684153, 5.684153]`, error ≤ 2.912e-3
-    /// - `theta_acc_2`: Q16.15 (i32), range `[-0.954097, 0.954097]`, error ≤ 3.592e-4
-    /// - `theta_3`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 1.443e-4
-    /// - `x_ddot_3`: Q3.12 (i16), range `[-5.703007, 5.703007]`, error ≤ 3.242e-3
-    /// - `theta_acc_3`: Q16.15 (i32), range `[-0.954097, 0.954097]`, error ≤ 3.855e-4
+    /// - `theta_acc_2`: Q16.15 (i32), range `[-0.9540971, 0.9540971]`, error ≤ 3.593e-4
+    /// - `theta_3`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 1.444e-4
+    /// - `x_ddot_3`: Q3.12 (i16), range `[-5.703008, 5.703008]`, error ≤ 3.243e-3
+    /// - `theta_acc_3`: Q16.15 (i32), range `[-0.9540971, 0.9540971]`, error ≤ 3.855e-4
     /// - `theta_4`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 1.821e-4
-    /// - `x_ddot_4`: Q3.12 (i16), range `[-5.735261, 5.735261]`, error ≤ 3.408e-3
-    /// - `theta_acc_4`: Q16.15 (i32), range `[-0.954097, 0.954097]`, error ≤ 3.986e-4
-    /// - `theta_5`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 2.118e-4
+    /// - `x_ddot_4`: Q3.12 (i16), range `[-5.735262, 5.735262]`, error ≤ 3.409e-3
+    /// - `theta_acc_4`: Q16.15 (i32), range `[-0.9540971, 0.9540971]`, error ≤ 3.987e-4
+    /// - `theta_5`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 2.119e-4
     /// - `x_ddot_5`: Q3.12 (i16), range `[-5.790765, 5.790765]`, error ≤ 3.653e-3
-    /// - `theta_acc_5`: Q16.15 (i32), range `[-0.954097, 0.954097]`, error ≤ 4.220e-4
-    /// - `theta_6`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 3.265e-4
+    /// - `theta_acc_5`: Q16.15 (i32), range `[-0.9540971, 0.9540971]`, error ≤ 4.220e-4
+    /// - `theta_6`: Q0.31 (i32), range `[-0.6, 0.6]`, error ≤ 3.266e-4
     pub fn step(_state: &mut State, inputs: &Inputs) -> Outputs {
         let theta_raw: i16 = fx::clamp16(inputs.theta_raw, THETA_RAW_MIN, THETA_RAW_MAX);
         let t1: i32 = i32::from(theta_raw);
@@ -1325,47 +1331,31 @@ pub mod kalman_init {
             THETA_1_K2,
         );
         let t2: i16 = fx::shr_round16(theta_1, 14);
-        let x_ddot_1: i16 = fx::neg16(
-            fx::div32_16(
-                fx::mul16(
-                    fx::shr_round16(
-                        fx::mul16(
-                            X_DDOT_0_K2,
-                            fx::lookup(&SIN_TABLE, t2, SIN_TABLE_X0, SIN_TABLE_SHIFT),
-                        ),
-                        15,
-                    ),
-                    X_DDOT_1_K1,
-                ),
-                fx::shr_round16(
-                    fx::sub32_exact(
-                        X_DDOT_0_K1,
-                        fx::mul16(
-                            fx::shr_round16(
-                                fx::mul16(
-                                    X_DDOT_0_K0,
-                                    fx::shr_round16(
-                                        fx::add32_exact(
-                                            X_DDOT_1_K0,
-                                            i32::from(
-                                                fx::lookup(&COS_TABLE, t2, COS_TABLE_X0, COS_TABLE_SHIFT),
-                                            ),
-                                        ),
-                                        1,
-                                    ),
-                                ),
-                                14,
-                            ),
-                            X_DDOT_1_K1,
-                        ),
-                    ),
-                    14,
-                ),
+        let t3: i16 = fx::shr_round16(
+            fx::add32_exact(
+                X_DDOT_1_K0,
+                i32::from(fx::lookup(&COS_TABLE, t2, COS_TABLE_X0, COS_TABLE_SHIFT)),
             ),
+            1,
         );
-        let t3: i32 = fx::shl32(t1, 1);
+        let t4: i32 = fx::sub32_exact(
+            X_DDOT_0_K1,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t3), 14), X_DDOT_1_K1),
+        );
+        let t5: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    X_DDOT_0_K2,
+                    fx::lookup(&SIN_TABLE, t2, SIN_TABLE_X0, SIN_TABLE_SHIFT),
+                ),
+                15,
+            ),
+            X_DDOT_1_K1,
+        );
+        let x_ddot_1: i16 = fx::neg16(fx::div32_16(t5, fx::shr_round16(t4, 14)));
+        let t6: i32 = fx::shl32(t1, 1);
         let theta_acc_1: i32 = fx::add32_exact(
-            t3,
+            t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_1), 1),
                 THETA_ACC_0_K1,
@@ -1375,77 +1365,44 @@ pub mod kalman_init {
                 ATAN2_PI,
             ),
         );
+        let t7: i32 = fx::mul16(
+            fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_1, 15), theta_1), 14),
+            THETA_1_K0,
+        );
         let theta_2: i32 = fx::clamp32(
-            fx::add32_exact(
-                fx::shl32(theta_1, 1),
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::sub32_exact(fx::shl32(theta_acc_1, 15), theta_1),
-                            14,
-                        ),
-                        THETA_1_K0,
-                    ),
-                    1,
-                ),
-            ),
+            fx::add32_exact(fx::shl32(theta_1, 1), fx::shr_round32(t7, 1)),
             THETA_1_K3,
             THETA_1_K4,
         );
-        let t4: i16 = fx::shr_round16(theta_2, 16);
-        let x_ddot_2: i16 = fx::neg16(
-            fx::div32_16(
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                X_DDOT_0_K2,
-                                fx::lookup(
-                                    &SIN_TABLE_2,
-                                    t4,
-                                    SIN_TABLE_2_X0,
-                                    SIN_TABLE_2_SHIFT,
-                                ),
-                            ),
-                            15,
-                        ),
-                        X_DDOT_1_K1,
-                    ),
-                    1,
-                ),
-                fx::shr_round16(
-                    fx::sub32_exact(
-                        X_DDOT_0_K1,
-                        fx::mul16(
-                            fx::shr_round16(
-                                fx::mul16(
-                                    X_DDOT_0_K0,
-                                    fx::shr_round16(
-                                        fx::add32_exact(
-                                            X_DDOT_1_K0,
-                                            i32::from(
-                                                fx::lookup(
-                                                    &COS_TABLE_2,
-                                                    t4,
-                                                    COS_TABLE_2_X0,
-                                                    COS_TABLE_2_SHIFT,
-                                                ),
-                                            ),
-                                        ),
-                                        1,
-                                    ),
-                                ),
-                                14,
-                            ),
-                            X_DDOT_1_K1,
-                        ),
-                    ),
-                    15,
+        let t8: i16 = fx::shr_round16(theta_2, 16);
+        let t9: i16 = fx::shr_round16(
+            fx::add32_exact(
+                X_DDOT_1_K0,
+                i32::from(
+                    fx::lookup(&COS_TABLE_2, t8, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
             ),
+            1,
+        );
+        let t10: i32 = fx::sub32_exact(
+            X_DDOT_0_K1,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t9), 14), X_DDOT_1_K1),
+        );
+        let t11: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    X_DDOT_0_K2,
+                    fx::lookup(&SIN_TABLE_2, t8, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
+                ),
+                15,
+            ),
+            X_DDOT_1_K1,
+        );
+        let x_ddot_2: i16 = fx::neg16(
+            fx::div32_16(fx::shr_round32(t11, 1), fx::shr_round16(t10, 15)),
         );
         let theta_acc_2: i32 = fx::add32_exact(
-            t3,
+            t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_2), 1),
                 THETA_ACC_0_K1,
@@ -1455,77 +1412,44 @@ pub mod kalman_init {
                 ATAN2_PI,
             ),
         );
+        let t12: i32 = fx::mul16(
+            fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_2, 16), theta_2), 15),
+            THETA_1_K0,
+        );
         let theta_3: i32 = fx::clamp32(
-            fx::add32_exact(
-                theta_2,
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::sub32_exact(fx::shl32(theta_acc_2, 16), theta_2),
-                            15,
-                        ),
-                        THETA_1_K0,
-                    ),
-                    1,
-                ),
-            ),
+            fx::add32_exact(theta_2, fx::shr_round32(t12, 1)),
             THETA_1_K3,
             THETA_1_K4,
         );
-        let t5: i16 = fx::shr_round16(theta_3, 16);
-        let x_ddot_3: i16 = fx::neg16(
-            fx::div32_16(
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                X_DDOT_0_K2,
-                                fx::lookup(
-                                    &SIN_TABLE_2,
-                                    t5,
-                                    SIN_TABLE_2_X0,
-                                    SIN_TABLE_2_SHIFT,
-                                ),
-                            ),
-                            15,
-                        ),
-                        X_DDOT_1_K1,
-                    ),
-                    1,
-                ),
-                fx::shr_round16(
-                    fx::sub32_exact(
-                        X_DDOT_0_K1,
-                        fx::mul16(
-                            fx::shr_round16(
-                                fx::mul16(
-                                    X_DDOT_0_K0,
-                                    fx::shr_round16(
-                                        fx::add32_exact(
-                                            X_DDOT_1_K0,
-                                            i32::from(
-                                                fx::lookup(
-                                                    &COS_TABLE_2,
-                                                    t5,
-                                                    COS_TABLE_2_X0,
-                                                    COS_TABLE_2_SHIFT,
-                                                ),
-                                            ),
-                                        ),
-                                        1,
-                                    ),
-                                ),
-                                14,
-                            ),
-                            X_DDOT_1_K1,
-                        ),
-                    ),
-                    15,
+        let t13: i16 = fx::shr_round16(theta_3, 16);
+        let t14: i16 = fx::shr_round16(
+            fx::add32_exact(
+                X_DDOT_1_K0,
+                i32::from(
+                    fx::lookup(&COS_TABLE_2, t13, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
             ),
+            1,
+        );
+        let t15: i32 = fx::sub32_exact(
+            X_DDOT_0_K1,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t14), 14), X_DDOT_1_K1),
+        );
+        let t16: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    X_DDOT_0_K2,
+                    fx::lookup(&SIN_TABLE_2, t13, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
+                ),
+                15,
+            ),
+            X_DDOT_1_K1,
+        );
+        let x_ddot_3: i16 = fx::neg16(
+            fx::div32_16(fx::shr_round32(t16, 1), fx::shr_round16(t15, 15)),
         );
         let theta_acc_3: i32 = fx::add32_exact(
-            t3,
+            t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_3), 1),
                 THETA_ACC_0_K1,
@@ -1535,77 +1459,44 @@ pub mod kalman_init {
                 ATAN2_PI,
             ),
         );
+        let t17: i32 = fx::mul16(
+            fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_3, 16), theta_3), 15),
+            THETA_1_K0,
+        );
         let theta_4: i32 = fx::clamp32(
-            fx::add32_exact(
-                theta_3,
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::sub32_exact(fx::shl32(theta_acc_3, 16), theta_3),
-                            15,
-                        ),
-                        THETA_1_K0,
-                    ),
-                    1,
-                ),
-            ),
+            fx::add32_exact(theta_3, fx::shr_round32(t17, 1)),
             THETA_1_K3,
             THETA_1_K4,
         );
-        let t6: i16 = fx::shr_round16(theta_4, 16);
-        let x_ddot_4: i16 = fx::neg16(
-            fx::div32_16(
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                X_DDOT_0_K2,
-                                fx::lookup(
-                                    &SIN_TABLE_2,
-                                    t6,
-                                    SIN_TABLE_2_X0,
-                                    SIN_TABLE_2_SHIFT,
-                                ),
-                            ),
-                            15,
-                        ),
-                        X_DDOT_1_K1,
-                    ),
-                    1,
-                ),
-                fx::shr_round16(
-                    fx::sub32_exact(
-                        X_DDOT_0_K1,
-                        fx::mul16(
-                            fx::shr_round16(
-                                fx::mul16(
-                                    X_DDOT_0_K0,
-                                    fx::shr_round16(
-                                        fx::add32_exact(
-                                            X_DDOT_1_K0,
-                                            i32::from(
-                                                fx::lookup(
-                                                    &COS_TABLE_2,
-                                                    t6,
-                                                    COS_TABLE_2_X0,
-                                                    COS_TABLE_2_SHIFT,
-                                                ),
-                                            ),
-                                        ),
-                                        1,
-                                    ),
-                                ),
-                                14,
-                            ),
-                            X_DDOT_1_K1,
-                        ),
-                    ),
-                    15,
+        let t18: i16 = fx::shr_round16(theta_4, 16);
+        let t19: i16 = fx::shr_round16(
+            fx::add32_exact(
+                X_DDOT_1_K0,
+                i32::from(
+                    fx::lookup(&COS_TABLE_2, t18, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
             ),
+            1,
+        );
+        let t20: i32 = fx::sub32_exact(
+            X_DDOT_0_K1,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t19), 14), X_DDOT_1_K1),
+        );
+        let t21: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    X_DDOT_0_K2,
+                    fx::lookup(&SIN_TABLE_2, t18, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
+                ),
+                15,
+            ),
+            X_DDOT_1_K1,
+        );
+        let x_ddot_4: i16 = fx::neg16(
+            fx::div32_16(fx::shr_round32(t21, 1), fx::shr_round16(t20, 15)),
         );
         let theta_acc_4: i32 = fx::add32_exact(
-            t3,
+            t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_4), 1),
                 THETA_ACC_0_K1,
@@ -1615,77 +1506,44 @@ pub mod kalman_init {
                 ATAN2_PI,
             ),
         );
+        let t22: i32 = fx::mul16(
+            fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_4, 16), theta_4), 15),
+            THETA_1_K0,
+        );
         let theta_5: i32 = fx::clamp32(
-            fx::add32_exact(
-                theta_4,
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::sub32_exact(fx::shl32(theta_acc_4, 16), theta_4),
-                            15,
-                        ),
-                        THETA_1_K0,
-                    ),
-                    1,
-                ),
-            ),
+            fx::add32_exact(theta_4, fx::shr_round32(t22, 1)),
             THETA_1_K3,
             THETA_1_K4,
         );
-        let t7: i16 = fx::shr_round16(theta_5, 16);
-        let x_ddot_5: i16 = fx::neg16(
-            fx::div32_16(
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                X_DDOT_0_K2,
-                                fx::lookup(
-                                    &SIN_TABLE_2,
-                                    t7,
-                                    SIN_TABLE_2_X0,
-                                    SIN_TABLE_2_SHIFT,
-                                ),
-                            ),
-                            15,
-                        ),
-                        X_DDOT_1_K1,
-                    ),
-                    1,
-                ),
-                fx::shr_round16(
-                    fx::sub32_exact(
-                        X_DDOT_0_K1,
-                        fx::mul16(
-                            fx::shr_round16(
-                                fx::mul16(
-                                    X_DDOT_0_K0,
-                                    fx::shr_round16(
-                                        fx::add32_exact(
-                                            X_DDOT_1_K0,
-                                            i32::from(
-                                                fx::lookup(
-                                                    &COS_TABLE_2,
-                                                    t7,
-                                                    COS_TABLE_2_X0,
-                                                    COS_TABLE_2_SHIFT,
-                                                ),
-                                            ),
-                                        ),
-                                        1,
-                                    ),
-                                ),
-                                14,
-                            ),
-                            X_DDOT_1_K1,
-                        ),
-                    ),
-                    15,
+        let t23: i16 = fx::shr_round16(theta_5, 16);
+        let t24: i16 = fx::shr_round16(
+            fx::add32_exact(
+                X_DDOT_1_K0,
+                i32::from(
+                    fx::lookup(&COS_TABLE_2, t23, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
             ),
+            1,
+        );
+        let t25: i32 = fx::sub32_exact(
+            X_DDOT_0_K1,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t24), 14), X_DDOT_1_K1),
+        );
+        let t26: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    X_DDOT_0_K2,
+                    fx::lookup(&SIN_TABLE_2, t23, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
+                ),
+                15,
+            ),
+            X_DDOT_1_K1,
+        );
+        let x_ddot_5: i16 = fx::neg16(
+            fx::div32_16(fx::shr_round32(t26, 1), fx::shr_round16(t25, 15)),
         );
         let theta_acc_5: i32 = fx::add32_exact(
-            t3,
+            t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_5), 1),
                 THETA_ACC_0_K1,
@@ -1695,20 +1553,12 @@ pub mod kalman_init {
                 ATAN2_PI,
             ),
         );
+        let t27: i32 = fx::mul16(
+            fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_5, 16), theta_5), 15),
+            THETA_1_K0,
+        );
         let theta_6: i32 = fx::clamp32(
-            fx::add32_exact(
-                theta_5,
-                fx::shr_round32(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::sub32_exact(fx::shl32(theta_acc_5, 16), theta_5),
-                            15,
-                        ),
-                        THETA_1_K0,
-                    ),
-                    1,
-                ),
-            ),
+            fx::add32_exact(theta_5, fx::shr_round32(t27, 1)),
             THETA_1_K3,
             THETA_1_K4,
         );
@@ -1745,7 +1595,7 @@ pub mod kalman_init {
 /// - `accel_z = (accel_z_code - ACCEL_MID) * ACCEL_SCALE` [m/s^2]
 /// - `rate = omega - bias` [rad/s]
 /// - `theta_pred = theta + TS * rate` [rad]
-/// - `x_ddot = 2.1 * (sin(theta_pred) * rate^2) / (8 - 1.6012500000000003 * cos(theta_pred)^2 / 0.3) - 15.692250000000003 * (sin(theta_pred) * cos(theta_pred)) / 0.3 / (8 - 1.6012500000000003 * cos(theta_pred)^2 / 0.3) + (14.285714285714285 + 1.6012500000000003 * cos(theta_pred) / 0.63) / (8 - 1.6012500000000003 * cos(theta_pred)^2 / 0.3) * torque_prev` [m/s^2]
+/// - `x_ddot = 2.1 * (sin(theta_pred) * rate^2) / (8 - 1.60125 * cos(theta_pred)^2 / 0.3) - 15.69225 * (sin(theta_pred) * cos(theta_pred)) / 0.3 / (8 - 1.60125 * cos(theta_pred)^2 / 0.3) + (14.2857142857 + 1.60125 * cos(theta_pred) / 0.63) / (8 - 1.60125 * cos(theta_pred)^2 / 0.3) * torque_prev` [m/s^2]
 /// - `theta_acc = atan2(accel_x + x_ddot * cos(theta_pred), max(accel_z - x_ddot * sin(theta_pred), ACCEL_Z_FLOOR))` [rad]
 /// - `innovation = theta_acc - theta_pred` [rad]
 /// - `theta_new = theta_pred + L_THETA * innovation` [rad]
@@ -1757,17 +1607,17 @@ pub mod kalman_init {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 16 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 16 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `theta` | Q0.15 (i16) | `[-0.6, 0.6]` | 2.220e-4 | 2.144e-4 | — |
-/// | `theta_dot` | Q3.12 (i16) | `[-5.383665, 5.373439]` | 4.383e-4 | 4.297e-4 | — |
+/// | `theta` | Q0.15 (i16) | `[-0.6, 0.6]` | 2.221e-4 | 2.145e-4 | — |
+/// | `theta_dot` | Q3.12 (i16) | `[-5.383666, 5.37344]` | 4.383e-4 | 4.297e-4 | — |
 ///
 /// | state | format | one-step update | trajectory |
 /// |---|---|---|---|
 /// | `theta` | Q0.31 (i32) | 2.068e-4 | one step only |
-/// | `bias` | Q-3.34 (i32) | 2.322e-4 | one step only |
+/// | `bias` | Q-3.34 (i32) | 2.323e-4 | one step only |
 ///
 /// Cost per step: 18 multiplies, 4 divisions, 5 lookups, 19 adds, 34 shifts (299 bits), 63 compares; 8 bytes of state, 2270 bytes of tables and constants.
 pub mod kalman {
@@ -1798,101 +1648,101 @@ pub mod kalman {
     pub const TORQUE_PREV_MAX: i16 = 20480;
     /// Fraction bits of `State::theta`, Q0.31 (i32): [-1, 1) in steps of 2^-31: real = raw · 2^-31.
     pub const THETA_FRAC: i32 = 31;
-    /// Smallest raw `State::theta` held (read and written clamped): -1288490188 = -0.6 (declared -0.6).
+    /// Smallest raw `State::theta` held (read and written clamped by `step`): -1288490188 ≈ -0.6 (declared -0.6).
     pub const THETA_MIN: i32 = -1288490188;
-    /// Largest raw `State::theta` held (read and written clamped): 1288490188 = 0.6 (declared 0.6).
+    /// Largest raw `State::theta` held (read and written clamped by `step`): 1288490188 ≈ 0.6 (declared 0.6).
     pub const THETA_MAX: i32 = 1288490188;
     /// Fraction bits of `State::bias`, Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34: real = raw · 2^-34.
     pub const BIAS_FRAC: i32 = 34;
-    /// Smallest raw `State::bias` held (read and written clamped): -1717986918 = -0.1 (declared -0.1).
+    /// Smallest raw `State::bias` held (read and written clamped by `step`): -1717986918 ≈ -0.1 (declared -0.1).
     pub const BIAS_MIN: i32 = -1717986918;
-    /// Largest raw `State::bias` held (read and written clamped): 1717986918 = 0.1 (declared 0.1).
+    /// Largest raw `State::bias` held (read and written clamped by `step`): 1717986918 ≈ 0.1 (declared 0.1).
     pub const BIAS_MAX: i32 = 1717986918;
     /// Fraction bits of `Outputs::theta_dot`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const THETA_DOT_FRAC: i32 = 12;
-    /// The constant 512 (from `GYRO_MID` in `omega`) as Q31.0 (i32): raw 512 = 512, error 0.000e0.
+    /// The constant 512 (from `GYRO_MID` in `omega`) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
     pub const OMEGA_K0: i32 = 512;
-    /// The constant 0.010227 (from `GYRO_SCALE` in `omega`) as Q-6.21 (i16): raw 21447 = 0.010227, error 1.640e-7.
+    /// The constant 0.0102265625 (from `GYRO_SCALE` in `omega`) as Q-6.21 (i16): raw 21447 ≈ 0.010227, error ≤ 1.641e-7.
     ///
     /// Q-6.21 (i16): [-0.015625, 0.015625) in steps of 2^-21.
     pub const OMEGA_K1: i16 = 21447;
-    /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, error 0.000e0.
+    /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
     pub const ACCEL_X_K0: i32 = 512;
-    /// The constant 0.038281 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 = 0.03828, error 7.629e-7.
+    /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
     ///
     /// Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
     pub const ACCEL_X_K1: i16 = 20070;
-    /// The constant 0.005 (from `TS` in `theta_pred`) as Q-7.22 (i16): raw 20972 = 0.005, error 1.144e-7.
+    /// The constant 0.005 (from `TS` in `theta_pred`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
     pub const THETA_PRED_K0: i16 = 20972;
-    /// The constant 1.60125 (from `1.6012500000000003` in `x_ddot`) as Q1.14 (i16): raw 26235 = 1.601257, error 7.324e-6.
+    /// The constant 1.60125 (from `1.60125` in `x_ddot`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const X_DDOT_K0: i16 = 26235;
-    /// The constant 0.5 (from `cos(theta_pred)^2` in `x_ddot`) as Q16.15 (i32): raw 16384 = 0.5, error 0.000e0.
+    /// The constant 0.5 (from `cos(theta_pred)^2` in `x_ddot`) as Q16.15 (i32): raw 16384 = 0.5, exact.
     ///
     /// Q16.15 (i32): [-65536, 65536) in steps of 2^-15.
     pub const X_DDOT_K1: i32 = 16384;
-    /// The constant 3.333333 (from `1.6012500000000003 * cos(theta_pred)^2 / 0.3` in `x_ddot`) as Q2.13 (i16): raw 27307 = 3.333374, error 4.069e-5.
+    /// The constant 3.333333333333 (from `1.60125 * cos(theta_pred)^2 / 0.3` in `x_ddot`) as Q2.13 (i16): raw 27307 ≈ 3.333374, error ≤ 4.070e-5.
     ///
     /// Q2.13 (i16): [-4, 4) in steps of 2^-13.
     pub const X_DDOT_K2: i16 = 27307;
-    /// The constant 8 (from `8` in `x_ddot`) as Q4.27 (i32): raw 1073741824 = 8, error 0.000e0.
+    /// The constant 8 (from `8` in `x_ddot`) as Q4.27 (i32): raw 1073741824 = 8, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const X_DDOT_K3: i32 = 1073741824;
-    /// The constant 2.1 (from `2.1` in `x_ddot`) as Q2.13 (i16): raw 17203 = 2.099976, error 2.441e-5.
+    /// The constant 2.1 (from `2.1` in `x_ddot`) as Q2.13 (i16): raw 17203 ≈ 2.099976, error ≤ 2.442e-5.
     ///
     /// Q2.13 (i16): [-4, 4) in steps of 2^-13.
     pub const X_DDOT_K4: i16 = 17203;
-    /// The constant 15.69225 (from `15.692250000000003` in `x_ddot`) as Q4.11 (i16): raw 32138 = 15.692383, error 1.328e-4.
+    /// The constant 15.69225 (from `15.69225` in `x_ddot`) as Q4.11 (i16): raw 32138 ≈ 15.692383, error ≤ 1.329e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const X_DDOT_K5: i16 = 32138;
-    /// The constant 1.587302 (from `1.6012500000000003 * cos(theta_pred) / 0.63` in `x_ddot`) as Q1.14 (i16): raw 26006 = 1.58728, error 2.131e-5.
+    /// The constant 1.5873015873 (from `1.60125 * cos(theta_pred) / 0.63` in `x_ddot`) as Q1.14 (i16): raw 26006 ≈ 1.58728, error ≤ 2.132e-5.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const X_DDOT_K6: i16 = 26006;
-    /// The constant 14.285714 (from `14.285714285714285` in `x_ddot`) as Q5.26 (i32): raw 958698057 = 14.285714, error 2.129e-9.
+    /// The constant 14.2857142857 (from `14.2857142857` in `x_ddot`) as Q5.26 (i32): raw 958698057 ≈ 14.285714, error ≤ 2.129e-9.
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
     pub const X_DDOT_K7: i32 = 958698057;
-    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_acc`) as Q7.24 (i32): raw 32883343 = 1.96, error 2.146e-8.
+    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_acc`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
     ///
     /// Q7.24 (i32): [-128, 128) in steps of 2^-24.
     pub const THETA_ACC_K0: i32 = 32883343;
-    /// The constant 0.019561 (from `L_THETA` in `theta_new`) as Q-5.20 (i16): raw 20512 = 0.019562, error 3.298e-7.
+    /// The constant 0.01956143781624 (from `L_THETA` in `theta_new`) as Q-5.20 (i16): raw 20512 ≈ 0.019562, error ≤ 3.298e-7.
     ///
     /// Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
     pub const THETA_NEW_K0: i16 = 20512;
-    /// The constant -0.022141 (from `L_BIAS` in `bias_new`) as Q-5.20 (i16): raw -23216 = -0.022141, error 3.932e-7.
+    /// The constant -0.02214089612215 (from `L_BIAS` in `bias_new`) as Q-5.20 (i16): raw -23216 ≈ -0.022141, error ≤ 3.932e-7.
     ///
     /// Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
     pub const BIAS_NEW_K0: i16 = -23216;
-    /// The constant -0.6 (from `-0.6` in `theta`) as Q0.31 (i32): raw -1288490189 = -0.6, error 9.313e-11.
+    /// The constant -0.6 (from `-0.6` in `theta`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const THETA_K0: i32 = -1288490189;
-    /// The constant 0.6 (from `0.6` in `theta`) as Q0.31 (i32): raw 1288490189 = 0.6, error 9.313e-11.
+    /// The constant 0.6 (from `0.6` in `theta`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const THETA_K1: i32 = 1288490189;
-    /// The constant -6 (from `-6` in `theta_dot`) as Q3.28 (i32): raw -1610612736 = -6, error 0.000e0.
+    /// The constant -6 (from `-6` in `theta_dot`) as Q3.28 (i32): raw -1610612736 = -6, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const THETA_DOT_K0: i32 = -1610612736;
-    /// The constant 6 (from `6` in `theta_dot`) as Q3.28 (i32): raw 1610612736 = 6, error 0.000e0.
+    /// The constant 6 (from `6` in `theta_dot`) as Q3.28 (i32): raw 1610612736 = 6, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const THETA_DOT_K1: i32 = 1610612736;
-    /// `cos` over `[-1.253418, 1.253296]` by linear interpolation: 322 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-1.253418, 1.253296]` by linear interpolation: 322 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.857e-5 (interpolation 7.629e-6, entry rounding 3.042e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.857e-5 (interpolation 7.630e-6, entry rounding 3.043e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_TABLE: [i16; 322] = [
         5113, 5235, 5356, 5476, 5597, 5717, 5837, 5956, 6075, 6194, 6312, 6430, 6548,
         6665, 6782, 6898, 7014, 7129, 7244, 7359, 7473, 7587, 7700, 7813, 7925, 8037,
@@ -1927,7 +1777,7 @@ pub mod kalman {
     pub const COS_TABLE_X0: i16 = -20536;
     /// Log2 of the spacing of `COS_TABLE` in raw argument steps.
     pub const COS_TABLE_SHIFT: u32 = 7;
-    /// `sin` over `[-0.626709, 0.626648]` by linear interpolation: 162 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-0.626709, 0.626648]` by linear interpolation: 162 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q0.15 (i16).
     ///
     /// Worst lookup error at an exact argument: 3.495e-5 (interpolation 4.502e-6, entry rounding 1.519e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_TABLE: [i16; 162] = [
@@ -2098,9 +1948,9 @@ pub mod kalman {
     pub const SIN_TABLE_X0: i16 = -20536;
     /// Log2 of the spacing of `SIN_TABLE` in raw argument steps.
     pub const SIN_TABLE_SHIFT: u32 = 8;
-    /// `sin` over `[-1.253418, 1.253296]` by linear interpolation: 322 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-1.253418, 1.253296]` by linear interpolation: 322 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q0.15 (i16).
     ///
-    /// Worst lookup error at an exact argument: 3.776e-5 (interpolation 7.251e-6, entry rounding 1.525e-5, interpolation rounding ½ LSB = 1.526e-5).
+    /// Worst lookup error at an exact argument: 3.776e-5 (interpolation 7.251e-6, entry rounding 1.526e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_TABLE_2: [i16; 322] = [
         -31131,
         -31051,
@@ -2429,9 +2279,9 @@ pub mod kalman {
     pub const SIN_TABLE_2_X0: i16 = -20536;
     /// Log2 of the spacing of `SIN_TABLE_2` in raw argument steps.
     pub const SIN_TABLE_2_SHIFT: u32 = 7;
-    /// `cos` over `[-0.626709, 0.626648]` by linear interpolation: 162 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-0.626709, 0.626648]` by linear interpolation: 162 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.861e-5 (interpolation 7.629e-6, entry rounding 3.046e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.861e-5 (interpolation 7.630e-6, entry rounding 3.046e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_TABLE_2: [i16; 162] = [
         13270, 13345, 13419, 13492, 13564, 13636, 13706, 13776, 13845, 13913, 13980,
         14046, 14112, 14176, 14240, 14303, 14365, 14426, 14486, 14546, 14604, 14662,
@@ -2453,7 +2303,7 @@ pub mod kalman {
     pub const COS_TABLE_2_X0: i16 = -20536;
     /// Log2 of the spacing of `COS_TABLE_2` in raw argument steps.
     pub const COS_TABLE_2_SHIFT: u32 = 8;
-    /// `atan` over `[0, 1]` by linear interpolation: 129 entries spaced 2^8 raw argument steps (0.007812), argument UQ1.15 (u16), entries Q0.15 (i16).
+    /// `atan` over `[0, 1]` by linear interpolation: 129 entries spaced 2^8 raw argument steps (0.0078125), argument UQ1.15 (u16), entries Q0.15 (i16).
     ///
     /// Worst lookup error at an exact argument: 3.541e-5 (interpolation 5.023e-6, entry rounding 1.513e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const ATAN_TABLE: [i16; 129] = [
@@ -2474,7 +2324,7 @@ pub mod kalman {
     pub const ATAN_TABLE_SHIFT: u32 = 8;
     /// pi/2 with 15 fraction bits (the `atan2` angle format, Q16.15 (i32)).
     pub const ATAN2_HALF_PI: i32 = 51472;
-    /// pi with 15 fraction bits; together with `ATAN2_HALF_PI` off by at most 1.336e-5.
+    /// pi with 15 fraction bits; together with `ATAN2_HALF_PI` off by at most 1.337e-5.
     pub const ATAN2_PI: i32 = 102944;
     /// Inputs of `kalman::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -2501,13 +2351,13 @@ pub mod kalman {
     pub struct Outputs {
         /// `theta` [rad]: pitch estimate
         ///
-        /// Q0.15 (i16): [-1, 1) in steps of 2^-15. Proven range `[-0.6, 0.6]`. Error ≤ 2.220e-4 against the law at the real inputs, ≤ 2.144e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
+        /// Q0.15 (i16): [-1, 1) in steps of 2^-15. Proven range `[-0.6, 0.6]`. Error ≤ 2.221e-4 against the law at the real inputs, ≤ 2.145e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
         ///
         /// `theta = clamp(theta_new, -0.6, 0.6)`
         pub theta: i16,
         /// `theta_dot` [rad/s]: pitch-rate estimate
         ///
-        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5.383665, 5.373439]`. Error ≤ 4.383e-4 against the law at the real inputs, ≤ 4.297e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
+        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5.383666, 5.37344]`. Error ≤ 4.383e-4 against the law at the real inputs, ≤ 4.297e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
         ///
         /// `theta_dot = clamp(omega - bias_new, -6, 6)`
         pub theta_dot: i16,
@@ -2521,7 +2371,7 @@ pub mod kalman {
         pub theta: i32,
         /// `bias` [rad/s]: gyro bias estimate b̂, held within ±0.1 rad/s (estimator.bias_limit)
         ///
-        /// Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34. Range `[-0.1, 0.1]`, held clamped to `BIAS_MIN..=BIAS_MAX`; initial 0 (raw 0). one-step update error ≤ 2.322e-4 (held state taken as exact); its update accumulates rounding, so only the one-step bound holds.
+        /// Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34. Range `[-0.1, 0.1]`, held clamped to `BIAS_MIN..=BIAS_MAX`; initial 0 (raw 0). one-step update error ≤ 2.323e-4 (held state taken as exact); its update accumulates rounding, so only the one-step bound holds.
         pub bias: i32,
     }
     impl State {
@@ -2532,16 +2382,16 @@ pub mod kalman {
     ///
     /// Locals (one-step error against the law at the real inputs):
     ///
-    /// - `omega`: Q5.26 (i32), range `[-5.236, 5.225773]`, error ≤ 8.398e-5
-    /// - `accel_x`: Q7.24 (i32), range `[-19.6, 19.561719]`, error ≤ 3.906e-4
-    /// - `accel_z`: Q7.24 (i32), range `[-19.6, 19.561719]`, error ≤ 3.906e-4
-    /// - `rate`: Q3.28 (i32), range `[-5.336, 5.325773]`, error ≤ 8.399e-5
-    /// - `theta_pred`: Q0.31 (i32), range `[-0.62668, 0.626629]`, error ≤ 1.641e-6
-    /// - `x_ddot`: Q7.24 (i32), range `[-35.233203, 35.233172]`, error ≤ 1.423e-2
-    /// - `theta_acc`: Q16.15 (i32), range `[-1.534892, 1.534866]`, error ≤ 1.039e-2
+    /// - `omega`: Q5.26 (i32), range `[-5.236001, 5.225774]`, error ≤ 8.399e-5
+    /// - `accel_x`: Q7.24 (i32), range `[-19.60001, 19.56172]`, error ≤ 3.907e-4
+    /// - `accel_z`: Q7.24 (i32), range `[-19.60001, 19.56172]`, error ≤ 3.907e-4
+    /// - `rate`: Q3.28 (i32), range `[-5.336001, 5.325774]`, error ≤ 8.399e-5
+    /// - `theta_pred`: Q0.31 (i32), range `[-0.6266801, 0.6266289]`, error ≤ 1.642e-6
+    /// - `x_ddot`: Q7.24 (i32), range `[-35.23321, 35.23318]`, error ≤ 1.423e-2
+    /// - `theta_acc`: Q16.15 (i32), range `[-1.534892, 1.534867]`, error ≤ 1.040e-2
     /// - `innovation`: Q2.29 (i32), range `[-2.15282, 2.15283]`, error ≤ 1.040e-2
-    /// - `theta_new`: Q0.31 (i32), range `[-0.646745, 0.646694]`, error ≤ 2.068e-4
-    /// - `bias_new`: Q-2.33 (i32), range `[-0.147666, 0.147665]`, error ≤ 2.322e-4
+    /// - `theta_new`: Q0.31 (i32), range `[-0.6467446, 0.6466936]`, error ≤ 2.068e-4
+    /// - `bias_new`: Q-2.33 (i32), range `[-0.1476656, 0.1476654]`, error ≤ 2.323e-4
     pub fn step(state: &mut State, inputs: &Inputs) -> Outputs {
         let gyro_code: i32 = i32::from(
             fx::clamp_u16(inputs.gyro_code, GYRO_CODE_MIN, GYRO_CODE_MAX),
@@ -2580,106 +2430,63 @@ pub mod kalman {
         );
         let t3: i16 = fx::shr_round16(theta_pred, 16);
         let t4: i16 = fx::shr_round16(
-            fx::sub32_exact(
-                X_DDOT_K3,
-                fx::mul16(
-                    fx::shr_round16(
-                        fx::mul16(
-                            X_DDOT_K0,
-                            fx::shr_round16(
-                                fx::add32_exact(
-                                    X_DDOT_K1,
-                                    i32::from(
-                                        fx::lookup(&COS_TABLE, t3, COS_TABLE_X0, COS_TABLE_SHIFT),
-                                    ),
-                                ),
-                                1,
-                            ),
-                        ),
-                        14,
-                    ),
-                    X_DDOT_K2,
-                ),
+            fx::add32_exact(
+                X_DDOT_K1,
+                i32::from(fx::lookup(&COS_TABLE, t3, COS_TABLE_X0, COS_TABLE_SHIFT)),
             ),
+            1,
+        );
+        let t5: i32 = fx::sub32_exact(
+            X_DDOT_K3,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_K0, t4), 14), X_DDOT_K2),
+        );
+        let t6: i16 = fx::shr_round16(t5, 15);
+        let t7: i16 = fx::shr_round16(theta_pred, 16);
+        let t8: i16 = fx::lookup(&SIN_TABLE, t7, SIN_TABLE_X0, SIN_TABLE_SHIFT);
+        let t9: i16 = fx::shr_round16(
+            fx::mul16(t8, fx::shr_round16(fx::mul16(t2, t2), 14)),
             15,
         );
-        let t5: i16 = fx::shr_round16(theta_pred, 16);
-        let t6: i16 = fx::lookup(&SIN_TABLE, t5, SIN_TABLE_X0, SIN_TABLE_SHIFT);
-        let t7: i16 = fx::lookup(&COS_TABLE_2, t5, COS_TABLE_2_X0, COS_TABLE_2_SHIFT);
-        let x_ddot: i32 = fx::add32_exact(
-            fx::shl32(
-                fx::sub32_exact(
-                    fx::shl32(
-                        i32::from(
-                            fx::div32_16(
-                                fx::mul16(
-                                    X_DDOT_K4,
-                                    fx::shr_round16(
-                                        fx::mul16(t6, fx::shr_round16(fx::mul16(t2, t2), 14)),
-                                        15,
-                                    ),
-                                ),
-                                t4,
-                            ),
-                        ),
-                        1,
-                    ),
-                    i32::from(
-                        fx::div32_16(
-                            fx::shr_round32(
-                                fx::mul16(
-                                    fx::shr_round16(
-                                        fx::mul16(
-                                            X_DDOT_K5,
-                                            fx::lookup(
-                                                &SIN_TABLE_2,
-                                                t3,
-                                                SIN_TABLE_2_X0,
-                                                SIN_TABLE_2_SHIFT,
-                                            ),
-                                        ),
-                                        15,
-                                    ),
-                                    X_DDOT_K2,
-                                ),
-                                1,
-                            ),
-                            t4,
-                        ),
-                    ),
+        let t10: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    X_DDOT_K5,
+                    fx::lookup(&SIN_TABLE_2, t3, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
                 ),
-                12,
+                15,
             ),
-            fx::mul16(
-                fx::div32_16(
-                    fx::shr_round32(
-                        fx::add32_exact(
-                            X_DDOT_K7,
-                            fx::shr_round32(
-                                fx::mul16(
-                                    fx::shr_round16(fx::mul16(X_DDOT_K0, t7), 14),
-                                    X_DDOT_K6,
-                                ),
-                                2,
-                            ),
-                        ),
-                        2,
-                    ),
-                    t4,
-                ),
-                torque_prev,
-            ),
+            X_DDOT_K2,
         );
-        let t8: i16 = fx::shr_round16(x_ddot, 15);
+        let t11: i32 = fx::shl32(
+            i32::from(fx::div32_16(fx::mul16(X_DDOT_K4, t9), t6)),
+            1,
+        );
+        let t12: i32 = fx::sub32_exact(
+            t11,
+            i32::from(fx::div32_16(fx::shr_round32(t10, 1), t6)),
+        );
+        let t13: i16 = fx::lookup(&COS_TABLE_2, t7, COS_TABLE_2_X0, COS_TABLE_2_SHIFT);
+        let t14: i32 = fx::shr_round32(
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_K0, t13), 14), X_DDOT_K6),
+            2,
+        );
+        let t15: i32 = fx::mul16(
+            fx::div32_16(fx::shr_round32(fx::add32_exact(X_DDOT_K7, t14), 2), t6),
+            torque_prev,
+        );
+        let x_ddot: i32 = fx::add32_exact(fx::shl32(t12, 12), t15);
+        let t16: i16 = fx::shr_round16(x_ddot, 15);
+        let t17: i16 = fx::shr_round16(
+            fx::add32_exact(accel_x, fx::shl32(fx::mul16(t16, t13), 1)),
+            15,
+        );
+        let t18: i16 = fx::shr_round16(
+            fx::max32(fx::sub32_exact(accel_z, fx::mul16(t16, t8)), THETA_ACC_K0),
+            15,
+        );
         let theta_acc: i32 = fx::atan2(
-            fx::shr_round16(
-                fx::add32_exact(accel_x, fx::shl32(fx::mul16(t8, t7), 1)),
-                15,
-            ),
-            fx::shr_round16(
-                fx::max32(fx::sub32_exact(accel_z, fx::mul16(t8, t6)), THETA_ACC_K0),
-                15,
-            ),
+            t17,
+            t18,
             &ATAN_TABLE,
             ATAN_TABLE_SHIFT,
             ATAN2_HALF_PI,
@@ -2689,14 +2496,14 @@ pub mod kalman {
             fx::shl32(theta_acc, 14),
             fx::shr_round32(theta_pred, 2),
         );
-        let t9: i16 = fx::shr_round16(innovation, 16);
+        let t19: i16 = fx::shr_round16(innovation, 16);
         let theta_new: i32 = fx::add32_exact(
             theta_pred,
-            fx::shr_round32(fx::mul16(THETA_NEW_K0, t9), 2),
+            fx::shr_round32(fx::mul16(THETA_NEW_K0, t19), 2),
         );
         let bias_new: i32 = fx::add32_exact(
             fx::shr_round32(bias, 1),
-            fx::mul16(BIAS_NEW_K0, t9),
+            fx::mul16(BIAS_NEW_K0, t19),
         );
         state.theta = fx::clamp32(theta_new, THETA_MIN, THETA_MAX);
         state.bias = fx::clamp32(fx::shl_sat32(bias_new, 1), BIAS_MIN, BIAS_MAX);
@@ -2769,14 +2576,14 @@ pub mod kalman {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `x` | Q3.12 (i16) | `[-5, 5]` | 1.231e-4 | 1.221e-4 | 1.231e-4 |
-/// | `x_dot` | Q2.13 (i16) | `[-3, 3]` | 3.253e-4 | 1.117e-4 | 5.403e-4 |
-/// | `delta` | Q3.12 (i16) | `[-6.3, 6.3]` | 1.221e-4 | 1.221e-4 | 1.221e-4 |
-/// | `delta_dot` | Q2.13 (i16) | `[-3, 3]` | 1.180e-4 | 1.180e-4 | 1.264e-4 |
+/// | `x` | Q3.12 (i16) | `[-5, 5]` | 1.232e-4 | 1.221e-4 | 1.232e-4 |
+/// | `x_dot` | Q2.13 (i16) | `[-3.000001, 3.000001]` | 3.253e-4 | 1.117e-4 | 5.403e-4 |
+/// | `delta` | Q3.12 (i16) | `[-6.3, 6.3]` | 1.222e-4 | 1.222e-4 | 1.222e-4 |
+/// | `delta_dot` | Q2.13 (i16) | `[-3.000001, 3.000001]` | 1.180e-4 | 1.180e-4 | 1.264e-4 |
 ///
 /// | state | format | one-step update | trajectory |
 /// |---|---|---|---|
@@ -2800,21 +2607,21 @@ pub mod odometry {
     pub const WHEEL_RIGHT_MAX: i16 = 28801;
     /// Fraction bits of `Inputs::theta`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const THETA_FRAC: i32 = 15;
-    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 = -0.600006 (declared -0.6).
+    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 ≈ -0.600006 (declared -0.6).
     pub const THETA_MIN: i16 = -19661;
-    /// Largest raw `Inputs::theta` that `step` keeps: 19661 = 0.600006 (declared 0.6).
+    /// Largest raw `Inputs::theta` that `step` keeps: 19661 ≈ 0.600006 (declared 0.6).
     pub const THETA_MAX: i16 = 19661;
     /// Fraction bits of `State::x_prev`, Q3.28 (i32): [-8, 8) in steps of 2^-28: real = raw · 2^-28.
     pub const X_PREV_FRAC: i32 = 28;
-    /// Smallest raw `State::x_prev` held (read and written clamped): -1342177280 = -5 (declared -5).
+    /// Smallest raw `State::x_prev` held (read and written clamped by `step`): -1342177280 = -5 (declared -5).
     pub const X_PREV_MIN: i32 = -1342177280;
-    /// Largest raw `State::x_prev` held (read and written clamped): 1342177280 = 5 (declared 5).
+    /// Largest raw `State::x_prev` held (read and written clamped by `step`): 1342177280 = 5 (declared 5).
     pub const X_PREV_MAX: i32 = 1342177280;
     /// Fraction bits of `State::delta_prev`, Q3.28 (i32): [-8, 8) in steps of 2^-28: real = raw · 2^-28.
     pub const DELTA_PREV_FRAC: i32 = 28;
-    /// Smallest raw `State::delta_prev` held (read and written clamped): -1691143372 = -6.3 (declared -6.3).
+    /// Smallest raw `State::delta_prev` held (read and written clamped by `step`): -1691143372 ≈ -6.3 (declared -6.3).
     pub const DELTA_PREV_MIN: i32 = -1691143372;
-    /// Largest raw `State::delta_prev` held (read and written clamped): 1691143372 = 6.3 (declared 6.3).
+    /// Largest raw `State::delta_prev` held (read and written clamped by `step`): 1691143372 ≈ 6.3 (declared 6.3).
     pub const DELTA_PREV_MAX: i32 = 1691143372;
     /// Fraction bits of `Outputs::x`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const X_FRAC: i32 = 12;
@@ -2824,43 +2631,43 @@ pub mod odometry {
     pub const DELTA_FRAC: i32 = 12;
     /// Fraction bits of `Outputs::delta_dot`, Q2.13 (i16): [-4, 4) in steps of 2^-13: real = raw · 2^-13.
     pub const DELTA_DOT_FRAC: i32 = 13;
-    /// The constant 1.0996e-4 (from `M_PER_COUNT` in `x_now`) as Q-13.44 (i32): raw 1934361885 = 1.0996e-4, error 1.821e-14.
+    /// The constant 0.0001099557428756 (from `M_PER_COUNT` in `x_now`) as Q-13.44 (i32): raw 1934361885 ≈ 1.0996e-4, error ≤ 1.821e-14.
     ///
     /// Q-13.44 (i32): [-1.2207e-4, 1.2207e-4) in steps of 2^-44.
     pub const X_NOW_K0: i32 = 1934361885;
-    /// The constant 0.07 (from `R` in `x_now`) as Q-3.34 (i32): raw 1202590843 = 0.07, error 6.985e-12.
+    /// The constant 0.07 (from `R` in `x_now`) as Q-3.34 (i32): raw 1202590843 ≈ 0.07, error ≤ 6.985e-12.
     ///
     /// Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34.
     pub const X_NOW_K1: i32 = 1202590843;
-    /// The constant -5 (from `-5` in `x_now`) as Q3.28 (i32): raw -1342177280 = -5, error 0.000e0.
+    /// The constant -5 (from `-5` in `x_now`) as Q3.28 (i32): raw -1342177280 = -5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const X_NOW_K2: i32 = -1342177280;
-    /// The constant 5 (from `5` in `x_now`) as Q3.28 (i32): raw 1342177280 = 5, error 0.000e0.
+    /// The constant 5 (from `5` in `x_now`) as Q3.28 (i32): raw 1342177280 = 5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const X_NOW_K3: i32 = 1342177280;
-    /// The constant 5.3637e-4 (from `RAD_PER_COUNT` in `delta_now`) as Q-10.41 (i32): raw 1179488954 = 5.3637e-4, error 2.108e-13.
+    /// The constant 0.000536369477442 (from `RAD_PER_COUNT` in `delta_now`) as Q-10.41 (i32): raw 1179488954 ≈ 5.3637e-4, error ≤ 2.109e-13.
     ///
     /// Q-10.41 (i32): [-9.7656e-4, 9.7656e-4) in steps of 2^-41.
     pub const DELTA_NOW_K0: i32 = 1179488954;
-    /// The constant -6.3 (from `-6.3` in `delta_now`) as Q6.25 (i32): raw -211392922 = -6.3, error 1.192e-8.
+    /// The constant -6.3 (from `-6.3` in `delta_now`) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
     pub const DELTA_NOW_K1: i32 = -211392922;
-    /// The constant 6.3 (from `6.3` in `delta_now`) as Q6.25 (i32): raw 211392922 = 6.3, error 1.192e-8.
+    /// The constant 6.3 (from `6.3` in `delta_now`) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
     pub const DELTA_NOW_K2: i32 = 211392922;
-    /// The constant -0.015 (from `-0.015` in `x_step`) as Q4.27 (i32): raw -2013266 = -0.015, error 5.960e-10.
+    /// The constant -0.015 (from `-0.015` in `x_step`) as Q4.27 (i32): raw -2013266 ≈ -0.015, error ≤ 5.961e-10.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const X_STEP_K0: i32 = -2013266;
-    /// The constant 0.015 (from `0.015` in `x_step`) as Q4.27 (i32): raw 2013266 = 0.015, error 5.960e-10.
+    /// The constant 0.015 (from `0.015` in `x_step`) as Q4.27 (i32): raw 2013266 ≈ 0.015, error ≤ 5.961e-10.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const X_STEP_K1: i32 = 2013266;
-    /// The constant 200 (from `INV_TS` in `x_dot`) as Q8.7 (i16): raw 25600 = 200, error 0.000e0.
+    /// The constant 200 (from `INV_TS` in `x_dot`) as Q8.7 (i16): raw 25600 = 200, exact.
     ///
     /// Q8.7 (i16): [-256, 256) in steps of 2^-7.
     pub const X_DOT_K0: i16 = 25600;
@@ -2885,25 +2692,25 @@ pub mod odometry {
     pub struct Outputs {
         /// `x` [m]: position
         ///
-        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 1.231e-4 against the law at the real inputs, ≤ 1.221e-4 at the quantized inputs; along any trajectory ≤ 1.231e-4.
+        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 1.232e-4 against the law at the real inputs, ≤ 1.221e-4 at the quantized inputs; along any trajectory ≤ 1.232e-4.
         ///
         /// `x = x_now`
         pub x: i16,
         /// `x_dot` [m/s]: velocity by differencing
         ///
-        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-3, 3]`. Error ≤ 3.253e-4 against the law at the real inputs, ≤ 1.117e-4 at the quantized inputs; along any trajectory ≤ 5.403e-4.
+        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-3.000001, 3.000001]`. Error ≤ 3.253e-4 against the law at the real inputs, ≤ 1.117e-4 at the quantized inputs; along any trajectory ≤ 5.403e-4.
         ///
         /// `x_dot = x_step * INV_TS`
         pub x_dot: i16,
         /// `delta` [rad]: heading
         ///
-        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-6.3, 6.3]`. Error ≤ 1.221e-4 against the law at the real inputs, ≤ 1.221e-4 at the quantized inputs; along any trajectory ≤ 1.221e-4.
+        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-6.3, 6.3]`. Error ≤ 1.222e-4 against the law at the real inputs, ≤ 1.222e-4 at the quantized inputs; along any trajectory ≤ 1.222e-4.
         ///
         /// `delta = delta_now`
         pub delta: i16,
         /// `delta_dot` [rad/s]: yaw rate by differencing
         ///
-        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-3, 3]`. Error ≤ 1.180e-4 against the law at the real inputs, ≤ 1.180e-4 at the quantized inputs; along any trajectory ≤ 1.264e-4.
+        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-3.000001, 3.000001]`. Error ≤ 1.180e-4 against the law at the real inputs, ≤ 1.180e-4 at the quantized inputs; along any trajectory ≤ 1.264e-4.
         ///
         /// `delta_dot = delta_step * INV_TS`
         pub delta_dot: i16,
@@ -2913,11 +2720,11 @@ pub mod odometry {
     pub struct State {
         /// `x_prev` [m]: position at the previous step
         ///
-        /// Q3.28 (i32): [-8, 8) in steps of 2^-28. Range `[-5, 5]`, held clamped to `X_PREV_MIN..=X_PREV_MAX`; initial 0 (raw 0). one-step update error ≤ 1.075e-6 (held state taken as exact); along any trajectory from `INIT` it stays within 1.075e-6 of the real state (verified invariant).
+        /// Q3.28 (i32): [-8, 8) in steps of 2^-28. Range `[-5, 5]`, held clamped to `X_PREV_MIN..=X_PREV_MAX`; initial 0 (raw 0). one-step update error ≤ 1.075e-6 (held state taken as exact); along any trajectory from `State::INIT` it stays within 1.075e-6 of the real state (verified invariant).
         pub x_prev: i32,
         /// `delta_prev` [rad]: heading at the previous step
         ///
-        /// Q3.28 (i32): [-8, 8) in steps of 2^-28. Range `[-6.3, 6.3]`, held clamped to `DELTA_PREV_MIN..=DELTA_PREV_MAX`; initial 0 (raw 0). one-step update error ≤ 4.195e-8 (held state taken as exact); along any trajectory from `INIT` it stays within 4.195e-8 of the real state (verified invariant).
+        /// Q3.28 (i32): [-8, 8) in steps of 2^-28. Range `[-6.3, 6.3]`, held clamped to `DELTA_PREV_MIN..=DELTA_PREV_MAX`; initial 0 (raw 0). one-step update error ≤ 4.195e-8 (held state taken as exact); along any trajectory from `State::INIT` it stays within 4.195e-8 of the real state (verified invariant).
         pub delta_prev: i32,
     }
     impl State {
@@ -3048,20 +2855,20 @@ pub mod odometry {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `torque` | Q3.12 (i16) | `[-5, 5]` | 5.456e-4 | 2.394e-4 | 5.456e-4 |
+/// | `torque` | Q3.12 (i16) | `[-5, 5]` | 5.457e-4 | 2.395e-4 | 5.457e-4 |
 ///
 /// Cost per step: 7 multiplies, 0 divisions, 0 lookups, 12 adds, 9 shifts (72 bits), 18 compares; 0 bytes of state, 30 bytes of tables and constants.
 pub mod pole_placement {
     use super::fx;
     /// Fraction bits of `Inputs::theta`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const THETA_FRAC: i32 = 15;
-    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 = -0.600006 (declared -0.6).
+    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 ≈ -0.600006 (declared -0.6).
     pub const THETA_MIN: i16 = -19661;
-    /// Largest raw `Inputs::theta` that `step` keeps: 19661 = 0.600006 (declared 0.6).
+    /// Largest raw `Inputs::theta` that `step` keeps: 19661 ≈ 0.600006 (declared 0.6).
     pub const THETA_MAX: i16 = 19661;
     /// Fraction bits of `Inputs::theta_dot`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const THETA_DOT_FRAC: i32 = 12;
@@ -3071,9 +2878,9 @@ pub mod pole_placement {
     pub const THETA_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Inputs::theta_ref`, Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18: real = raw · 2^-18.
     pub const THETA_REF_FRAC: i32 = 18;
-    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 = -0.099998 (declared -0.1).
+    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 ≈ -0.099998 (declared -0.1).
     pub const THETA_REF_MIN: i16 = -26214;
-    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 = 0.099998 (declared 0.1).
+    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 ≈ 0.099998 (declared 0.1).
     pub const THETA_REF_MAX: i16 = 26214;
     /// Fraction bits of `Inputs::x_error`, Q4.11 (i16): [-16, 16) in steps of 2^-11: real = raw · 2^-11.
     pub const X_ERROR_FRAC: i32 = 11;
@@ -3089,35 +2896,35 @@ pub mod pole_placement {
     pub const X_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant -6.682318 (from `K_THETA` in `torque`) as Q3.28 (i32): raw -1793771041 = -6.682318, error 4.436e-10.
+    /// The constant -6.68231785714 (from `K_THETA` in `torque`) as Q3.28 (i32): raw -1793771041 ≈ -6.682318, error ≤ 4.437e-10.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const TORQUE_K0: i32 = -1793771041;
-    /// The constant -0.747013 (from `K_THETA_DOT` in `torque`) as Q0.31 (i32): raw -1604199107 = -0.747013, error 2.109e-10.
+    /// The constant -0.747013421053 (from `K_THETA_DOT` in `torque`) as Q0.31 (i32): raw -1604199107 ≈ -0.747013, error ≤ 2.110e-10.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const TORQUE_K1: i32 = -1604199107;
-    /// The constant -0.304286 (from `K_X` in `torque`) as Q-1.32 (i32): raw -1306897191 = -0.304286, error 1.158e-10.
+    /// The constant -0.304285714286 (from `K_X` in `torque`) as Q-1.32 (i32): raw -1306897191 ≈ -0.304286, error ≤ 1.158e-10.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
     pub const TORQUE_K2: i32 = -1306897191;
-    /// The constant -0.426 (from `K_X_DOT` in `torque`) as Q-1.16 (i16): raw -27918 = -0.425995, error 5.127e-6.
+    /// The constant -0.426 (from `K_X_DOT` in `torque`) as Q-1.16 (i16): raw -27918 ≈ -0.425995, error ≤ 5.127e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
     pub const TORQUE_K3: i16 = -27918;
-    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, error 0.000e0.
+    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const TORQUE_K4: i32 = -201326592;
-    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, error 0.000e0.
+    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const TORQUE_K5: i32 = 201326592;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw -671088640 = -5, error 0.000e0.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw -671088640 = -5, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const TORQUE_K6: i32 = -671088640;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw 671088640 = 5, error 0.000e0.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw 671088640 = 5, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const TORQUE_K7: i32 = 671088640;
@@ -3134,11 +2941,11 @@ pub mod pole_placement {
         pub theta_dot: i16,
         /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
         ///
-        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.907e-6).
+        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
         /// `x_error` [m]: x − x_ref; 0 while the position loop is off
         ///
-        /// Q4.11 (i16): [-16, 16) in steps of 2^-11. Declared range `[-10, 10]`; `step` clamps the raw value to `X_ERROR_MIN..=X_ERROR_MAX`; quantize the real value by rounding to nearest (error ≤ 2.441e-4).
+        /// Q4.11 (i16): [-16, 16) in steps of 2^-11. Declared range `[-10, 10]`; `step` clamps the raw value to `X_ERROR_MIN..=X_ERROR_MAX`; quantize the real value by rounding to nearest (error ≤ 2.442e-4).
         pub x_error: i16,
         /// `x_dot` [m/s]: velocity; 0 while the position loop is off
         ///
@@ -3150,7 +2957,7 @@ pub mod pole_placement {
     pub struct Outputs {
         /// `torque` [N*m]: total wheel torque C
         ///
-        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 5.456e-4 against the law at the real inputs, ≤ 2.394e-4 at the quantized inputs; along any trajectory ≤ 5.456e-4.
+        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 5.457e-4 against the law at the real inputs, ≤ 2.395e-4 at the quantized inputs; along any trajectory ≤ 5.457e-4.
         ///
         /// `torque = clamp(-(K_THETA * (theta - theta_ref) + K_THETA_DOT * theta_dot) + clamp(-(K_X * x_error + K_X_DOT * x_dot), -POSITION_CLAMP, POSITION_CLAMP), -TORQUE_LIMIT, TORQUE_LIMIT)`
         pub torque: i16,
@@ -3169,44 +2976,27 @@ pub mod pole_placement {
         let theta_ref: i16 = fx::clamp16(inputs.theta_ref, THETA_REF_MIN, THETA_REF_MAX);
         let x_error: i16 = fx::clamp16(inputs.x_error, X_ERROR_MIN, X_ERROR_MAX);
         let x_dot: i16 = fx::clamp16(inputs.x_dot, X_DOT_MIN, X_DOT_MAX);
-        Outputs {
-            torque: fx::shr_round16(
-                fx::clamp32(
-                    fx::add32_exact(
-                        fx::neg32_exact(
-                            fx::add32_exact(
-                                fx::mul16x32(
-                                    fx::shr_round16(
-                                        fx::sub32_exact(
-                                            fx::shl32(i32::from(theta), 3),
-                                            i32::from(theta_ref),
-                                        ),
-                                        3,
-                                    ),
-                                    TORQUE_K0,
-                                ),
-                                fx::mul16x32(theta_dot, TORQUE_K1),
-                            ),
-                        ),
-                        fx::shr_round32(
-                            fx::clamp32(
-                                fx::neg32_exact(
-                                    fx::add32_exact(
-                                        fx::shl32(fx::mul16x32(x_error, TORQUE_K2), 1),
-                                        fx::shr_round32(fx::mul16(TORQUE_K3, x_dot), 1),
-                                    ),
-                                ),
-                                TORQUE_K4,
-                                TORQUE_K5,
-                            ),
-                            1,
-                        ),
-                    ),
-                    TORQUE_K6,
-                    TORQUE_K7,
-                ),
-                15,
+        let t1: i16 = fx::shr_round16(
+            fx::sub32_exact(fx::shl32(i32::from(theta), 3), i32::from(theta_ref)),
+            3,
+        );
+        let t2: i32 = fx::neg32_exact(
+            fx::add32_exact(
+                fx::shl32(fx::mul16x32(x_error, TORQUE_K2), 1),
+                fx::shr_round32(fx::mul16(TORQUE_K3, x_dot), 1),
             ),
+        );
+        let t3: i32 = fx::add32_exact(
+            fx::neg32_exact(
+                fx::add32_exact(
+                    fx::mul16x32(t1, TORQUE_K0),
+                    fx::mul16x32(theta_dot, TORQUE_K1),
+                ),
+            ),
+            fx::shr_round32(fx::clamp32(t2, TORQUE_K4, TORQUE_K5), 1),
+        );
+        Outputs {
+            torque: fx::shr_round16(fx::clamp32(t3, TORQUE_K6, TORQUE_K7), 15),
         }
     }
     /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
@@ -3241,11 +3031,11 @@ pub mod pole_placement {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `torque` | Q0.15 (i16) | `[-0.75, 0.75]` | 1.593e-4 | 1.526e-5 | 1.593e-4 |
+/// | `torque` | Q0.15 (i16) | `[-0.75, 0.75]` | 1.594e-4 | 1.527e-5 | 1.594e-4 |
 ///
 /// Cost per step: 4 multiplies, 0 divisions, 0 lookups, 5 adds, 4 shifts (46 bits), 8 compares; 0 bytes of state, 16 bytes of tables and constants.
 pub mod position {
@@ -3264,19 +3054,19 @@ pub mod position {
     pub const X_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Outputs::torque`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const TORQUE_FRAC: i32 = 15;
-    /// The constant 0.4371 (from `KP` in `torque`) as Q-1.32 (i32): raw 1877330205 = 0.4371, error 1.900e-11.
+    /// The constant 0.4371 (from `KP` in `torque`) as Q-1.32 (i32): raw 1877330205 ≈ 0.4371, error ≤ 1.900e-11.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
     pub const TORQUE_K0: i32 = 1877330205;
-    /// The constant 0.6119 (from `KD` in `torque`) as Q0.31 (i32): raw 1314045244 = 0.6119, error 9.835e-11.
+    /// The constant 0.6119 (from `KD` in `torque`) as Q0.31 (i32): raw 1314045244 ≈ 0.6119, error ≤ 9.835e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const TORQUE_K1: i32 = 1314045244;
-    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, error 0.000e0.
+    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const TORQUE_K2: i32 = -201326592;
-    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, error 0.000e0.
+    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const TORQUE_K3: i32 = 201326592;
@@ -3285,7 +3075,7 @@ pub mod position {
     pub struct Inputs {
         /// `x_error` [m]: x − x_ref
         ///
-        /// Q4.11 (i16): [-16, 16) in steps of 2^-11. Declared range `[-10, 10]`; `step` clamps the raw value to `X_ERROR_MIN..=X_ERROR_MAX`; quantize the real value by rounding to nearest (error ≤ 2.441e-4).
+        /// Q4.11 (i16): [-16, 16) in steps of 2^-11. Declared range `[-10, 10]`; `step` clamps the raw value to `X_ERROR_MIN..=X_ERROR_MAX`; quantize the real value by rounding to nearest (error ≤ 2.442e-4).
         pub x_error: i16,
         /// `x_dot` [m/s]: velocity
         ///
@@ -3297,7 +3087,7 @@ pub mod position {
     pub struct Outputs {
         /// `torque` [N*m]: position torque C_X
         ///
-        /// Q0.15 (i16): [-1, 1) in steps of 2^-15. Proven range `[-0.75, 0.75]`. Error ≤ 1.593e-4 against the law at the real inputs, ≤ 1.526e-5 at the quantized inputs; along any trajectory ≤ 1.593e-4.
+        /// Q0.15 (i16): [-1, 1) in steps of 2^-15. Proven range `[-0.75, 0.75]`. Error ≤ 1.594e-4 against the law at the real inputs, ≤ 1.527e-5 at the quantized inputs; along any trajectory ≤ 1.594e-4.
         ///
         /// `torque = clamp(KP * x_error + KD * x_dot, -POSITION_CLAMP, POSITION_CLAMP)`
         pub torque: i16,
@@ -3313,18 +3103,16 @@ pub mod position {
     pub fn step(_state: &mut State, inputs: &Inputs) -> Outputs {
         let x_error: i16 = fx::clamp16(inputs.x_error, X_ERROR_MIN, X_ERROR_MAX);
         let x_dot: i16 = fx::clamp16(inputs.x_dot, X_DOT_MIN, X_DOT_MAX);
-        Outputs {
-            torque: fx::shr_round16(
-                fx::clamp32(
-                    fx::add32_exact(
-                        fx::shl32(fx::mul16x32(x_error, TORQUE_K0), 1),
-                        fx::mul16x32(x_dot, TORQUE_K1),
-                    ),
-                    TORQUE_K2,
-                    TORQUE_K3,
-                ),
-                13,
+        let t1: i32 = fx::clamp32(
+            fx::add32_exact(
+                fx::shl32(fx::mul16x32(x_error, TORQUE_K0), 1),
+                fx::mul16x32(x_dot, TORQUE_K1),
             ),
+            TORQUE_K2,
+            TORQUE_K3,
+        );
+        Outputs {
+            torque: fx::shr_round16(t1, 13),
         }
     }
     /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
@@ -3358,11 +3146,11 @@ pub mod position {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `torque` | Q3.12 (i16) | `[-5, 5]` | 8.761e-4 | 5.490e-4 | — |
+/// | `torque` | Q3.12 (i16) | `[-5, 5]` | 8.762e-4 | 5.491e-4 | — |
 ///
 /// | state | format | one-step update | trajectory |
 /// |---|---|---|---|
@@ -3373,9 +3161,9 @@ pub mod pid {
     use super::fx;
     /// Fraction bits of `Inputs::theta`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const THETA_FRAC: i32 = 15;
-    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 = -0.600006 (declared -0.6).
+    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 ≈ -0.600006 (declared -0.6).
     pub const THETA_MIN: i16 = -19661;
-    /// Largest raw `Inputs::theta` that `step` keeps: 19661 = 0.600006 (declared 0.6).
+    /// Largest raw `Inputs::theta` that `step` keeps: 19661 ≈ 0.600006 (declared 0.6).
     pub const THETA_MAX: i16 = 19661;
     /// Fraction bits of `Inputs::theta_dot`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const THETA_DOT_FRAC: i32 = 12;
@@ -3385,39 +3173,39 @@ pub mod pid {
     pub const THETA_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Inputs::theta_ref`, Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18: real = raw · 2^-18.
     pub const THETA_REF_FRAC: i32 = 18;
-    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 = -0.099998 (declared -0.1).
+    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 ≈ -0.099998 (declared -0.1).
     pub const THETA_REF_MIN: i16 = -26214;
-    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 = 0.099998 (declared 0.1).
+    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 ≈ 0.099998 (declared 0.1).
     pub const THETA_REF_MAX: i16 = 26214;
     /// Fraction bits of `State::integral`, Q2.29 (i32): [-4, 4) in steps of 2^-29: real = raw · 2^-29.
     pub const INTEGRAL_FRAC: i32 = 29;
-    /// Smallest raw `State::integral` held (read and written clamped): -1073741824 = -2 (declared -2).
+    /// Smallest raw `State::integral` held (read and written clamped by `step`): -1073741824 = -2 (declared -2).
     pub const INTEGRAL_MIN: i32 = -1073741824;
-    /// Largest raw `State::integral` held (read and written clamped): 1073741824 = 2 (declared 2).
+    /// Largest raw `State::integral` held (read and written clamped by `step`): 1073741824 = 2 (declared 2).
     pub const INTEGRAL_MAX: i32 = 1073741824;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant 9.1 (from `KP` in `torque`) as Q4.11 (i16): raw 18637 = 9.100098, error 9.766e-5.
+    /// The constant 9.1 (from `KP` in `torque`) as Q4.11 (i16): raw 18637 ≈ 9.100098, error ≤ 9.766e-5.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const TORQUE_K0: i16 = 18637;
-    /// The constant 0.8 (from `KI` in `torque`) as Q0.15 (i16): raw 26214 = 0.799988, error 1.221e-5.
+    /// The constant 0.8 (from `KI` in `torque`) as Q0.15 (i16): raw 26214 ≈ 0.799988, error ≤ 1.221e-5.
     ///
     /// Q0.15 (i16): [-1, 1) in steps of 2^-15.
     pub const TORQUE_K1: i16 = 26214;
-    /// The constant 1.4 (from `KD` in `torque`) as Q1.14 (i16): raw 22938 = 1.400024, error 2.441e-5.
+    /// The constant 1.4 (from `KD` in `torque`) as Q1.14 (i16): raw 22938 ≈ 1.400024, error ≤ 2.442e-5.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const TORQUE_K2: i16 = 22938;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw -335544320 = -5, error 0.000e0.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw -335544320 = -5, exact.
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
     pub const TORQUE_K3: i32 = -335544320;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw 335544320 = 5, error 0.000e0.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw 335544320 = 5, exact.
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
     pub const TORQUE_K4: i32 = 335544320;
-    /// The constant 0.005 (from `TS` in `integral'`) as Q-7.22 (i16): raw 20972 = 0.005, error 1.144e-7.
+    /// The constant 0.005 (from `TS` in `integral'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
     pub const INTEGRAL_NEXT_K0: i16 = 20972;
@@ -3434,7 +3222,7 @@ pub mod pid {
         pub theta_dot: i16,
         /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
         ///
-        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.907e-6).
+        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
     }
     /// Outputs of `pid::step`, raw fixed-point values (formats below).
@@ -3442,7 +3230,7 @@ pub mod pid {
     pub struct Outputs {
         /// `torque` [N*m]: pitch torque C_T
         ///
-        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 8.761e-4 against the law at the real inputs, ≤ 5.490e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
+        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 8.762e-4 against the law at the real inputs, ≤ 5.491e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
         ///
         /// `torque = clamp(-(KP * error + KI * integral - KD * theta_dot), -TORQUE_LIMIT, TORQUE_LIMIT)`
         pub torque: i16,
@@ -3463,7 +3251,7 @@ pub mod pid {
     ///
     /// Locals (one-step error against the law at the real inputs):
     ///
-    /// - `error`: Q13.18 (i32), range `[-0.700006, 0.700006]`, error ≤ 1.717e-5
+    /// - `error`: Q13.18 (i32), range `[-0.7000062, 0.7000062]`, error ≤ 1.717e-5
     pub fn step(state: &mut State, inputs: &Inputs) -> Outputs {
         let theta: i16 = fx::clamp16(inputs.theta, THETA_MIN, THETA_MAX);
         let theta_dot: i16 = fx::clamp16(inputs.theta_dot, THETA_DOT_MIN, THETA_DOT_MAX);
@@ -3474,6 +3262,18 @@ pub mod pid {
             fx::shl32(i32::from(theta), 3),
         );
         let t1: i16 = fx::shr_round16(error, 3);
+        let t2: i32 = fx::shr_round32(
+            fx::add32_exact(
+                fx::shl32(fx::mul16(TORQUE_K0, t1), 2),
+                fx::mul16(TORQUE_K1, fx::shr_round16(integral, 16)),
+            ),
+            2,
+        );
+        let t3: i32 = fx::clamp32(
+            fx::neg32_exact(fx::sub32_exact(t2, fx::mul16(TORQUE_K2, theta_dot))),
+            TORQUE_K3,
+            TORQUE_K4,
+        );
         state.integral = fx::clamp32(
             fx::add32_exact(
                 integral,
@@ -3483,25 +3283,7 @@ pub mod pid {
             INTEGRAL_MAX,
         );
         Outputs {
-            torque: fx::shr_round16(
-                fx::clamp32(
-                    fx::neg32_exact(
-                        fx::sub32_exact(
-                            fx::shr_round32(
-                                fx::add32_exact(
-                                    fx::shl32(fx::mul16(TORQUE_K0, t1), 2),
-                                    fx::mul16(TORQUE_K1, fx::shr_round16(integral, 16)),
-                                ),
-                                2,
-                            ),
-                            fx::mul16(TORQUE_K2, theta_dot),
-                        ),
-                    ),
-                    TORQUE_K3,
-                    TORQUE_K4,
-                ),
-                14,
-            ),
+            torque: fx::shr_round16(t3, 14),
         }
     }
     /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
@@ -3539,18 +3321,18 @@ pub mod pid {
 ///
 /// - `e1 = theta_ref - theta` [rad]
 /// - `e2 = K1 * e1 + C1 * z1 - theta_dot` [rad/s]
-/// - `f = 1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4 / (1.6012500000000003 * cos(theta)^2 / 2.4 - 1) - 7.3500000000000005 * sin(theta) / 0.3 / (1.6012500000000003 * cos(theta)^2 / 2.4 - 1)` [rad/s^2]
-/// - `g = (1.1904761904761905 + 0.75 * cos(theta) / 0.168) / (1.6012500000000003 * cos(theta)^2 / 2.4 - 1)` [rad/(N*m*s^2)]
+/// - `f = 1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4 / (1.60125 * cos(theta)^2 / 2.4 - 1) - 7.35 * sin(theta) / 0.3 / (1.60125 * cos(theta)^2 / 2.4 - 1)` [rad/s^2]
+/// - `g = (1.190476190476 + 0.75 * cos(theta) / 0.168) / (1.60125 * cos(theta)^2 / 2.4 - 1)` [rad/(N*m*s^2)]
 /// - output `torque = clamp(clamp(K_E1 * e1 + K_E2 * e2 - K_Z1 * z1 - f, -TORQUE_LIMIT * abs(g), TORQUE_LIMIT * abs(g)) / g, -TORQUE_LIMIT, TORQUE_LIMIT)` [N*m]
 /// - next `z1' = clamp(z1 + TS * e1, -0.5, 0.5)`
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 16 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 16 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `torque` | Q3.12 (i16) | `[-5, 5]` | 6.612e-3 | 5.834e-3 | — |
+/// | `torque` | Q3.12 (i16) | `[-5, 5]` | 6.613e-3 | 5.834e-3 | — |
 ///
 /// | state | format | one-step update | trajectory |
 /// |---|---|---|---|
@@ -3561,9 +3343,9 @@ pub mod backstepping {
     use super::fx;
     /// Fraction bits of `Inputs::theta`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const THETA_FRAC: i32 = 15;
-    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 = -0.600006 (declared -0.6).
+    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 ≈ -0.600006 (declared -0.6).
     pub const THETA_MIN: i16 = -19661;
-    /// Largest raw `Inputs::theta` that `step` keeps: 19661 = 0.600006 (declared 0.6).
+    /// Largest raw `Inputs::theta` that `step` keeps: 19661 ≈ 0.600006 (declared 0.6).
     pub const THETA_MAX: i16 = 19661;
     /// Fraction bits of `Inputs::theta_dot`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const THETA_DOT_FRAC: i32 = 12;
@@ -3573,93 +3355,93 @@ pub mod backstepping {
     pub const THETA_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Inputs::theta_ref`, Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18: real = raw · 2^-18.
     pub const THETA_REF_FRAC: i32 = 18;
-    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 = -0.099998 (declared -0.1).
+    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 ≈ -0.099998 (declared -0.1).
     pub const THETA_REF_MIN: i16 = -26214;
-    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 = 0.099998 (declared 0.1).
+    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 ≈ 0.099998 (declared 0.1).
     pub const THETA_REF_MAX: i16 = 26214;
     /// Fraction bits of `State::z1`, Q0.31 (i32): [-1, 1) in steps of 2^-31: real = raw · 2^-31.
     pub const Z1_FRAC: i32 = 31;
-    /// Smallest raw `State::z1` held (read and written clamped): -1073741824 = -0.5 (declared -0.5).
+    /// Smallest raw `State::z1` held (read and written clamped by `step`): -1073741824 = -0.5 (declared -0.5).
     pub const Z1_MIN: i32 = -1073741824;
-    /// Largest raw `State::z1` held (read and written clamped): 1073741824 = 0.5 (declared 0.5).
+    /// Largest raw `State::z1` held (read and written clamped by `step`): 1073741824 = 0.5 (declared 0.5).
     pub const Z1_MAX: i32 = 1073741824;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant 17 (from `K1` in `e2`) as Q5.10 (i16): raw 17408 = 17, error 0.000e0.
+    /// The constant 17 (from `K1` in `e2`) as Q5.10 (i16): raw 17408 = 17, exact.
     ///
     /// Q5.10 (i16): [-32, 32) in steps of 2^-10.
     pub const E2_K0: i16 = 17408;
-    /// The constant 10.1 (from `C1` in `e2`) as Q4.11 (i16): raw 20685 = 10.100098, error 9.766e-5.
+    /// The constant 10.1 (from `C1` in `e2`) as Q4.11 (i16): raw 20685 ≈ 10.100098, error ≤ 9.766e-5.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const E2_K1: i16 = 20685;
-    /// The constant 1.60125 (from `1.6012500000000003` in `f`) as Q1.14 (i16): raw 26235 = 1.601257, error 7.324e-6.
+    /// The constant 1.60125 (from `1.60125` in `f`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const F_K0: i16 = 26235;
-    /// The constant 0.5 (from `sin(theta) * cos(theta)` in `f`) as Q16.15 (i32): raw 16384 = 0.5, error 0.000e0.
+    /// The constant 0.5 (from `sin(theta) * cos(theta)` in `f`) as Q16.15 (i32): raw 16384 = 0.5, exact.
     ///
     /// Q16.15 (i32): [-65536, 65536) in steps of 2^-15.
     pub const F_K1: i32 = 16384;
-    /// The constant 0.416667 (from `1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4` in `f`) as Q-1.16 (i16): raw 27307 = 0.416672, error 5.086e-6.
+    /// The constant 0.416666666667 (from `1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4` in `f`) as Q-1.16 (i16): raw 27307 ≈ 0.416672, error ≤ 5.087e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
     pub const F_K2: i16 = 27307;
-    /// The constant 1 (from `1` in `f`) as Q1.30 (i32): raw 1073741824 = 1, error 0.000e0.
+    /// The constant 1 (from `1` in `f`) as Q1.30 (i32): raw 1073741824 = 1, exact.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
     pub const F_K3: i32 = 1073741824;
-    /// The constant 1.575 (from `1.575` in `f`) as Q1.14 (i16): raw 25805 = 1.575012, error 1.221e-5.
+    /// The constant 1.575 (from `1.575` in `f`) as Q1.14 (i16): raw 25805 ≈ 1.575012, error ≤ 1.221e-5.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const F_K4: i16 = 25805;
-    /// The constant 7.35 (from `7.3500000000000005` in `f`) as Q3.12 (i16): raw 30106 = 7.350098, error 9.766e-5.
+    /// The constant 7.35 (from `7.35` in `f`) as Q3.12 (i16): raw 30106 ≈ 7.350098, error ≤ 9.766e-5.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const F_K5: i16 = 30106;
-    /// The constant 3.333333 (from `7.3500000000000005 * sin(theta) / 0.3` in `f`) as Q2.13 (i16): raw 27307 = 3.333374, error 4.069e-5.
+    /// The constant 3.333333333333 (from `7.35 * sin(theta) / 0.3` in `f`) as Q2.13 (i16): raw 27307 ≈ 3.333374, error ≤ 4.070e-5.
     ///
     /// Q2.13 (i16): [-4, 4) in steps of 2^-13.
     pub const F_K6: i16 = 27307;
-    /// The constant 0.75 (from `0.75` in `g`) as Q0.15 (i16): raw 24576 = 0.75, error 0.000e0.
+    /// The constant 0.75 (from `0.75` in `g`) as Q0.15 (i16): raw 24576 = 0.75, exact.
     ///
     /// Q0.15 (i16): [-1, 1) in steps of 2^-15.
     pub const G_K0: i16 = 24576;
-    /// The constant 5.952381 (from `0.75 * cos(theta) / 0.168` in `g`) as Q3.12 (i16): raw 24381 = 5.952393, error 1.163e-5.
+    /// The constant 5.95238095238 (from `0.75 * cos(theta) / 0.168` in `g`) as Q3.12 (i16): raw 24381 ≈ 5.952393, error ≤ 1.163e-5.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const G_K1: i16 = 24381;
-    /// The constant 1.190476 (from `1.1904761904761905` in `g`) as Q4.27 (i32): raw 159783010 = 1.190476, error 3.548e-9.
+    /// The constant 1.190476190476 (from `1.190476190476` in `g`) as Q4.27 (i32): raw 159783010 ≈ 1.190476, error ≤ 3.548e-9.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const G_K2: i32 = 159783010;
-    /// The constant -277.9 (from `K_E1` in `torque`) as Q9.6 (i16): raw -17786 = -277.90625, error 6.250e-3.
+    /// The constant -277.9 (from `K_E1` in `torque`) as Q9.6 (i16): raw -17786 = -277.90625, error ≤ 6.251e-3.
     ///
     /// Q9.6 (i16): [-512, 512) in steps of 2^-6.
     pub const TORQUE_K0: i16 = -17786;
-    /// The constant 20.8 (from `K_E2` in `torque`) as Q5.10 (i16): raw 21299 = 20.799805, error 1.953e-4.
+    /// The constant 20.8 (from `K_E2` in `torque`) as Q5.10 (i16): raw 21299 ≈ 20.799805, error ≤ 1.954e-4.
     ///
     /// Q5.10 (i16): [-32, 32) in steps of 2^-10.
     pub const TORQUE_K1: i16 = 21299;
-    /// The constant 171.7 (from `K_Z1` in `torque`) as Q8.7 (i16): raw 21978 = 171.703125, error 3.125e-3.
+    /// The constant 171.7 (from `K_Z1` in `torque`) as Q8.7 (i16): raw 21978 = 171.703125, error ≤ 3.126e-3.
     ///
     /// Q8.7 (i16): [-256, 256) in steps of 2^-7.
     pub const TORQUE_K2: i16 = 21978;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, error 0.000e0.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const TORQUE_K3: i16 = -20480;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, error 0.000e0.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const TORQUE_K4: i16 = 20480;
-    /// The constant 0.005 (from `TS` in `z1'`) as Q-7.22 (i16): raw 20972 = 0.005, error 1.144e-7.
+    /// The constant 0.005 (from `TS` in `z1'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
     pub const Z1_NEXT_K0: i16 = 20972;
-    /// `cos` over `[-1.200073, 1.200073]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.862e-5 (interpolation 7.629e-6, entry rounding 3.047e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.863e-5 (interpolation 7.630e-6, entry rounding 3.048e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_TABLE: [i16; 309] = [
         5936, 6055, 6174, 6292, 6410, 6528, 6645, 6762, 6878, 6994, 7109, 7225, 7339,
         7453, 7567, 7681, 7793, 7906, 8018, 8129, 8240, 8350, 8460, 8569, 8678, 8787,
@@ -3693,9 +3475,9 @@ pub mod backstepping {
     pub const COS_TABLE_X0: i16 = -19662;
     /// Log2 of the spacing of `COS_TABLE` in raw argument steps.
     pub const COS_TABLE_SHIFT: u32 = 7;
-    /// `sin` over `[-1.200073, 1.200073]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q0.15 (i16).
     ///
-    /// Worst lookup error at an exact argument: 3.761e-5 (interpolation 7.128e-6, entry rounding 1.523e-5, interpolation rounding ½ LSB = 1.526e-5).
+    /// Worst lookup error at an exact argument: 3.762e-5 (interpolation 7.128e-6, entry rounding 1.523e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_TABLE: [i16; 309] = [
         -30542,
         -30448,
@@ -4011,9 +3793,9 @@ pub mod backstepping {
     pub const SIN_TABLE_X0: i16 = -19662;
     /// Log2 of the spacing of `SIN_TABLE` in raw argument steps.
     pub const SIN_TABLE_SHIFT: u32 = 7;
-    /// `sin` over `[-0.600006, 0.600006]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-0.6000062, 0.6000062]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q0.15 (i16).
     ///
-    /// Worst lookup error at an exact argument: 3.469e-5 (interpolation 4.327e-6, entry rounding 1.511e-5, interpolation rounding ½ LSB = 1.526e-5).
+    /// Worst lookup error at an exact argument: 3.470e-5 (interpolation 4.328e-6, entry rounding 1.511e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_THETA: [i16; 155] = [
         -18502,
         -18291,
@@ -4175,9 +3957,9 @@ pub mod backstepping {
     pub const SIN_THETA_X0: i16 = -19661;
     /// Log2 of the spacing of `SIN_THETA` in raw argument steps.
     pub const SIN_THETA_SHIFT: u32 = 8;
-    /// `cos` over `[-0.600006, 0.600006]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-0.6000062, 0.6000062]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.849e-5 (interpolation 7.629e-6, entry rounding 3.034e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.850e-5 (interpolation 7.630e-6, entry rounding 3.035e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_THETA: [i16; 155] = [
         13522, 13594, 13665, 13735, 13805, 13873, 13941, 14008, 14074, 14139, 14203,
         14266, 14329, 14391, 14451, 14511, 14570, 14628, 14685, 14742, 14797, 14852,
@@ -4212,7 +3994,7 @@ pub mod backstepping {
         pub theta_dot: i16,
         /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
         ///
-        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.907e-6).
+        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
     }
     /// Outputs of `backstepping::step`, raw fixed-point values (formats below).
@@ -4220,7 +4002,7 @@ pub mod backstepping {
     pub struct Outputs {
         /// `torque` [N*m]: pitch torque C_T
         ///
-        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 6.612e-3 against the law at the real inputs, ≤ 5.834e-3 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
+        /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5, 5]`. Error ≤ 6.613e-3 against the law at the real inputs, ≤ 5.834e-3 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
         ///
         /// `torque = clamp(clamp(K_E1 * e1 + K_E2 * e2 - K_Z1 * z1 - f, -TORQUE_LIMIT * abs(g), TORQUE_LIMIT * abs(g)) / g, -TORQUE_LIMIT, TORQUE_LIMIT)`
         pub torque: i16,
@@ -4241,10 +4023,10 @@ pub mod backstepping {
     ///
     /// Locals (one-step error against the law at the real inputs):
     ///
-    /// - `e1`: Q13.18 (i32), range `[-0.700006, 0.700006]`, error ≤ 1.717e-5
-    /// - `e2`: Q5.26 (i32), range `[-22.950104, 22.950104]`, error ≤ 8.762e-4
-    /// - `f`: Q21.10 (i32), range `[-27.644355, 27.644355]`, error ≤ 1.463e-2
-    /// - `g`: Q5.10 (i16), range `[-16.990834, -8.936258]`, error ≤ 6.008e-3
+    /// - `e1`: Q13.18 (i32), range `[-0.7000062, 0.7000062]`, error ≤ 1.717e-5
+    /// - `e2`: Q5.26 (i32), range `[-22.95011, 22.95011]`, error ≤ 8.763e-4
+    /// - `f`: Q21.10 (i32), range `[-27.64436, 27.64436]`, error ≤ 1.464e-2
+    /// - `g`: Q5.10 (i16), range `[-16.99084, -8.936258]`, error ≤ 6.009e-3
     pub fn step(state: &mut State, inputs: &Inputs) -> Outputs {
         let theta: i16 = fx::clamp16(inputs.theta, THETA_MIN, THETA_MAX);
         let theta_dot: i16 = fx::clamp16(inputs.theta_dot, THETA_DOT_MIN, THETA_DOT_MAX);
@@ -4260,122 +4042,74 @@ pub mod backstepping {
             fx::add32_exact(fx::shl32(fx::mul16(E2_K0, t1), 1), fx::mul16(E2_K1, t2)),
             fx::shl32(i32::from(theta_dot), 14),
         );
-        let t3: i16 = theta;
-        let t4: i16 = fx::shr_round16(
-            fx::sub32_exact(
-                fx::mul16(
-                    fx::shr_round16(
-                        fx::mul16(
-                            F_K0,
-                            fx::shr_round16(
-                                fx::add32_exact(
-                                    F_K1,
-                                    i32::from(
-                                        fx::lookup(&COS_TABLE, t3, COS_TABLE_X0, COS_TABLE_SHIFT),
-                                    ),
-                                ),
-                                1,
-                            ),
-                        ),
-                        14,
-                    ),
-                    F_K2,
-                ),
-                F_K3,
+        let t3: i16 = fx::shr_round16(
+            fx::add32_exact(
+                F_K1,
+                i32::from(fx::lookup(&COS_TABLE, theta, COS_TABLE_X0, COS_TABLE_SHIFT)),
+            ),
+            1,
+        );
+        let t4: i32 = fx::sub32_exact(
+            fx::mul16(fx::shr_round16(fx::mul16(F_K0, t3), 14), F_K2),
+            F_K3,
+        );
+        let t5: i16 = fx::shr_round16(t4, 15);
+        let t6: i16 = fx::shr_round16(
+            fx::mul16(
+                fx::lookup(&SIN_TABLE, theta, SIN_TABLE_X0, SIN_TABLE_SHIFT),
+                fx::shr_round16(fx::mul16(theta_dot, theta_dot), 15),
             ),
             15,
         );
+        let t7: i32 = fx::shr_round32(
+            fx::mul16(fx::shr_round16(fx::mul16(F_K4, t6), 14), F_K2),
+            1,
+        );
+        let t8: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    F_K5,
+                    fx::lookup(&SIN_THETA, theta, SIN_THETA_X0, SIN_THETA_SHIFT),
+                ),
+                15,
+            ),
+            F_K6,
+        );
         let f: i32 = fx::sub32_exact(
-            i32::from(
-                fx::div32_16(
-                    fx::shr_round32(
-                        fx::mul16(
-                            fx::shr_round16(
-                                fx::mul16(
-                                    F_K4,
-                                    fx::shr_round16(
-                                        fx::mul16(
-                                            fx::lookup(&SIN_TABLE, t3, SIN_TABLE_X0, SIN_TABLE_SHIFT),
-                                            fx::shr_round16(fx::mul16(theta_dot, theta_dot), 15),
-                                        ),
-                                        15,
-                                    ),
-                                ),
-                                14,
-                            ),
-                            F_K2,
-                        ),
-                        1,
-                    ),
-                    t4,
-                ),
-            ),
-            i32::from(
-                fx::div32_16(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                F_K5,
-                                fx::lookup(&SIN_THETA, theta, SIN_THETA_X0, SIN_THETA_SHIFT),
-                            ),
-                            15,
-                        ),
-                        F_K6,
-                    ),
-                    t4,
-                ),
-            ),
+            i32::from(fx::div32_16(t7, t5)),
+            i32::from(fx::div32_16(t8, t5)),
         );
-        let g: i16 = fx::div32_16(
-            fx::shr_round32(
-                fx::add32_exact(
-                    G_K2,
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                G_K0,
-                                fx::lookup(&COS_THETA, theta, COS_THETA_X0, COS_THETA_SHIFT),
-                            ),
-                            14,
-                        ),
-                        G_K1,
-                    ),
+        let t9: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    G_K0,
+                    fx::lookup(&COS_THETA, theta, COS_THETA_X0, COS_THETA_SHIFT),
                 ),
-                2,
+                14,
             ),
-            t4,
+            G_K1,
         );
-        let t5: i16 = fx::abs16(g);
+        let g: i16 = fx::div32_16(fx::shr_round32(fx::add32_exact(G_K2, t9), 2), t5);
+        let t10: i32 = fx::add32_exact(
+            fx::mul16(TORQUE_K0, t1),
+            fx::shl32(fx::mul16(TORQUE_K1, fx::shr_round16(e2, 16)), 1),
+        );
+        let t11: i16 = fx::abs16(g);
+        let t12: i32 = fx::clamp32(
+            fx::sub32_exact(
+                fx::sub32_exact(fx::shl32(t10, 1), fx::mul16(TORQUE_K2, t2)),
+                fx::shl32(f, 12),
+            ),
+            fx::mul16(TORQUE_K3, t11),
+            fx::mul16(TORQUE_K4, t11),
+        );
         state.z1 = fx::clamp32(
             fx::add32_exact(z1, fx::shr_round32(fx::mul16(Z1_NEXT_K0, t1), 6)),
             Z1_MIN,
             Z1_MAX,
         );
         Outputs {
-            torque: fx::clamp16(
-                fx::div32_16(
-                    fx::clamp32(
-                        fx::sub32_exact(
-                            fx::sub32_exact(
-                                fx::shl32(
-                                    fx::add32_exact(
-                                        fx::mul16(TORQUE_K0, t1),
-                                        fx::shl32(fx::mul16(TORQUE_K1, fx::shr_round16(e2, 16)), 1),
-                                    ),
-                                    1,
-                                ),
-                                fx::mul16(TORQUE_K2, t2),
-                            ),
-                            fx::shl32(f, 12),
-                        ),
-                        fx::mul16(TORQUE_K3, t5),
-                        fx::mul16(TORQUE_K4, t5),
-                    ),
-                    g,
-                ),
-                TORQUE_K3,
-                TORQUE_K4,
-            ),
+            torque: fx::clamp16(fx::div32_16(t12, g), TORQUE_K3, TORQUE_K4),
         }
     }
     /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
@@ -4413,13 +4147,13 @@ pub mod backstepping {
 ///
 /// - `error = theta_ref - theta` [rad]
 /// - `surface = TAU * -theta_dot + error` [rad]
-/// - `f = 1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4 / (1.6012500000000003 * cos(theta)^2 / 2.4 - 1) - 7.3500000000000005 * sin(theta) / 0.3 / (1.6012500000000003 * cos(theta)^2 / 2.4 - 1)` [rad/s^2]
-/// - `g = (1.1904761904761905 + 0.75 * cos(theta) / 0.168) / (1.6012500000000003 * cos(theta)^2 / 2.4 - 1)` [rad/(N*m*s^2)]
+/// - `f = 1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4 / (1.60125 * cos(theta)^2 / 2.4 - 1) - 7.35 * sin(theta) / 0.3 / (1.60125 * cos(theta)^2 / 2.4 - 1)` [rad/s^2]
+/// - `g = (1.190476190476 + 0.75 * cos(theta) / 0.168) / (1.60125 * cos(theta)^2 / 2.4 - 1)` [rad/(N*m*s^2)]
 /// - output `torque = clamp(clamp((K * sat(surface, SAT_LIMIT) - theta_dot) * INV_TAU - f, -TORQUE_LIMIT * abs(g), TORQUE_LIMIT * abs(g)) / g, -TORQUE_LIMIT, TORQUE_LIMIT)` [N*m]
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 128 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 128 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
@@ -4430,9 +4164,9 @@ pub mod sliding_mode {
     use super::fx;
     /// Fraction bits of `Inputs::theta`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const THETA_FRAC: i32 = 15;
-    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 = -0.600006 (declared -0.6).
+    /// Smallest raw `Inputs::theta` that `step` keeps: -19661 ≈ -0.600006 (declared -0.6).
     pub const THETA_MIN: i16 = -19661;
-    /// Largest raw `Inputs::theta` that `step` keeps: 19661 = 0.600006 (declared 0.6).
+    /// Largest raw `Inputs::theta` that `step` keeps: 19661 ≈ 0.600006 (declared 0.6).
     pub const THETA_MAX: i16 = 19661;
     /// Fraction bits of `Inputs::theta_dot`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const THETA_DOT_FRAC: i32 = 12;
@@ -4442,83 +4176,83 @@ pub mod sliding_mode {
     pub const THETA_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Inputs::theta_ref`, Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18: real = raw · 2^-18.
     pub const THETA_REF_FRAC: i32 = 18;
-    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 = -0.099998 (declared -0.1).
+    /// Smallest raw `Inputs::theta_ref` that `step` keeps: -26214 ≈ -0.099998 (declared -0.1).
     pub const THETA_REF_MIN: i16 = -26214;
-    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 = 0.099998 (declared 0.1).
+    /// Largest raw `Inputs::theta_ref` that `step` keeps: 26214 ≈ 0.099998 (declared 0.1).
     pub const THETA_REF_MAX: i16 = 26214;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant 0.21 (from `TAU` in `surface`) as Q-2.17 (i16): raw 27525 = 0.209999, error 9.155e-7.
+    /// The constant 0.21 (from `TAU` in `surface`) as Q-2.17 (i16): raw 27525 ≈ 0.209999, error ≤ 9.156e-7.
     ///
     /// Q-2.17 (i16): [-0.25, 0.25) in steps of 2^-17.
     pub const SURFACE_K0: i16 = 27525;
-    /// The constant 1.60125 (from `1.6012500000000003` in `f`) as Q1.14 (i16): raw 26235 = 1.601257, error 7.324e-6.
+    /// The constant 1.60125 (from `1.60125` in `f`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const F_K0: i16 = 26235;
-    /// The constant 0.5 (from `sin(theta) * cos(theta)` in `f`) as Q16.15 (i32): raw 16384 = 0.5, error 0.000e0.
+    /// The constant 0.5 (from `sin(theta) * cos(theta)` in `f`) as Q16.15 (i32): raw 16384 = 0.5, exact.
     ///
     /// Q16.15 (i32): [-65536, 65536) in steps of 2^-15.
     pub const F_K1: i32 = 16384;
-    /// The constant 0.416667 (from `1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4` in `f`) as Q-1.16 (i16): raw 27307 = 0.416672, error 5.086e-6.
+    /// The constant 0.416666666667 (from `1.575 * (sin(theta) * cos(theta) * theta_dot^2) / 2.4` in `f`) as Q-1.16 (i16): raw 27307 ≈ 0.416672, error ≤ 5.087e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
     pub const F_K2: i16 = 27307;
-    /// The constant 1 (from `1` in `f`) as Q1.30 (i32): raw 1073741824 = 1, error 0.000e0.
+    /// The constant 1 (from `1` in `f`) as Q1.30 (i32): raw 1073741824 = 1, exact.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
     pub const F_K3: i32 = 1073741824;
-    /// The constant 1.575 (from `1.575` in `f`) as Q1.14 (i16): raw 25805 = 1.575012, error 1.221e-5.
+    /// The constant 1.575 (from `1.575` in `f`) as Q1.14 (i16): raw 25805 ≈ 1.575012, error ≤ 1.221e-5.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const F_K4: i16 = 25805;
-    /// The constant 7.35 (from `7.3500000000000005` in `f`) as Q3.12 (i16): raw 30106 = 7.350098, error 9.766e-5.
+    /// The constant 7.35 (from `7.35` in `f`) as Q3.12 (i16): raw 30106 ≈ 7.350098, error ≤ 9.766e-5.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const F_K5: i16 = 30106;
-    /// The constant 3.333333 (from `7.3500000000000005 * sin(theta) / 0.3` in `f`) as Q2.13 (i16): raw 27307 = 3.333374, error 4.069e-5.
+    /// The constant 3.333333333333 (from `7.35 * sin(theta) / 0.3` in `f`) as Q2.13 (i16): raw 27307 ≈ 3.333374, error ≤ 4.070e-5.
     ///
     /// Q2.13 (i16): [-4, 4) in steps of 2^-13.
     pub const F_K6: i16 = 27307;
-    /// The constant 0.75 (from `0.75` in `g`) as Q0.15 (i16): raw 24576 = 0.75, error 0.000e0.
+    /// The constant 0.75 (from `0.75` in `g`) as Q0.15 (i16): raw 24576 = 0.75, exact.
     ///
     /// Q0.15 (i16): [-1, 1) in steps of 2^-15.
     pub const G_K0: i16 = 24576;
-    /// The constant 5.952381 (from `0.75 * cos(theta) / 0.168` in `g`) as Q3.12 (i16): raw 24381 = 5.952393, error 1.163e-5.
+    /// The constant 5.95238095238 (from `0.75 * cos(theta) / 0.168` in `g`) as Q3.12 (i16): raw 24381 ≈ 5.952393, error ≤ 1.163e-5.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const G_K1: i16 = 24381;
-    /// The constant 1.190476 (from `1.1904761904761905` in `g`) as Q4.27 (i32): raw 159783010 = 1.190476, error 3.548e-9.
+    /// The constant 1.190476190476 (from `1.190476190476` in `g`) as Q4.27 (i32): raw 159783010 ≈ 1.190476, error ≤ 3.548e-9.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const G_K2: i32 = 159783010;
-    /// The constant 9.7 (from `K` in `torque`) as Q4.11 (i16): raw 19866 = 9.700195, error 1.953e-4.
+    /// The constant 9.7 (from `K` in `torque`) as Q4.11 (i16): raw 19866 ≈ 9.700195, error ≤ 1.954e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const TORQUE_K0: i16 = 19866;
-    /// The constant -0.4 (from `sat(surface, SAT_LIMIT)` in `torque`) as Q2.29 (i32): raw -214748365 = -0.4, error 3.725e-10.
+    /// The constant -0.4 (from `sat(surface, SAT_LIMIT)` in `torque`) as Q2.29 (i32): raw -214748365 ≈ -0.4, error ≤ 3.726e-10.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const TORQUE_K1: i32 = -214748365;
-    /// The constant 0.4 (from `SAT_LIMIT` in `torque`) as Q2.29 (i32): raw 214748365 = 0.4, error 3.725e-10.
+    /// The constant 0.4 (from `SAT_LIMIT` in `torque`) as Q2.29 (i32): raw 214748365 ≈ 0.4, error ≤ 3.726e-10.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const TORQUE_K2: i32 = 214748365;
-    /// The constant 4.761905 (from `INV_TAU` in `torque`) as Q3.12 (i16): raw 19505 = 4.761963, error 5.813e-5.
+    /// The constant 4.7619047619 (from `INV_TAU` in `torque`) as Q3.12 (i16): raw 19505 ≈ 4.761963, error ≤ 5.813e-5.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const TORQUE_K3: i16 = 19505;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, error 0.000e0.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const TORQUE_K4: i16 = -20480;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, error 0.000e0.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const TORQUE_K5: i16 = 20480;
-    /// `cos` over `[-1.200073, 1.200073]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.862e-5 (interpolation 7.629e-6, entry rounding 3.047e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.863e-5 (interpolation 7.630e-6, entry rounding 3.048e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_TABLE: [i16; 309] = [
         5936, 6055, 6174, 6292, 6410, 6528, 6645, 6762, 6878, 6994, 7109, 7225, 7339,
         7453, 7567, 7681, 7793, 7906, 8018, 8129, 8240, 8350, 8460, 8569, 8678, 8787,
@@ -4552,9 +4286,9 @@ pub mod sliding_mode {
     pub const COS_TABLE_X0: i16 = -19662;
     /// Log2 of the spacing of `COS_TABLE` in raw argument steps.
     pub const COS_TABLE_SHIFT: u32 = 7;
-    /// `sin` over `[-1.200073, 1.200073]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.007812), argument Q1.14 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q0.15 (i16).
     ///
-    /// Worst lookup error at an exact argument: 3.761e-5 (interpolation 7.128e-6, entry rounding 1.523e-5, interpolation rounding ½ LSB = 1.526e-5).
+    /// Worst lookup error at an exact argument: 3.762e-5 (interpolation 7.128e-6, entry rounding 1.523e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_TABLE: [i16; 309] = [
         -30542,
         -30448,
@@ -4870,9 +4604,9 @@ pub mod sliding_mode {
     pub const SIN_TABLE_X0: i16 = -19662;
     /// Log2 of the spacing of `SIN_TABLE` in raw argument steps.
     pub const SIN_TABLE_SHIFT: u32 = 7;
-    /// `sin` over `[-0.600006, 0.600006]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q0.15 (i16).
+    /// `sin` over `[-0.6000062, 0.6000062]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q0.15 (i16).
     ///
-    /// Worst lookup error at an exact argument: 3.469e-5 (interpolation 4.327e-6, entry rounding 1.511e-5, interpolation rounding ½ LSB = 1.526e-5).
+    /// Worst lookup error at an exact argument: 3.470e-5 (interpolation 4.328e-6, entry rounding 1.511e-5, interpolation rounding ½ LSB = 1.526e-5).
     pub const SIN_THETA: [i16; 155] = [
         -18502,
         -18291,
@@ -5034,9 +4768,9 @@ pub mod sliding_mode {
     pub const SIN_THETA_X0: i16 = -19661;
     /// Log2 of the spacing of `SIN_THETA` in raw argument steps.
     pub const SIN_THETA_SHIFT: u32 = 8;
-    /// `cos` over `[-0.600006, 0.600006]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.007812), argument Q0.15 (i16), entries Q1.14 (i16).
+    /// `cos` over `[-0.6000062, 0.6000062]` by linear interpolation: 155 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q1.14 (i16).
     ///
-    /// Worst lookup error at an exact argument: 6.849e-5 (interpolation 7.629e-6, entry rounding 3.034e-5, interpolation rounding ½ LSB = 3.052e-5).
+    /// Worst lookup error at an exact argument: 6.850e-5 (interpolation 7.630e-6, entry rounding 3.035e-5, interpolation rounding ½ LSB = 3.052e-5).
     pub const COS_THETA: [i16; 155] = [
         13522, 13594, 13665, 13735, 13805, 13873, 13941, 14008, 14074, 14139, 14203,
         14266, 14329, 14391, 14451, 14511, 14570, 14628, 14685, 14742, 14797, 14852,
@@ -5071,7 +4805,7 @@ pub mod sliding_mode {
         pub theta_dot: i16,
         /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
         ///
-        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.907e-6).
+        /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
     }
     /// Outputs of `sliding_mode::step`, raw fixed-point values (formats below).
@@ -5095,10 +4829,10 @@ pub mod sliding_mode {
     ///
     /// Locals (one-step error against the law at the real inputs):
     ///
-    /// - `error`: Q13.18 (i32), range `[-0.700006, 0.700006]`, error ≤ 1.717e-5
-    /// - `surface`: Q2.29 (i32), range `[-1.960006, 1.960006]`, error ≤ 4.829e-5
-    /// - `f`: Q21.10 (i32), range `[-27.644355, 27.644355]`, error ≤ 1.274e-2
-    /// - `g`: Q5.10 (i16), range `[-16.990834, -8.936258]`, error ≤ 6.008e-3
+    /// - `error`: Q13.18 (i32), range `[-0.7000062, 0.7000062]`, error ≤ 1.717e-5
+    /// - `surface`: Q2.29 (i32), range `[-1.960007, 1.960007]`, error ≤ 4.830e-5
+    /// - `f`: Q21.10 (i32), range `[-27.64436, 27.64436]`, error ≤ 1.274e-2
+    /// - `g`: Q5.10 (i16), range `[-16.99084, -8.936258]`, error ≤ 6.009e-3
     pub fn step(_state: &mut State, inputs: &Inputs) -> Outputs {
         let theta: i16 = fx::clamp16(inputs.theta, THETA_MIN, THETA_MAX);
         let theta_dot: i16 = fx::clamp16(inputs.theta_dot, THETA_DOT_MIN, THETA_DOT_MAX);
@@ -5111,121 +4845,73 @@ pub mod sliding_mode {
             fx::mul16(SURFACE_K0, fx::neg16(theta_dot)),
             fx::shl32(error, 11),
         );
-        let t1: i16 = theta;
-        let t2: i16 = fx::shr_round16(
-            fx::sub32_exact(
-                fx::mul16(
-                    fx::shr_round16(
-                        fx::mul16(
-                            F_K0,
-                            fx::shr_round16(
-                                fx::add32_exact(
-                                    F_K1,
-                                    i32::from(
-                                        fx::lookup(&COS_TABLE, t1, COS_TABLE_X0, COS_TABLE_SHIFT),
-                                    ),
-                                ),
-                                1,
-                            ),
-                        ),
-                        14,
-                    ),
-                    F_K2,
-                ),
-                F_K3,
+        let t1: i16 = fx::shr_round16(
+            fx::add32_exact(
+                F_K1,
+                i32::from(fx::lookup(&COS_TABLE, theta, COS_TABLE_X0, COS_TABLE_SHIFT)),
+            ),
+            1,
+        );
+        let t2: i32 = fx::sub32_exact(
+            fx::mul16(fx::shr_round16(fx::mul16(F_K0, t1), 14), F_K2),
+            F_K3,
+        );
+        let t3: i16 = fx::shr_round16(t2, 15);
+        let t4: i16 = fx::shr_round16(
+            fx::mul16(
+                fx::lookup(&SIN_TABLE, theta, SIN_TABLE_X0, SIN_TABLE_SHIFT),
+                fx::shr_round16(fx::mul16(theta_dot, theta_dot), 15),
             ),
             15,
         );
+        let t5: i32 = fx::shr_round32(
+            fx::mul16(fx::shr_round16(fx::mul16(F_K4, t4), 14), F_K2),
+            1,
+        );
+        let t6: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    F_K5,
+                    fx::lookup(&SIN_THETA, theta, SIN_THETA_X0, SIN_THETA_SHIFT),
+                ),
+                15,
+            ),
+            F_K6,
+        );
         let f: i32 = fx::sub32_exact(
-            i32::from(
-                fx::div32_16(
-                    fx::shr_round32(
-                        fx::mul16(
-                            fx::shr_round16(
-                                fx::mul16(
-                                    F_K4,
-                                    fx::shr_round16(
-                                        fx::mul16(
-                                            fx::lookup(&SIN_TABLE, t1, SIN_TABLE_X0, SIN_TABLE_SHIFT),
-                                            fx::shr_round16(fx::mul16(theta_dot, theta_dot), 15),
-                                        ),
-                                        15,
-                                    ),
-                                ),
-                                14,
-                            ),
-                            F_K2,
-                        ),
-                        1,
-                    ),
-                    t2,
-                ),
-            ),
-            i32::from(
-                fx::div32_16(
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                F_K5,
-                                fx::lookup(&SIN_THETA, theta, SIN_THETA_X0, SIN_THETA_SHIFT),
-                            ),
-                            15,
-                        ),
-                        F_K6,
-                    ),
-                    t2,
-                ),
-            ),
+            i32::from(fx::div32_16(t5, t3)),
+            i32::from(fx::div32_16(t6, t3)),
         );
-        let g: i16 = fx::div32_16(
-            fx::shr_round32(
-                fx::add32_exact(
-                    G_K2,
-                    fx::mul16(
-                        fx::shr_round16(
-                            fx::mul16(
-                                G_K0,
-                                fx::lookup(&COS_THETA, theta, COS_THETA_X0, COS_THETA_SHIFT),
-                            ),
-                            14,
-                        ),
-                        G_K1,
-                    ),
+        let t7: i32 = fx::mul16(
+            fx::shr_round16(
+                fx::mul16(
+                    G_K0,
+                    fx::lookup(&COS_THETA, theta, COS_THETA_X0, COS_THETA_SHIFT),
                 ),
-                2,
+                14,
             ),
-            t2,
+            G_K1,
         );
-        let t3: i16 = fx::abs16(g);
+        let g: i16 = fx::div32_16(fx::shr_round32(fx::add32_exact(G_K2, t7), 2), t3);
+        let t8: i32 = fx::sub32_exact(
+            fx::mul16(
+                TORQUE_K0,
+                fx::shr_round16(fx::clamp32(surface, TORQUE_K1, TORQUE_K2), 13),
+            ),
+            fx::shl32(i32::from(theta_dot), 15),
+        );
+        let t9: i16 = fx::abs16(g);
+        let t10: i32 = fx::shr_round32(
+            fx::sub32_exact(
+                fx::mul16(fx::shr_round16(t8, 16), TORQUE_K3),
+                fx::shl32(f, 13),
+            ),
+            1,
+        );
         Outputs {
             torque: fx::clamp16(
                 fx::div32_16(
-                    fx::clamp32(
-                        fx::shr_round32(
-                            fx::sub32_exact(
-                                fx::mul16(
-                                    fx::shr_round16(
-                                        fx::sub32_exact(
-                                            fx::mul16(
-                                                TORQUE_K0,
-                                                fx::shr_round16(
-                                                    fx::clamp32(surface, TORQUE_K1, TORQUE_K2),
-                                                    13,
-                                                ),
-                                            ),
-                                            fx::shl32(i32::from(theta_dot), 15),
-                                        ),
-                                        16,
-                                    ),
-                                    TORQUE_K3,
-                                ),
-                                fx::shl32(f, 13),
-                            ),
-                            1,
-                        ),
-                        fx::mul16(TORQUE_K4, t3),
-                        fx::mul16(TORQUE_K5, t3),
-                    ),
+                    fx::clamp32(t10, fx::mul16(TORQUE_K4, t9), fx::mul16(TORQUE_K5, t9)),
                     g,
                 ),
                 TORQUE_K4,
@@ -5263,11 +4949,11 @@ pub mod sliding_mode {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `torque` | Q2.13 (i16) | `[-2.8, 2.8]` | 1.831e-4 | 1.099e-4 | 1.831e-4 |
+/// | `torque` | Q2.13 (i16) | `[-2.800001, 2.800001]` | 1.832e-4 | 1.099e-4 | 1.832e-4 |
 ///
 /// Cost per step: 4 multiplies, 0 divisions, 0 lookups, 6 adds, 5 shifts (50 bits), 12 compares; 0 bytes of state, 16 bytes of tables and constants.
 pub mod yaw {
@@ -5292,19 +4978,19 @@ pub mod yaw {
     pub const DELTA_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Outputs::torque`, Q2.13 (i16): [-4, 4) in steps of 2^-13: real = raw · 2^-13.
     pub const TORQUE_FRAC: i32 = 13;
-    /// The constant 0.8 (from `KP` in `torque`) as Q0.31 (i32): raw 1717986918 = 0.8, error 1.863e-10.
+    /// The constant 0.8 (from `KP` in `torque`) as Q0.31 (i32): raw 1717986918 ≈ 0.8, error ≤ 1.863e-10.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const TORQUE_K0: i32 = 1717986918;
-    /// The constant 0.4 (from `KD` in `torque`) as Q-1.32 (i32): raw 1717986918 = 0.4, error 9.313e-11.
+    /// The constant 0.4 (from `KD` in `torque`) as Q-1.32 (i32): raw 1717986918 ≈ 0.4, error ≤ 9.314e-11.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
     pub const TORQUE_K1: i32 = 1717986918;
-    /// The constant -5 (from `CD_MIN` in `torque`) as Q2.29 (i32): raw -2147483648 = -4, error 1.000e0.
+    /// The constant -5 (from `CD_MIN` in `torque`) as Q2.29 (i32): raw -2147483648 = -4, error ≤ 1.001e0.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const TORQUE_K2: i32 = -2147483648;
-    /// The constant 5 (from `CD_MAX` in `torque`) as Q2.29 (i32): raw 2147483647 = 4, error 1.000e0.
+    /// The constant 5 (from `CD_MAX` in `torque`) as Q2.29 (i32): raw 2147483647 ≈ 4, error ≤ 1.001e0.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const TORQUE_K3: i32 = 2147483647;
@@ -5329,7 +5015,7 @@ pub mod yaw {
     pub struct Outputs {
         /// `torque` [N*m]: difference of the wheel torques Cd = CR − CL
         ///
-        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-2.8, 2.8]`. Error ≤ 1.831e-4 against the law at the real inputs, ≤ 1.099e-4 at the quantized inputs; along any trajectory ≤ 1.831e-4.
+        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-2.800001, 2.800001]`. Error ≤ 1.832e-4 against the law at the real inputs, ≤ 1.099e-4 at the quantized inputs; along any trajectory ≤ 1.832e-4.
         ///
         /// `torque = clamp(KP * delta_error + KD * (rate_ref - delta_dot), CD_MIN, CD_MAX)`
         pub torque: i16,
@@ -5350,21 +5036,19 @@ pub mod yaw {
         );
         let rate_ref: i16 = fx::clamp16(inputs.rate_ref, RATE_REF_MIN, RATE_REF_MAX);
         let delta_dot: i16 = fx::clamp16(inputs.delta_dot, DELTA_DOT_MIN, DELTA_DOT_MAX);
+        let t1: i32 = fx::mul16x32(
+            fx::shr_round16(
+                fx::sub32_exact(i32::from(rate_ref), i32::from(delta_dot)),
+                1,
+            ),
+            TORQUE_K1,
+        );
         Outputs {
             torque: fx::shr_round16(
                 fx::clamp32(
                     fx::add32_exact(
                         fx::mul16x32(delta_error, TORQUE_K0),
-                        fx::shl32(
-                            fx::mul16x32(
-                                fx::shr_round16(
-                                    fx::sub32_exact(i32::from(rate_ref), i32::from(delta_dot)),
-                                    1,
-                                ),
-                                TORQUE_K1,
-                            ),
-                            1,
-                        ),
+                        fx::shl32(t1, 1),
                     ),
                     TORQUE_K2,
                     TORQUE_K3,
@@ -5404,12 +5088,12 @@ pub mod yaw {
 ///
 /// # Error bounds
 ///
-/// Sound bounds on |fixed − real|, worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
+/// Sound bounds on |fixed − real| (printed rounded up), worst over 1 analysis pieces: against the law at the real inputs with the held states exact (one step), at the quantized inputs (arithmetic only), and along any trajectory from `State::INIT`.
 ///
 /// | output | format | proven range | one step | arithmetic | trajectory |
 /// |---|---|---|---|---|---|
-/// | `left` | Q2.13 (i16) | `[-2.5, 2.5]` | 1.221e-4 | 0.000e0 | 1.221e-4 |
-/// | `right` | Q2.13 (i16) | `[-2.5, 2.5]` | 1.221e-4 | 0.000e0 | 1.221e-4 |
+/// | `left` | Q2.13 (i16) | `[-2.5, 2.5]` | 1.221e-4 | 0 | 1.221e-4 |
+/// | `right` | Q2.13 (i16) | `[-2.5, 2.5]` | 1.221e-4 | 0 | 1.221e-4 |
 ///
 /// Cost per step: 0 multiplies, 0 divisions, 0 lookups, 2 adds, 0 shifts (0 bits), 12 compares; 0 bytes of state, 8 bytes of tables and constants.
 pub mod torque_split {
@@ -5430,11 +5114,11 @@ pub mod torque_split {
     pub const LEFT_FRAC: i32 = 13;
     /// Fraction bits of `Outputs::right`, Q2.13 (i16): [-4, 4) in steps of 2^-13: real = raw · 2^-13.
     pub const RIGHT_FRAC: i32 = 13;
-    /// The constant -2.5 (from `-WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw -20480 = -2.5, error 0.000e0.
+    /// The constant -2.5 (from `-WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw -20480 = -2.5, exact.
     ///
     /// Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
     pub const LEFT_K0: i32 = -20480;
-    /// The constant 2.5 (from `WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw 20480 = 2.5, error 0.000e0.
+    /// The constant 2.5 (from `WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw 20480 = 2.5, exact.
     ///
     /// Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
     pub const LEFT_K1: i32 = 20480;
@@ -5455,13 +5139,13 @@ pub mod torque_split {
     pub struct Outputs {
         /// `left` [N*m]: left wheel torque CL
         ///
-        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-2.5, 2.5]`. Error ≤ 1.221e-4 against the law at the real inputs, ≤ 0.000e0 at the quantized inputs; along any trajectory ≤ 1.221e-4.
+        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-2.5, 2.5]`. Error ≤ 1.221e-4 against the law at the real inputs, ≤ 0 at the quantized inputs; along any trajectory ≤ 1.221e-4.
         ///
         /// `left = clamp((total - difference) * 0.5, -WHEEL_TORQUE_LIMIT, WHEEL_TORQUE_LIMIT)`
         pub left: i16,
         /// `right` [N*m]: right wheel torque CR
         ///
-        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-2.5, 2.5]`. Error ≤ 1.221e-4 against the law at the real inputs, ≤ 0.000e0 at the quantized inputs; along any trajectory ≤ 1.221e-4.
+        /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Proven range `[-2.5, 2.5]`. Error ≤ 1.221e-4 against the law at the real inputs, ≤ 0 at the quantized inputs; along any trajectory ≤ 1.221e-4.
         ///
         /// `right = clamp((total + difference) * 0.5, -WHEEL_TORQUE_LIMIT, WHEEL_TORQUE_LIMIT)`
         pub right: i16,
