@@ -108,9 +108,7 @@ fn main() -> ExitCode {
             out,
             lang,
             force,
-        } => {
-            commands::generate::run(spec.as_deref(), &out, lang, force)
-        }
+        } => commands::generate::run(spec.as_deref(), &out, lang, force),
         Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
         Command::Verify { spec, options } => commands::verify::run(spec.as_deref(), &options),
     };

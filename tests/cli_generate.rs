@@ -156,7 +156,10 @@ fn lang_c_writes_a_header_a_source_and_the_runtime_that_build_warning_free() {
         .unwrap_or_default();
     written.sort();
     // The three C files and the tool's marker, nothing else.
-    assert_eq!(written, [".twsbr-output", "asac2011.c", "asac2011.h", "fx.h"]);
+    assert_eq!(
+        written,
+        [".twsbr-output", "asac2011.c", "asac2011.h", "fx.h"]
+    );
     let header = std::fs::read_to_string(out.join("asac2011.h")).unwrap_or_default();
     assert!(header.contains("void pole_placement_step(pole_placement_state *state"));
     let build = Command::new("cc")
