@@ -1,5 +1,6 @@
-//! End-to-end tests of `twsbr design`: the bundled spec designs completely (exit 0), and
-//! every spec in `tests/fixtures/design/` cannot be designed and says why (exit 1).
+//! End-to-end tests of `twsbr design`: every bundled robot (`model-spec/robots/*.toml`)
+//! checks and designs completely (exit 0), and every spec in `tests/fixtures/design/` cannot
+//! be designed and says why (exit 1).
 //!
 //! Each fixture states what the report must contain in `# expect: TEXT` header lines.
 
@@ -16,8 +17,9 @@ fn twsbr(arguments: &[&str]) -> Output {
     }
 }
 
-fn fixtures() -> Vec<PathBuf> {
-    let directory = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/design");
+/// The `.toml` files of a directory of the workspace, sorted.
+fn specs_in(relative: &str) -> Vec<PathBuf> {
+    let directory = Path::new(env!("CARGO_MANIFEST_DIR")).join(relative);
     let mut paths: Vec<PathBuf> = match std::fs::read_dir(&directory) {
         Ok(entries) => entries
             .filter_map(|entry| entry.ok().map(|e| e.path()))
@@ -29,6 +31,10 @@ fn fixtures() -> Vec<PathBuf> {
     paths
 }
 
+fn fixtures() -> Vec<PathBuf> {
+    specs_in("tests/fixtures/design")
+}
+
 fn expectations(path: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     text.lines()
@@ -38,20 +44,46 @@ fn expectations(path: &Path) -> Vec<String> {
 }
 
 #[test]
-fn the_bundled_spec_designs_completely_and_exits_0() {
+fn every_bundled_robot_checks_and_designs_completely_and_exits_0() {
+    let robots = specs_in("model-spec/robots");
+    assert!(robots.len() >= 2, "bundled robots: {robots:?}");
+    for robot in &robots {
+        let path = robot.display().to_string();
+        let check = twsbr(&["check", &path]);
+        assert_eq!(
+            check.status.code(),
+            Some(0),
+            "{path}: check stderr:\n{}",
+            String::from_utf8_lossy(&check.stderr)
+        );
+        let output = twsbr(&["design", &path]);
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        assert_eq!(
+            output.status.code(),
+            Some(0),
+            "{path}: stdout:\n{stdout}\nstderr:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            stdout.contains("design complete: every certificate holds"),
+            "{path}"
+        );
+        assert!(!stdout.contains("FAILS"), "{path}");
+        // Every certificate is proven, none only f64-checked.
+        assert!(!stdout.contains("f64-checked"), "{path}: {stdout}");
+        assert!(stdout.contains("proven (relied on)"), "{path}: {stdout}");
+    }
+}
+
+#[test]
+fn the_default_spec_is_the_paper_robot() {
     let output = twsbr(&["design"]);
     let stdout = String::from_utf8_lossy(&output.stdout);
-    assert_eq!(
-        output.status.code(),
-        Some(0),
-        "stdout:\n{stdout}\nstderr:\n{}",
-        String::from_utf8_lossy(&output.stderr)
+    assert_eq!(output.status.code(), Some(0), "{stdout}");
+    assert!(
+        stdout.contains("design of model-spec/robots/asac2011.toml"),
+        "{stdout}"
     );
-    assert!(stdout.contains("design complete: every certificate holds"));
-    assert!(!stdout.contains("FAILS"));
-    // Every certificate is proven, none only f64-checked.
-    assert!(!stdout.contains("f64-checked"), "{stdout}");
-    assert!(stdout.contains("proven (relied on)"), "{stdout}");
 }
 
 #[test]

@@ -1,4 +1,5 @@
-//! Every module of the bundled firmware against its real-valued law, over its declared
+//! Every module of every bundled robot's firmware (`model-spec/robots/*.toml`) against its
+//! real-valued law, over its declared
 //! input box and state ranges: every corner, random points (`TWSBR_MODULE_POINTS`, default
 //! 20 000; `.ci/run` runs 10^6 per module in release; one in eight on a face of the box),
 //! then a local search from the worst points. It asserts, for every output:
@@ -19,13 +20,30 @@ use codegen::fixed::{CompileOptions, CompiledModule, compile};
 use codegen::program::{InputKind, InputSignal, Program};
 use model_spec::Spec;
 
-fn modules() -> Vec<CompiledModule> {
-    let spec = match Spec::bundled() {
-        Ok(spec) => spec,
-        Err(diagnostics) => panic!("bundled spec:\n{diagnostics}"),
+/// Every bundled robot's spec, by name, sorted.
+fn robots() -> Vec<(String, Spec)> {
+    let directory = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../model-spec/robots");
+    let mut paths: Vec<std::path::PathBuf> = match std::fs::read_dir(&directory) {
+        Ok(entries) => entries
+            .filter_map(|entry| entry.ok().map(|e| e.path()))
+            .filter(|path| path.extension().is_some_and(|ext| ext == "toml"))
+            .collect(),
+        Err(error) => panic!("cannot list {}: {error}", directory.display()),
     };
-    let report = design::design(&spec);
-    let programs = match firmware(&spec, &report) {
+    paths.sort();
+    assert!(paths.len() >= 2, "bundled robots: {paths:?}");
+    paths
+        .iter()
+        .map(|path| match Spec::load(path) {
+            Ok(spec) => (spec.robot.name.clone(), spec),
+            Err(diagnostics) => panic!("{}:\n{diagnostics}", path.display()),
+        })
+        .collect()
+}
+
+fn modules(spec: &Spec) -> Vec<CompiledModule> {
+    let report = design::design(spec);
+    let programs = match firmware(spec, &report) {
         Ok(firmware) => firmware.programs,
         Err(error) => panic!("firmware: {error}"),
     };
@@ -49,21 +67,23 @@ fn points() -> usize {
 
 #[test]
 fn every_bundled_module_compiles_with_finite_bounds() {
-    let modules = modules();
-    assert!(modules.len() >= 10, "{} modules", modules.len());
-    for module in &modules {
-        assert!(
-            !module.outputs().is_empty(),
-            "{} has no output",
-            module.program().name
-        );
-        for output in module.outputs() {
+    for (robot, spec) in robots() {
+        let modules = modules(&spec);
+        assert!(modules.len() >= 10, "{robot}: {} modules", modules.len());
+        for module in &modules {
             assert!(
-                output.error_bound.is_finite(),
-                "{}.{}: infinite bound",
-                module.program().name,
-                output.name
+                !module.outputs().is_empty(),
+                "{robot}: {} has no output",
+                module.program().name
             );
+            for output in module.outputs() {
+                assert!(
+                    output.error_bound.is_finite(),
+                    "{robot}: {}.{}: infinite bound",
+                    module.program().name,
+                    output.name
+                );
+            }
         }
     }
 }
@@ -102,31 +122,33 @@ fn kalman_update(kalman: &CompiledModule) -> Program {
 
 #[test]
 fn the_kalman_update_is_within_one_lsb() {
-    let modules = modules();
-    let Some(kalman) = modules.iter().find(|m| m.program().name == "kalman") else {
-        panic!("no kalman module")
-    };
-    let update = match compile(&kalman_update(kalman), &CompileOptions::default()) {
-        Ok(module) => module,
-        Err(error) => panic!("kalman_update: {error}"),
-    };
-    let observed = fixed_common::sweep(&update, points(), 0xca1);
-    for (k, output) in update.outputs().iter().enumerate() {
-        let lsb = output.format.lsb();
-        println!(
-            "kalman_update.{}: arithmetic bound {:.2} LSB, observed {:.2} LSB of {}",
-            output.name,
-            output.arithmetic_error_bound / lsb,
-            observed.arithmetic[k] / lsb,
-            output.format
-        );
-        assert!(observed.arithmetic[k] <= output.arithmetic_error_bound);
-        assert!(
-            output.arithmetic_error_bound <= lsb,
-            "kalman_update.{}: {} LSB",
-            output.name,
-            output.arithmetic_error_bound / lsb
-        );
+    for (robot, spec) in robots() {
+        let modules = modules(&spec);
+        let Some(kalman) = modules.iter().find(|m| m.program().name == "kalman") else {
+            panic!("{robot}: no kalman module")
+        };
+        let update = match compile(&kalman_update(kalman), &CompileOptions::default()) {
+            Ok(module) => module,
+            Err(error) => panic!("{robot}: kalman_update: {error}"),
+        };
+        let observed = fixed_common::sweep(&update, points(), 0xca1);
+        for (k, output) in update.outputs().iter().enumerate() {
+            let lsb = output.format.lsb();
+            println!(
+                "{robot}: kalman_update.{}: arithmetic bound {:.2} LSB, observed {:.2} LSB of {}",
+                output.name,
+                output.arithmetic_error_bound / lsb,
+                observed.arithmetic[k] / lsb,
+                output.format
+            );
+            assert!(observed.arithmetic[k] <= output.arithmetic_error_bound);
+            assert!(
+                output.arithmetic_error_bound <= lsb,
+                "{robot}: kalman_update.{}: {} LSB",
+                output.name,
+                output.arithmetic_error_bound / lsb
+            );
+        }
     }
 }
 
@@ -135,18 +157,22 @@ fn every_output_stays_within_its_bound_over_its_input_box() {
     let samples = points();
     let mut failures = Vec::new();
     println!(
-        "{:<28} {:>10} {:>10} {:>7}   {:>10} {:>10} {:>9}",
+        "{:<36} {:>10} {:>10} {:>7}   {:>10} {:>10} {:>9}",
         "module.output", "bound", "observed", "ratio", "arith bnd", "arith obs", "LSB"
     );
-    for (index, module) in modules().iter().enumerate() {
+    let modules: Vec<(String, CompiledModule)> = robots()
+        .into_iter()
+        .flat_map(|(robot, spec)| modules(&spec).into_iter().map(move |m| (robot.clone(), m)))
+        .collect();
+    for (index, (robot, module)) in modules.iter().enumerate() {
         let observed = fixed_common::sweep(module, samples, 0x5eed + index as u64);
         for (k, output) in module.outputs().iter().enumerate() {
-            let name = format!("{}.{}", module.program().name, output.name);
+            let name = format!("{robot}:{}.{}", module.program().name, output.name);
             let seen = observed.outputs[k];
             let arithmetic = observed.arithmetic[k];
             let lsb = output.format.lsb();
             println!(
-                "{name:<28} {:>10.3e} {:>10.3e} {:>7.2}   {:>10.3e} {:>10.3e} {:>9.2e}",
+                "{name:<36} {:>10.3e} {:>10.3e} {:>7.2}   {:>10.3e} {:>10.3e} {:>9.2e}",
                 output.error_bound,
                 seen,
                 output.error_bound / seen.max(f64::MIN_POSITIVE),

@@ -79,8 +79,14 @@ const N: usize = 10;
 fn step(models: &Models, law: Law, gains: &Gains, loop_gain: f64, s: &[f64; N]) -> [f64; N] {
     let (ts, g) = (models.ts, models.gravity);
     let p = [s[0], s[1], s[2], s[3]];
-    let [theta_prev, bias_prev, x_prev, x_dot_prev, integral, torque_prev] =
-        [s[4], s[5], s[6], s[7], s[8], s[9]];
+    let [
+        theta_prev,
+        bias_prev,
+        x_prev,
+        x_dot_prev,
+        integral,
+        torque_prev,
+    ] = [s[4], s[5], s[6], s[7], s[8], s[9]];
     let row = |a: &DMatrix<f64>, i: usize, v: &[f64; 4]| (0..4).map(|j| a[(i, j)] * v[j]).sum();
     // The accelerometer sees the base acceleration under the torque held so far.
     let x_ddot: f64 = row(&models.a, 3, &p) + models.b[3] * loop_gain * torque_prev;
@@ -122,8 +128,12 @@ fn step(models: &Models, law: Law, gains: &Gains, loop_gain: f64, s: &[f64; N]) 
         Law::Pid(_) | Law::Backstepping(_) => integral - ts * theta,
         _ => 0.0,
     };
-    let (ad, bd) = zoh(&models.a, &DMatrix::from_column_slice(4, 1, models.b.as_slice()), ts)
-        .expect("a finite plant discretizes");
+    let (ad, bd) = zoh(
+        &models.a,
+        &DMatrix::from_column_slice(4, 1, models.b.as_slice()),
+        ts,
+    )
+    .expect("a finite plant discretizes");
     let mut next = [0.0; N];
     for i in 0..4 {
         next[i] = row(&ad, i, &p) + bd[(i, 0)] * loop_gain * torque;
@@ -241,8 +251,16 @@ fn gains_of(spec: &Spec, overrides: &[(String, f64)]) -> Gains {
     let four = |k: &[f64]| <[f64; 4]>::try_from(k).ok();
     let c = &spec.controllers;
     let mut gains = Gains {
-        pole_placement: report.controllers.pole_placement.as_ref().and_then(|d| four(&d.k)),
-        lqr: report.controllers.lqr.as_ref().and_then(|d| four(&d.k_discrete)),
+        pole_placement: report
+            .controllers
+            .pole_placement
+            .as_ref()
+            .and_then(|d| four(&d.k)),
+        lqr: report
+            .controllers
+            .lqr
+            .as_ref()
+            .and_then(|d| four(&d.k_discrete)),
         pid: c.pid.as_ref().map(|p| [p.kp, p.ki, p.kd]),
         backstepping: c.backstepping.as_ref().map(|b| [b.k1, b.k2, b.c1]),
         sliding_mode: c.sliding_mode.as_ref().map(|s| [s.tau, s.k]),
@@ -283,7 +301,13 @@ fn gains_of(spec: &Spec, overrides: &[(String, f64)]) -> Gains {
 }
 
 /// The yaw loop [δ, δ̇, δ̂ of the last sample]: Cd = −kp·δ̂ − kd·(δ̂ − δ̂_prev)/Ts.
-fn yaw_loop(a: &DMatrix<f64>, b: &DMatrix<f64>, gains: [f64; 2], ts: f64, gain: f64) -> DMatrix<f64> {
+fn yaw_loop(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    gains: [f64; 2],
+    ts: f64,
+    gain: f64,
+) -> DMatrix<f64> {
     let (ad, bd) = zoh(a, b, ts).expect("a finite plant discretizes");
     let mut m = DMatrix::zeros(3, 3);
     for j in 0..3 {
@@ -379,10 +403,16 @@ fn main() {
              gain margin {}\n{:>16}slowest poles ln(z)/Ts: {}",
             "",
             radius(&poles),
-            if conserved(&poles) { " (and the conserved mode at z = 1)" } else { "" },
+            if conserved(&poles) {
+                " (and the conserved mode at z = 1)"
+            } else {
+                ""
+            },
             worst,
             vertices.len(),
-            margin.map_or("none (unstable)".into(), |(low, high)| format!("[{low:.3}, {high:.3}]")),
+            margin.map_or("none (unstable)".into(), |(low, high)| format!(
+                "[{low:.3}, {high:.3}]"
+            )),
             "",
             dominant(&poles, ts),
         );
@@ -391,7 +421,8 @@ fn main() {
         let plant = LinearPlant::upright_with(&spec, &nominal)
             .expect("a validated spec linearizes")
             .subsystem(&subsystem);
-        let poles = |gain| eigenvalues(&yaw_loop(&plant.a, &plant.b, yaw, ts, gain)).expect("finite");
+        let poles =
+            |gain| eigenvalues(&yaw_loop(&plant.a, &plant.b, yaw, ts, gain)).expect("finite");
         let margin = gain_margin(|gain| radius(&poles(gain)) < 1.0);
         println!(
             "{:>14}: kp = {}, kd = {}\n{:>16}spectral radius {:.6}; gain margin {}\n{:>16}poles ln(z)/Ts: {}",
@@ -400,7 +431,9 @@ fn main() {
             yaw[1],
             "",
             radius(&poles(1.0)),
-            margin.map_or("none (unstable)".into(), |(low, high)| format!("[{low:.3}, {high:.3}]")),
+            margin.map_or("none (unstable)".into(), |(low, high)| format!(
+                "[{low:.3}, {high:.3}]"
+            )),
             "",
             dominant(&poles(1.0), ts),
         );

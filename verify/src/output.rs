@@ -57,6 +57,13 @@ pub fn markdown(result: &SuiteResult, figures: &[String]) -> String {
         );
     }
     let _ = writeln!(out, "\n## The paper's claims (float reference)\n");
+    if result.paper_claims.is_empty() {
+        let _ = writeln!(
+            out,
+            "None checked: the spec does not declare all of the paper's scenarios ({}).",
+            crate::suite::CLAIM_SCENARIOS.join(", ")
+        );
+    }
     let _ = writeln!(
         out,
         "| claim | holds | counts toward pass | evidence |\n|---|---|---|---|"

@@ -11,6 +11,8 @@
 //!   [`CLAIM_SEEDS`] seeds). The paper's performance claims are reported as findings; the
 //!   erratum-1 demonstration (the printed position loop does not hold position while the
 //!   additive one does, on bias-free sensors) is a check, since the suite exists to show it.
+//!   They are made on the paper's scenarios ([`CLAIM_SCENARIOS`]); a spec of another robot
+//!   that does not declare all of them has no claims to check.
 //! - **Monte Carlo** ([`crate::monte_carlo`]): the firmware must be as robust as its
 //!   reference.
 //!
@@ -305,13 +307,25 @@ fn claim_run_count() -> u64 {
     (4 * 2 + 4) * (CLAIM_SEEDS + 1)
 }
 
-/// The paper's claims on the float reference, as results.
+/// The scenarios the paper's claims are made on (its Fig. 10, 11 and 12).
+pub const CLAIM_SCENARIOS: [&str; 3] = ["tilt_5deg", "tilt_20deg", "goto_3m"];
+
+/// The paper's claims on the float reference, as results; none when the spec does not
+/// declare every one of [`CLAIM_SCENARIOS`] (another robot's spec, such as
+/// `model-spec/robots/pocket.toml`, sizes its scenarios to itself).
 pub fn claims(
     spec: &Spec,
     design: &DesignReport,
     options: &RunOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<ClaimResult>, VerifyError> {
+    let declared = |name: &&str| spec.scenarios.iter().any(|s| s.name == *name);
+    if !CLAIM_SCENARIOS.iter().all(declared) {
+        for _ in 0..claim_run_count() {
+            progress();
+        }
+        return Ok(Vec::new());
+    }
     let seeds: Vec<u64> = (1..=CLAIM_SEEDS).collect();
     let claims = paper_claims(spec, design, &seeds, options)?;
     // Erratum 1 is structural: shown on bias-free sensors, where the printed loop's drift
