@@ -63,11 +63,12 @@ pub fn markdown(result: &SuiteResult, figures: &[String]) -> String {
             "None checked: the spec does not declare all of the paper's scenarios ({}).",
             crate::suite::CLAIM_SCENARIOS.join(", ")
         );
+    } else {
+        let _ = writeln!(
+            out,
+            "| claim | holds | counts toward pass | evidence |\n|---|---|---|---|"
+        );
     }
-    let _ = writeln!(
-        out,
-        "| claim | holds | counts toward pass | evidence |\n|---|---|---|---|"
-    );
     for c in &result.paper_claims {
         let _ = writeln!(
             out,
