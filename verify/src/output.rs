@@ -57,10 +57,18 @@ pub fn markdown(result: &SuiteResult, figures: &[String]) -> String {
         );
     }
     let _ = writeln!(out, "\n## The paper's claims (float reference)\n");
-    let _ = writeln!(
-        out,
-        "| claim | holds | counts toward pass | evidence |\n|---|---|---|---|"
-    );
+    if result.paper_claims.is_empty() {
+        let _ = writeln!(
+            out,
+            "None checked: the spec does not declare all of the paper's scenarios ({}).",
+            crate::suite::CLAIM_SCENARIOS.join(", ")
+        );
+    } else {
+        let _ = writeln!(
+            out,
+            "| claim | holds | counts toward pass | evidence |\n|---|---|---|---|"
+        );
+    }
     for c in &result.paper_claims {
         let _ = writeln!(
             out,
