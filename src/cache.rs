@@ -36,6 +36,10 @@ const SOURCE_FINGERPRINT: &str = env!("TWSBR_SOURCE_FINGERPRINT");
 /// How many entries the cache keeps (the most recently used).
 pub const KEPT_ENTRIES: usize = 16;
 
+/// The f32 rendering of the firmware's programs inside a cached firmware crate
+/// ([`codegen::emit::f32`]), for `twsbr pil`'s baselines.
+pub const F32_BASELINES: &str = "baseline_f32.rs";
+
 /// The runner's executable inside its entry.
 const RUNNER_BINARY: &str = "twsbr-verify-runner";
 
@@ -129,7 +133,9 @@ impl Entry {
     /// Whether the firmware crate is in place.
     fn has_firmware(&self) -> bool {
         let firmware = self.firmware();
-        firmware.join("Cargo.toml").is_file() && firmware.join("src/lib.rs").is_file()
+        firmware.join("Cargo.toml").is_file()
+            && firmware.join("src/lib.rs").is_file()
+            && firmware.join(F32_BASELINES).is_file()
     }
 
     fn runner(&self) -> PathBuf {
@@ -201,7 +207,14 @@ pub fn cached_firmware(spec: &Spec) -> Result<PathBuf, CacheError> {
     }
     let generated = codegen::generate::generate(spec)?;
     let partial = entry.partial("firmware")?;
-    if let Err(message) = generated.write_crate(&partial) {
+    let written = generated.write_crate(&partial).and_then(|_| {
+        // The f32 rendering of the same programs, beside the crate (not part of it): the
+        // processor-in-the-loop's baselines.
+        let path = partial.join(F32_BASELINES);
+        std::fs::write(&path, codegen::emit::f32::source(&generated.modules))
+            .map_err(|e| format!("{}: {e}", path.display()))
+    });
+    if let Err(message) = written {
         let _ = std::fs::remove_dir_all(&partial);
         return Err(CacheError::Io {
             path: partial,
@@ -296,8 +309,9 @@ pub fn cached_runner(spec: &Spec, show_progress: bool) -> Result<Runner, CacheEr
     })
 }
 
-/// The spinner of the build (hidden unless `show`).
-fn spinner(show: bool) -> ProgressBar {
+/// A spinner on stderr (hidden unless `show`), for a build or a run whose length is not
+/// known in advance.
+pub(crate) fn spinner(show: bool) -> ProgressBar {
     let spinner = ProgressBar::with_draw_target(
         None,
         if show {

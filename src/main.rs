@@ -69,15 +69,19 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// Processor-in-the-loop: run the committed generated firmware on a simulated 16-bit MCU
+    /// Processor-in-the-loop: run the spec's generated firmware on a simulated 16-bit MCU
     /// (MSP430), check it bit for bit against the host, measure its cost, estimate the HCS12X.
+    /// The firmware is the spec's cached firmware crate (target/twsbr/).
     Pil {
-        /// The spec (TOML). Defaults to the bundled spec; must be the one the committed
-        /// firmware was generated from.
+        /// The spec (TOML). Defaults to the bundled spec.
         spec: Option<PathBuf>,
         /// Print the results as JSON.
         #[arg(long)]
         json: bool,
+        /// Test vectors per controller (1 to 65535; the runner's default, 10000, when not
+        /// given).
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        vectors: Option<u16>,
     },
     /// Run the spec's fixed-point firmware against the float reference in closed loop:
     /// every controller on every scenario, the paper's claims, Monte Carlo; exit 1 if a
@@ -108,10 +112,12 @@ fn main() -> ExitCode {
             out,
             lang,
             force,
-        } => {
-            commands::generate::run(spec.as_deref(), &out, lang, force)
-        }
-        Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
+        } => commands::generate::run(spec.as_deref(), &out, lang, force),
+        Command::Pil {
+            spec,
+            json,
+            vectors,
+        } => commands::pil::run(spec.as_deref(), json, vectors),
         Command::Verify { spec, options } => commands::verify::run(spec.as_deref(), &options),
     };
     outcome.exit_code()

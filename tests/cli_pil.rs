@@ -1,7 +1,9 @@
-//! End-to-end tests of `twsbr pil` that need no simulator: the PIL runs the committed
-//! firmware copy, so a spec it was not generated from is refused before any tool runs
-//! (exit 2, with the command that regenerates the copy), and an invalid spec is a
-//! diagnostic (exit 2). The simulator run itself is `.ci/run`'s `pil` step.
+//! End-to-end tests of `twsbr pil`: a copy of the bundled spec outside the repository with
+//! a mass changed runs through the whole PIL (its own firmware, generated into the cache;
+//! its own plant, baselines and vector ranges) and passes or fails on its merits, never
+//! exit 2 (at 200 vectors per controller, to keep the simulations short; the full
+//! 10 000-vector run on the bundled spec is `.ci/run`'s `pil` step); an invalid spec is a
+//! diagnostic (exit 2).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -34,7 +36,7 @@ fn bundled_text() -> String {
 }
 
 #[test]
-fn a_spec_the_committed_firmware_was_not_generated_from_is_refused() {
+fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
     let text = bundled_text();
     let heavier = text.replace("Mb = { value = 7.0,", "Mb = { value = 8.0,");
     assert_ne!(
@@ -42,19 +44,42 @@ fn a_spec_the_committed_firmware_was_not_generated_from_is_refused() {
         "the bundled spec no longer has `Mb = {{ value = 7.0,`"
     );
     let spec = scratch_spec("heavy", &heavier);
-    let output = twsbr(&["pil", &spec.display().to_string()]);
+    let output = twsbr(&[
+        "pil",
+        &spec.display().to_string(),
+        "--json",
+        "--vectors",
+        "200",
+    ]);
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "stderr:\n{stderr}");
-    assert!(stderr.contains("SHA-256"), "stderr:\n{stderr}");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let _ = std::fs::remove_file(&spec);
     assert!(
-        stderr.contains("--out generated/asac2011"),
-        "names the command that regenerates the copy:\n{stderr}"
+        matches!(output.status.code(), Some(0 | 1)),
+        "passes or fails on its merits, never invalid input: {:?}\nstderr:\n{stderr}",
+        output.status.code()
     );
-    assert!(
-        !stderr.contains("checking the tools"),
-        "refused before any tool runs:\n{stderr}"
+    let report: serde_json::Value = match serde_json::from_str(&stdout) {
+        Ok(report) => report,
+        Err(error) => panic!("no JSON report ({error}); stderr:\n{stderr}\nstdout:\n{stdout}"),
+    };
+    let sha = codegen::generate::sha256_hex(&heavier);
+    assert_eq!(
+        report["spec_sha256"],
+        sha.as_str(),
+        "the spec's own firmware"
     );
-    let _ = std::fs::remove_file(spec);
+    assert_eq!(
+        report["runner"]["spec_sha256"],
+        sha.as_str(),
+        "the runner ran the spec's own firmware"
+    );
+    // On its merits: this copy balances like the bundled robot, so it passes.
+    assert_eq!(output.status.code(), Some(0), "stderr:\n{stderr}");
+    assert_eq!(report["passed"], true);
+    for controller in report["controllers"].as_array().into_iter().flatten() {
+        assert_eq!(controller["bit_exact"], true, "{controller}");
+    }
 }
 
 #[test]

@@ -1,16 +1,21 @@
 //! `twsbr pil`: processor-in-the-loop on a 16-bit ISA (MSP430, in mspdebug's simulator)
-//! for the committed generated firmware, with the HCS12X cost estimate beside it.
+//! for the firmware generated from any valid spec, with the HCS12X cost estimate beside it.
 //!
-//! The firmware under test is the committed copy of the bundled spec's firmware
-//! (`generated/asac2011`): a spec whose SHA-256 differs is refused (exit 2) with the command
-//! that regenerates the copy. The command installs or checks its tools
+//! The firmware under test is the spec's crate in the per-spec cache
+//! ([`crate::cache::cached_firmware`], the one `twsbr verify` builds its runner on), passed
+//! to the PIL workspace in `PIL_FIRMWARE`; the runner loads the spec itself (`--spec`) for
+//! its host plant and sensors, and its report names the spec SHA-256 the firmware was
+//! generated from, which must be this spec's. The command installs or checks its tools
 //! (`verify/pil/install-tools.sh`), runs the PIL workspace's host tests and its runner
 //! (`verify/pil/runner`, a separate cargo workspace), and adds the static HCS12X estimate from codegen's operation counts
 //! ([`codegen::cost`]). Exit 0 iff every output is bit-exact, the perturbed build is caught
 //! and every target holds; 1 otherwise.
 
+use std::io::{BufRead, BufReader, IsTerminal, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Command, Output, Stdio};
+
+use indicatif::ProgressStyle;
 
 use codegen::cost;
 use codegen::fixed::CompiledModule;
@@ -27,24 +32,6 @@ const LOAD_TARGET_CONTROLLER: &str = "balancer_backstepping";
 /// The repository root (this crate's directory).
 fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The spec SHA-256 the committed generated copy was made from (its crate description).
-fn committed_spec_sha256(root: &Path) -> Result<String, String> {
-    let manifest = root.join("generated/asac2011/Cargo.toml");
-    let text = std::fs::read_to_string(&manifest)
-        .map_err(|e| format!("cannot read {}: {e}", manifest.display()))?;
-    manifest_spec_sha256(&text)
-        .ok_or_else(|| format!("{} names no spec SHA-256", manifest.display()))
-}
-
-/// The 64 hex digits after `spec SHA-256 ` in a generated crate's manifest.
-fn manifest_spec_sha256(manifest: &str) -> Option<String> {
-    manifest
-        .split("spec SHA-256 ")
-        .nth(1)
-        .map(|rest| rest.chars().take_while(char::is_ascii_hexdigit).collect())
-        .filter(|hash: &String| hash.len() == 64)
 }
 
 /// A command with the environment of an outer cargo or rustup removed, so that the PIL
@@ -111,31 +98,104 @@ fn entry<'a>(runner: &'a Value, variant: &str, name: &str) -> Option<&'a Value> 
         .find(|c| c["name"] == name)
 }
 
-/// Runs `twsbr pil [SPEC] [--json]`.
-pub fn run(path: Option<&Path>, as_json: bool) -> Outcome {
+/// The spec's file as an absolute path, for the PIL runner (which runs in `verify/pil`):
+/// the one given, or the bundled spec's.
+fn spec_file(path: Option<&Path>) -> Result<PathBuf, String> {
+    let path = path.unwrap_or(Path::new(model_spec::spec::BUNDLED_SPEC_PATH));
+    std::path::absolute(path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// [`clean_command`] with the firmware crate under test (`PIL_FIRMWARE`) and its spec
+/// (`PIL_SPEC`, for the host tests) in the environment.
+fn pil_command(program: &str, dir: &Path, firmware: &Path, spec: &Path) -> Command {
+    let mut cmd = clean_command(program, dir);
+    cmd.env("PIL_FIRMWARE", firmware).env("PIL_SPEC", spec);
+    cmd
+}
+
+/// Runs `command` with its stdout captured (returned) and its stderr read line by line:
+/// the runner's progress lines (`pil-runner: [k/n] what`) move a progress bar when
+/// `show` (stderr is a terminal and the output is not JSON), other lines go to stderr
+/// above it; without `show` every line goes to stderr as it comes.
+fn with_progress(command: &mut Command, first: &str, show: bool) -> std::io::Result<Output> {
+    let mut child = command
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()?;
+    let stdout = child.stdout.take();
+    let reader = std::thread::spawn(move || {
+        let mut bytes = Vec::new();
+        if let Some(mut stdout) = stdout {
+            let _ = stdout.read_to_end(&mut bytes);
+        }
+        bytes
+    });
+    let bar = crate::cache::spinner(show);
+    bar.set_message(first.to_string());
+    if let Some(stderr) = child.stderr.take() {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            match progress_line(&line) {
+                Some((done, total, what)) if show => {
+                    if bar.length().is_none() {
+                        if let Ok(style) =
+                            ProgressStyle::with_template("{bar:30} {pos}/{len} {msg} ({elapsed})")
+                        {
+                            bar.set_style(style);
+                        }
+                    }
+                    bar.set_length(total);
+                    bar.set_position(done);
+                    bar.set_message(what.to_string());
+                }
+                _ if show => bar.suspend(|| eprintln!("{line}")),
+                _ => eprintln!("{line}"),
+            }
+        }
+    }
+    let status = child.wait()?;
+    bar.finish_and_clear();
+    let stdout = reader.join().unwrap_or_default();
+    Ok(Output {
+        status,
+        stdout,
+        stderr: Vec::new(),
+    })
+}
+
+/// `(k, n, what)` of a runner's progress line `pil-runner: [k/n] what`.
+fn progress_line(line: &str) -> Option<(u64, u64, &str)> {
+    let rest = line.strip_prefix("pil-runner: [")?;
+    let (counts, what) = rest.split_once("] ")?;
+    let (done, total) = counts.split_once('/')?;
+    Some((done.parse().ok()?, total.parse().ok()?, what))
+}
+
+/// Runs `twsbr pil [SPEC] [--json] [--vectors N]`.
+pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome {
     let spec = match load_spec(path) {
         Ok(spec) => spec,
         Err(outcome) => return outcome,
     };
     let root = repo_root();
     let sha = codegen::generate::sha256_hex(&spec.source.text);
-    match committed_spec_sha256(&root) {
-        Ok(committed) if committed == sha => {}
-        Ok(committed) => {
-            eprintln!(
-                "error: the PIL tests the committed firmware generated/asac2011, generated from the spec with \
-                 SHA-256 {committed}; {} has SHA-256 {sha}.\n\
-                 Regenerate the committed copy from it with\n    twsbr generate {} --out generated/asac2011\n\
-                 (then commit it), or run `twsbr pil` on the spec the copy was made from.",
-                spec.source.path, spec.source.path
-            );
-            return Outcome::InvalidInput;
-        }
+    let spec_path = match spec_file(path) {
+        Ok(spec_path) => spec_path,
         Err(error) => {
             eprintln!("error: {error}");
             return Outcome::Failed;
         }
-    }
+    };
+    eprintln!(
+        "twsbr pil: the firmware of {} (generated into the cache, or taken from it) ...",
+        spec.source.path
+    );
+    let firmware = match crate::cache::cached_firmware(&spec) {
+        Ok(firmware) => firmware,
+        Err(error) => {
+            eprintln!("error: {error}");
+            return Outcome::Failed;
+        }
+    };
 
     let pil = root.join("verify/pil");
     eprintln!("twsbr pil: checking the tools (verify/pil/install-tools.sh) ...");
@@ -162,13 +222,16 @@ pub fn run(path: Option<&Path>, as_json: bool) -> Outcome {
     // The PIL workspace's host tests: vectors, parsers, the plant, the baselines against
     // the generated laws (its workspace is not part of `cargo test --workspace`).
     eprintln!("twsbr pil: testing the PIL harness's host parts (cargo test in verify/pil) ...");
+    let show_progress = !as_json && std::io::stderr().is_terminal();
     // Its output goes to stderr: stdout is the report (or the JSON).
-    match clean_command("cargo", &pil)
-        .args(["test", "-q"])
-        .stdout(Stdio::from(std::io::stderr()))
-        .status()
-    {
-        Ok(status) if status.success() => {}
+    let mut tests = pil_command("cargo", &pil, &firmware, &spec_path);
+    tests.args(["test", "-q"]);
+    match with_progress(
+        &mut tests,
+        "building and testing the PIL's host parts",
+        show_progress,
+    ) {
+        Ok(output) if output.status.success() => {}
         _ => {
             eprintln!("error: the PIL harness's host tests failed (see above)");
             return Outcome::Failed;
@@ -179,11 +242,20 @@ pub fn run(path: Option<&Path>, as_json: bool) -> Outcome {
     // A report left by an earlier run must not pass for this one's.
     let _ = std::fs::remove_file(&report_path);
     eprintln!("twsbr pil: running the PIL runner (verify/pil) ...");
-    let output = clean_command("cargo", &pil)
+    let mut runner_command = pil_command("cargo", &pil, &firmware, &spec_path);
+    runner_command
         .args(["run", "-q", "-p", "pil-runner", "--", "--json"])
         .arg(&report_path)
-        .stderr(Stdio::inherit())
-        .output();
+        .arg("--spec")
+        .arg(&spec_path);
+    if let Some(vectors) = vectors {
+        runner_command.args(["--vectors", &vectors.to_string()]);
+    }
+    let output = with_progress(
+        &mut runner_command,
+        "building the PIL runner and recording the closed loop",
+        show_progress,
+    );
     let output = match output {
         Ok(output) => output,
         Err(error) => {
@@ -202,6 +274,13 @@ pub fn run(path: Option<&Path>, as_json: bool) -> Outcome {
             return Outcome::Failed;
         }
     };
+    if runner["spec_sha256"].as_str() != Some(sha.as_str()) {
+        eprintln!(
+            "error: the PIL ran firmware generated from the spec with SHA-256 {}, not from {} (SHA-256 {sha})",
+            runner["spec_sha256"], spec.source.path
+        );
+        return Outcome::Failed;
+    }
 
     let target = &spec.target;
     let mut controllers = Vec::new();
@@ -319,19 +398,18 @@ pub fn run(path: Option<&Path>, as_json: bool) -> Outcome {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use super::progress_line;
 
     #[test]
-    fn the_spec_hash_is_read_from_the_generated_manifest() {
-        let hash = "368dc127a5747eb596284dd7dc88ca4de44abcfb206b09b49fe08919019228ef";
-        let manifest = format!(
-            "[package]\nname = \"asac2011_firmware\"\ndescription = \"Controller firmware for asac2011, generated by twsbr (spec SHA-256 {hash})\"\n"
-        );
-        assert_eq!(manifest_spec_sha256(&manifest).as_deref(), Some(hash));
+    fn progress_lines_are_read_and_other_lines_are_not() {
         assert_eq!(
-            manifest_spec_sha256("description = \"spec SHA-256 12ab\""),
+            progress_line("pil-runner: [3/14] built soft image 4"),
+            Some((3, 14, "built soft image 4"))
+        );
+        assert_eq!(
+            progress_line("pil-runner: building firmware (soft, image 1) ..."),
             None
         );
-        assert_eq!(manifest_spec_sha256("[package]"), None);
+        assert_eq!(progress_line("pil-runner: [x/14] what"), None);
     }
 }

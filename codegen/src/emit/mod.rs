@@ -15,6 +15,7 @@
 
 pub mod c;
 pub mod doc;
+pub mod f32;
 pub mod rust;
 
 use crate::fixed::{CompiledModule, Format, Op, TableFunction, ValueId, field_name};

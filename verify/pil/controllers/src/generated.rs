@@ -1,17 +1,17 @@
-//! Adapters that plug the generated firmware ([`crate::asac2011`]) into the harness: one
+//! Adapters that plug the generated firmware ([`crate::firmware`]) into the harness: one
 //! per module, and the whole `Balancer` once per pitch law, plus the `Balancer` replaying
-//! the recorded closed-loop sensor stream.
+//! the recorded closed-loop sensor stream. Which modules and laws there are, and each
+//! module's input and output words, `build.rs` derives from the firmware's text; the
+//! macros that turn them into adapters are here.
 //!
 //! Each module adapter reads its inputs in the order of the module's `Inputs` struct, with
-//! the ranges its item docs declare (`*_MIN..=*_MAX`), and writes its outputs in the order
+//! the ranges the module publishes (`*_MIN..=*_MAX`), and writes its outputs in the order
 //! of `Outputs`. The module's `State` lives in the adapter, so every run is one sequence
 //! from `State::INIT`.
 
-use crate::asac2011::balancer::{self, PitchLaw, SensorReadings};
-use crate::asac2011::{
-    accel_angle, backstepping, kalman, kalman_init, odometry, pid, pole_placement, position,
-    sliding_mode, torque_split, yaw,
-};
+use crate::firmware::balancer::{self, PitchLaw, SensorReadings};
+#[allow(unused_imports)]
+use crate::firmware::*;
 use crate::{Controller, MAX_OUT, Range, Role, Source, VEC_WORDS, image};
 
 /// Defines the adapter `$adapter` of generated module `$m`: input words in the order
@@ -54,128 +54,6 @@ macro_rules! module_adapter {
     };
 }
 
-module_adapter! {
-    /// `accel_angle`: the uncompensated accelerometer angle for the first sample
-    /// (stateless).
-    AccelAngle = accel_angle,
-    inputs {
-        accel_x_code: u16 = ACCEL_X_CODE_MIN..=ACCEL_X_CODE_MAX,
-        accel_z_code: u16 = ACCEL_Z_CODE_MIN..=ACCEL_Z_CODE_MAX,
-    },
-    outputs { theta_raw }
-}
-
-module_adapter! {
-    /// `kalman_init`: the first-sample pitch estimate from the accelerometer angle
-    /// (stateless).
-    KalmanInit = kalman_init,
-    inputs {
-        theta_raw: i16 = THETA_RAW_MIN..=THETA_RAW_MAX,
-    },
-    outputs { theta }
-}
-
-module_adapter! {
-    /// `kalman`: the pitch Kalman filter with accelerometer compensation (state: θ̂, b̂).
-    Kalman = kalman,
-    inputs {
-        gyro_code: u16 = GYRO_CODE_MIN..=GYRO_CODE_MAX,
-        accel_x_code: u16 = ACCEL_X_CODE_MIN..=ACCEL_X_CODE_MAX,
-        accel_z_code: u16 = ACCEL_Z_CODE_MIN..=ACCEL_Z_CODE_MAX,
-        torque_prev: i16 = TORQUE_PREV_MIN..=TORQUE_PREV_MAX,
-    },
-    outputs { theta, theta_dot }
-}
-
-module_adapter! {
-    /// `odometry`: position, heading and their rates from the wheel counts (state: the
-    /// previous position and heading).
-    Odometry = odometry,
-    inputs {
-        wheel_left: i16 = WHEEL_LEFT_MIN..=WHEEL_LEFT_MAX,
-        wheel_right: i16 = WHEEL_RIGHT_MIN..=WHEEL_RIGHT_MAX,
-        theta: i16 = THETA_MIN..=THETA_MAX,
-    },
-    outputs { x, x_dot, delta, delta_dot }
-}
-
-module_adapter! {
-    /// `pole_placement`: full-state feedback.
-    PolePlacement = pole_placement,
-    inputs {
-        theta: i16 = THETA_MIN..=THETA_MAX,
-        theta_dot: i16 = THETA_DOT_MIN..=THETA_DOT_MAX,
-        theta_ref: i16 = THETA_REF_MIN..=THETA_REF_MAX,
-        x_error: i16 = X_ERROR_MIN..=X_ERROR_MAX,
-        x_dot: i16 = X_DOT_MIN..=X_DOT_MAX,
-    },
-    outputs { torque }
-}
-
-module_adapter! {
-    /// `position`: the position PD.
-    Position = position,
-    inputs {
-        x_error: i16 = X_ERROR_MIN..=X_ERROR_MAX,
-        x_dot: i16 = X_DOT_MIN..=X_DOT_MAX,
-    },
-    outputs { torque }
-}
-
-module_adapter! {
-    /// `pid`: the pitch PID (state: the integral).
-    Pid = pid,
-    inputs {
-        theta: i16 = THETA_MIN..=THETA_MAX,
-        theta_dot: i16 = THETA_DOT_MIN..=THETA_DOT_MAX,
-        theta_ref: i16 = THETA_REF_MIN..=THETA_REF_MAX,
-    },
-    outputs { torque }
-}
-
-module_adapter! {
-    /// `backstepping`: PD-backstepping (state: the error integral z1).
-    Backstepping = backstepping,
-    inputs {
-        theta: i16 = THETA_MIN..=THETA_MAX,
-        theta_dot: i16 = THETA_DOT_MIN..=THETA_DOT_MAX,
-        theta_ref: i16 = THETA_REF_MIN..=THETA_REF_MAX,
-    },
-    outputs { torque }
-}
-
-module_adapter! {
-    /// `sliding_mode`: PD-sliding mode (stateless).
-    SlidingMode = sliding_mode,
-    inputs {
-        theta: i16 = THETA_MIN..=THETA_MAX,
-        theta_dot: i16 = THETA_DOT_MIN..=THETA_DOT_MAX,
-        theta_ref: i16 = THETA_REF_MIN..=THETA_REF_MAX,
-    },
-    outputs { torque }
-}
-
-module_adapter! {
-    /// `yaw`: the yaw PD.
-    Yaw = yaw,
-    inputs {
-        delta_error: i16 = DELTA_ERROR_MIN..=DELTA_ERROR_MAX,
-        rate_ref: i16 = RATE_REF_MIN..=RATE_REF_MAX,
-        delta_dot: i16 = DELTA_DOT_MIN..=DELTA_DOT_MAX,
-    },
-    outputs { torque }
-}
-
-module_adapter! {
-    /// `torque_split`: total and difference torque to the two wheels.
-    TorqueSplit = torque_split,
-    inputs {
-        total: i16 = TOTAL_MIN..=TOTAL_MAX,
-        difference: i16 = DIFFERENCE_MIN..=DIFFERENCE_MAX,
-    },
-    outputs { left, right }
-}
-
 /// The `Balancer`'s sensor words: gyro and accelerometer ADC codes (declared ranges from
 /// the Kalman filter's inputs), the two free-running 16-bit encoder counters.
 const READINGS: [Range; 5] = [
@@ -198,15 +76,66 @@ const BALANCER_INPUTS: [Range; 7] = [
     Range::FULL_I16,
 ];
 
+/// An encoder counter register (`u16`, or `u32` for counters wider than 16 bits) to and
+/// from the 16-bit word a vector carries.
+pub trait CounterWord: Copy {
+    /// The register's value of a word: the word itself for `u16`, sign-extended for `u32`
+    /// (a count of −5 is `0xFFFF_FFFB`, which wraps like the counter for any width).
+    fn from_word(word: u16) -> Self;
+    /// The register's low 16 bits.
+    fn to_word(self) -> u16;
+}
+
+impl CounterWord for u16 {
+    fn from_word(word: u16) -> u16 {
+        word
+    }
+    fn to_word(self) -> u16 {
+        self
+    }
+}
+
+impl CounterWord for u32 {
+    fn from_word(word: u16) -> u32 {
+        word as i16 as i32 as u32
+    }
+    fn to_word(self) -> u16 {
+        self as u16
+    }
+}
+
+/// The `Balancer`'s readings of five words: gyro, accelerometer x and z codes, the left
+/// and right encoder counters.
+pub fn readings_of(w: &[u16; 5]) -> SensorReadings {
+    SensorReadings {
+        gyro: w[0],
+        accel_x: w[1],
+        accel_z: w[2],
+        encoder_left: CounterWord::from_word(w[3]),
+        encoder_right: CounterWord::from_word(w[4]),
+    }
+}
+
+/// The five words of readings (the inverse of [`readings_of`] on words it made).
+pub fn words_of(r: &SensorReadings) -> [u16; 5] {
+    [
+        r.gyro,
+        r.accel_x,
+        r.accel_z,
+        r.encoder_left.to_word(),
+        r.encoder_right.to_word(),
+    ]
+}
+
 /// The readings of vector words 0..5.
 fn readings(x: &[i16; VEC_WORDS]) -> SensorReadings {
-    SensorReadings {
-        gyro: x[0] as u16,
-        accel_x: x[1] as u16,
-        accel_z: x[2] as u16,
-        encoder_left: x[3] as u16,
-        encoder_right: x[4] as u16,
-    }
+    readings_of(&[
+        x[0] as u16,
+        x[1] as u16,
+        x[2] as u16,
+        x[3] as u16,
+        x[4] as u16,
+    ])
 }
 
 /// The command a vector gives before its step: one vector in 64 (low six bits of `word`
@@ -255,27 +184,6 @@ macro_rules! balancer_adapter {
     };
 }
 
-balancer_adapter! {
-    /// The whole `Balancer` step with pole placement: filter, odometry, law, split.
-    BalancerPolePlacement, "balancer_pole_placement", PolePlacement
-}
-balancer_adapter! {
-    /// The whole `Balancer` step with the PID multi-loop (and the position PD).
-    BalancerPid, "balancer_pid", Pid
-}
-balancer_adapter! {
-    /// The whole `Balancer` step with PD-backstepping (and the position PD): the
-    /// configuration of the HCS12X load target.
-    BalancerBackstepping, "balancer_backstepping", Backstepping
-}
-balancer_adapter! {
-    /// The whole `Balancer` step with PD-sliding mode (and the position PD).
-    BalancerSlidingMode, "balancer_sliding_mode", SlidingMode
-}
-
-/// The pitch law of the closed-loop replay (the runner records the stream with it).
-pub const REPLAY_LAW: PitchLaw = PitchLaw::Backstepping;
-
 /// The `Balancer` ([`REPLAY_LAW`], commanded to balance) fed the closed-loop sensor stream
 /// that the runner recorded on the host: the whole torque trajectory is compared.
 pub struct BalancerReplay(balancer::Balancer);
@@ -296,3 +204,7 @@ impl Controller for BalancerReplay {
         u[1] = torques.right;
     }
 }
+
+// Every module's adapter, the `Balancer` adapters per pitch law, `REPLAY_LAW` and the
+// `pil_controllers!` list, derived from the firmware's text by `build.rs`.
+include!(concat!(env!("OUT_DIR"), "/adapters.rs"));

@@ -2,8 +2,9 @@
 //! MSP430 firmware (`verify/pil/firmware`) and natively into the host runner
 //! (`verify/pil/runner`), which compares the two bit for bit.
 //!
-//! - [`asac2011`]: the committed generated firmware of the bundled robot, brought in as
-//!   source by `build.rs` (so every build tests the current committed copy);
+//! - [`firmware`]: the firmware generated from the spec under test (the crate `twsbr pil`
+//!   passes in `PIL_FIRMWARE`; the committed copy of the bundled spec's when unset),
+//!   brought in as source by `build.rs`;
 //!   [`generated`]: the adapters that plug each of its modules, and the `Balancer`, in.
 //! - [`baseline`]: the same laws written straightforwardly in f32 (soft-float on the
 //!   MSP430) and, for the linear ones, with the `fixed` crate, for the cost ratios.
@@ -16,8 +17,9 @@
 //!    first), `N_OUT` output words are written per step. Internal state (observers,
 //!    integrators) lives in `self`, is reset by [`Controller::new`] and carried from one
 //!    vector to the next: every controller runs its vectors as one sequence.
-//! 2. Add the type to the list in [`pil_controllers!`]. The firmware runs every listed
-//!    controller and the runner checks every output against its host execution.
+//! 2. Add the type to the list `build.rs` writes (`pil_controllers!`; a generated module
+//!    needs nothing: every module of the firmware is listed). The firmware runs every
+//!    listed controller and the runner checks every output against its host execution.
 #![no_std]
 
 pub mod baseline;
@@ -27,11 +29,10 @@ pub mod standin;
 
 pub use pil_vectors::{Range, VEC_WORDS};
 
-/// The committed generated firmware of the bundled robot (`generated/asac2011`), included
-/// as source; see `build.rs`.
+/// The firmware under test, included as source; see `build.rs`.
 #[allow(clippy::all, missing_docs)]
-pub mod asac2011 {
-    include!(concat!(env!("OUT_DIR"), "/asac2011.rs"));
+pub mod firmware {
+    include!(concat!(env!("OUT_DIR"), "/firmware.rs"));
 }
 
 /// Largest number of output words a controller may produce per step.
@@ -100,46 +101,4 @@ pub trait Controller {
     fn new() -> Self;
     /// One control step: read `x[..INPUTS.len()]`, write `u[..N_OUT]`.
     fn step(&mut self, x: &[i16; VEC_WORDS], u: &mut [i16; MAX_OUT]);
-}
-
-/// The controllers the harness runs, in order. Calls `$callback! { T1, T2, ... }`;
-/// the firmware and the runner both expand this, so they agree on order and slots.
-///
-/// The first entry, [`standin::Null`], does no work: it measures the harness's own
-/// per-step overhead (call, marks), which the runner subtracts. The second,
-/// [`selftest::AbiSelfTest`], exercises every integer EABI helper the firmware
-/// defines, so the bit-exact check covers the helpers themselves.
-#[macro_export]
-macro_rules! pil_controllers {
-    ($callback:ident) => {
-        $callback! {
-            $crate::standin::Null,
-            $crate::selftest::AbiSelfTest,
-            $crate::standin::FixedDot,
-            $crate::standin::FixedDotWide,
-            $crate::generated::AccelAngle,
-            $crate::generated::KalmanInit,
-            $crate::generated::Kalman,
-            $crate::generated::Odometry,
-            $crate::generated::PolePlacement,
-            $crate::generated::Position,
-            $crate::generated::Pid,
-            $crate::generated::Backstepping,
-            $crate::generated::SlidingMode,
-            $crate::generated::Yaw,
-            $crate::generated::TorqueSplit,
-            $crate::generated::BalancerPolePlacement,
-            $crate::generated::BalancerPid,
-            $crate::generated::BalancerBackstepping,
-            $crate::generated::BalancerSlidingMode,
-            $crate::generated::BalancerReplay,
-            $crate::baseline::PolePlacementF32,
-            $crate::baseline::PidF32,
-            $crate::baseline::BacksteppingF32,
-            $crate::baseline::SlidingModeF32,
-            $crate::baseline::KalmanF32,
-            $crate::baseline::PolePlacementFixedCrate,
-            $crate::baseline::PidFixedCrate,
-        }
-    };
 }

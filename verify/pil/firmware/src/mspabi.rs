@@ -206,14 +206,56 @@ jump_to_builtin! {
     // predicate (OEQ, UNE, OGE, OLT, OLE, OGT). __lesf2 returns -1/0/1, and 1 for
     // unordered, so OGE/OGT with a NaN operand come out true: NaN-free code only.
     "__mspabi_cmpf" => "__lesf2",
+    // f64 conversions (EABI tables 6, 8), plain C convention: `libm`'s f32 `sinf`, `cosf`
+    // (and the range reduction of large arguments) compute in f64 inside.
+    "__mspabi_cvtfd" => "__extendsfdf2",
+    "__mspabi_cvtdf" => "__truncdfsf2",
+    "__mspabi_fixdli" => "__fixdfsi",
+    "__mspabi_fltlid" => "__floatsidf",
     // 32-bit division (EABI table 9)
     "__mspabi_divli" => "__divsi3",
     "__mspabi_remli" => "__modsi3",
     "__mspabi_remul" => "__umodsi3",
 }
-// Not provided on purpose: f64 (__mspabi_addd, mpyd, ...) and 64-bit division
-// (__mspabi_divlli, ...; LLVM calls them with the MSP430_BUILTIN convention). The
-// firmware must not use f64 or i64 division, and a link error says so.
+// f64 arithmetic and comparison (EABI tables 5, 7). LLVM calls them with the
+// MSP430_BUILTIN convention (first operand R8:R11, second R12:R15, result R12:R15 or
+// R12), compiler_builtins' functions take the C convention (first operand R12:R15,
+// second on the stack), so each is a shim: the second operand pushed (its low word at
+// the lowest address), the first moved to R12:R15, the call, the stack restored. R8..R10
+// are preserved (the C callee saves R4..R10). Only `libm`'s f32 functions use f64 (the
+// generated firmware never does); the PIL checks their results bit for bit against the
+// host. Comparisons map to `__ledf2` like `__mspabi_cmpf`: NaN-free code only.
+macro_rules! builtin_f64_shim {
+    ($($eabi:literal => $builtin:literal,)*) => {
+        global_asm!($(concat!(
+            ".section .text.", $eabi, ",\"ax\",@progbits\n",
+            ".global ", $eabi, "\n",
+            ".type ", $eabi, ",@function\n",
+            $eabi, ":\n",
+            "    push r15\n",
+            "    push r14\n",
+            "    push r13\n",
+            "    push r12\n",
+            "    mov r8, r12\n",
+            "    mov r9, r13\n",
+            "    mov r10, r14\n",
+            "    mov r11, r15\n",
+            "    call #", $builtin, "\n",
+            "    add #8, sp\n",
+            "    ret\n",
+        )),*);
+    };
+}
+
+builtin_f64_shim! {
+    "__mspabi_addd" => "__adddf3",
+    "__mspabi_subd" => "__subdf3",
+    "__mspabi_mpyd" => "__muldf3",
+    "__mspabi_divd" => "__divdf3",
+    "__mspabi_cmpd" => "__ledf2",
+}
+// Not provided on purpose: 64-bit division (__mspabi_divlli, ...; MSP430_BUILTIN too).
+// The firmware must not use i64 division, and a link error says so.
 
 // ------------------------------------------------------- multiplies: shift-and-add
 #[cfg(not(feature = "hwmult"))]

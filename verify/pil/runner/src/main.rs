@@ -33,9 +33,12 @@ usage: pil-runner [options]
   --samples N                  steps per controller whose cycles and stack are measured (default 64)
   --seed S                     vector seed, decimal or 0x.. (default pil_vectors::DEFAULT_SEED)
   --perturb CONST              the generated constant the perturbation check changes
-                               (default pole_placement::TORQUE_K1); `none` skips the check
+                               (default: pil_controllers::firmware::PERTURBATION_TARGET, derived
+                               from the firmware, see controllers/build.rs); `none` skips the check
   --perturb-vectors N          vectors of the perturbed run (default 1000)
   --no-build                   use the ELFs of a previous run (target/pil/*.elf)
+  --spec FILE                  the spec the firmware was generated from, for the host plant,
+                               sensors and replay scenario (default $PIL_SPEC, else the bundled spec)
   --json FILE                  also write the results as JSON
   --timeout SECS               per simulator command (default 120)
   --toolchain NAME             rustup toolchain for the firmware (default $PIL_TOOLCHAIN or nightly)
@@ -66,6 +69,8 @@ struct Args {
     timeout: Duration,
     toolchain: String,
     opt_level: Option<String>,
+    /// The spec of the firmware (`--spec`, `$PIL_SPEC`); the bundled one when `None`.
+    spec: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
@@ -97,13 +102,16 @@ fn parse_args() -> Result<Args, String> {
         count: pil_vectors::DEFAULT_COUNT,
         samples: 64,
         seed: pil_vectors::DEFAULT_SEED,
-        perturb: Some("pole_placement::TORQUE_K1".into()),
+        perturb: Some(pil_controllers::firmware::PERTURBATION_TARGET.into()),
         perturb_count: 1000,
         build: true,
         json: None,
         timeout: Duration::from_secs(120),
         toolchain: std::env::var("PIL_TOOLCHAIN").unwrap_or_else(|_| "nightly".into()),
         opt_level: None,
+        spec: std::env::var_os("PIL_SPEC")
+            .filter(|path| !path.is_empty())
+            .map(PathBuf::from),
     };
     let mut it = std::env::args().skip(1);
     let count = |v: String, name: &str| -> Result<usize, String> {
@@ -139,6 +147,7 @@ fn parse_args() -> Result<Args, String> {
             }
             "--no-build" => a.build = false,
             "--json" => a.json = Some(PathBuf::from(val()?)),
+            "--spec" => a.spec = Some(PathBuf::from(val()?)),
             "--timeout" => {
                 a.timeout =
                     Duration::from_secs(val()?.parse().map_err(|e| format!("--timeout: {e}"))?)
@@ -424,15 +433,15 @@ fn addr_of(syms: &BTreeMap<String, elf::Symbol>, name: &str) -> Result<u32, Stri
 }
 
 /// Code bytes of a controller: its `step_once` wrapper (where its step is inlined) plus
-/// the out-of-line functions it calls: the generated module's own (`asac2011::<name>::`),
+/// the out-of-line functions it calls: the generated module's own (`firmware::<name>::`),
 /// for a `Balancer` every generated function (`Balancer::step`, with the modules inlined).
 /// A baseline counts its wrapper only: the f32 helpers that stay out of line
 /// (`pitch_model`, `atan_unit`) are shared by several baselines.
 fn text_bytes(c: &Ctrl, syms: &BTreeMap<String, elf::Symbol>) -> u32 {
     let is_balancer = c.name.starts_with("balancer");
     let callee = match c.role {
-        _ if is_balancer => Some("pil_controllers::asac2011::".to_string()),
-        Role::Generated => Some(format!("pil_controllers::asac2011::{}::", c.name)),
+        _ if is_balancer => Some("pil_controllers::firmware::".to_string()),
+        Role::Generated => Some(format!("pil_controllers::firmware::{}::", c.name)),
         Role::Baseline | Role::Harness => None,
     };
     let wrapper = format!("pil_firmware::step_once::<{}>", c.type_name);
@@ -630,6 +639,42 @@ fn run_image(
 /// A built firmware image: its number, the ELF, the build time in seconds.
 type BuiltImage = (u8, PathBuf, f64);
 
+/// The run's progress on stderr, one line per finished step: `pil-runner: [k/n] what`
+/// (`twsbr pil` turns these lines into a progress bar). Steps are the firmware builds,
+/// the image simulations and the perturbation check's build and run.
+struct Progress {
+    done: std::sync::atomic::AtomicUsize,
+    total: usize,
+}
+
+impl Progress {
+    /// The steps of a run with these arguments.
+    fn of(args: &Args) -> Progress {
+        let images = args.variants.len() * image::LIST.len();
+        Progress {
+            done: std::sync::atomic::AtomicUsize::new(0),
+            total: 2 * images + if args.perturb.is_some() { 2 } else { 0 },
+        }
+    }
+
+    /// Reports one finished step.
+    fn step(&self, what: &str) {
+        let k = self.done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        eprintln!("pil-runner: [{k}/{}] {what}", self.total);
+    }
+}
+
+/// The process's progress (set once in `main`).
+static PROGRESS: std::sync::OnceLock<Progress> = std::sync::OnceLock::new();
+
+/// Reports one finished step of the run (nothing before `main` sets the progress, e.g.
+/// in tests).
+fn progress(what: &str) {
+    if let Some(p) = PROGRESS.get() {
+        p.step(what);
+    }
+}
+
 fn run_variant(
     args: &Args,
     variant: Variant,
@@ -660,6 +705,11 @@ fn run_variant(
             build_secs: *build_secs,
             sim_secs: t.elapsed().as_secs_f64(),
         });
+        progress(&format!(
+            "simulated {} image {image} ({:.0} s)",
+            variant.name(),
+            t.elapsed().as_secs_f64()
+        ));
     }
     for (c, r) in ctrls.iter().zip(&res) {
         if r.image == 0 {
@@ -763,6 +813,7 @@ fn perturbation_check(
     } else {
         b.elf()
     };
+    progress(&format!("built the perturbed image ({constant})"));
     let inputs = Inputs {
         count: args.perturb_count,
         ..*host_inputs
@@ -790,6 +841,7 @@ fn perturbation_check(
         &mut res,
         &mut errors,
     )?;
+    progress("simulated the perturbed image");
     let module = constant.split("::").next().unwrap_or("");
     let differing: Vec<(&'static str, usize)> = ctrls
         .iter()
@@ -917,7 +969,7 @@ fn report(r: &Report) -> String {
         "\nClosed-loop replay: scenario `{}` recorded on the host ({} samples, the generated Balancer with \
          {:?}); final pitch {:.5} rad, largest |pitch| over the last second {:.5} rad. The target's \
          `balancer_replay` torque trajectory is compared sample by sample above.",
-        plant::SCENARIO,
+        rec.scenario,
         rec.readings.len(),
         pil_controllers::generated::REPLAY_LAW,
         rec.final_theta,
@@ -974,7 +1026,8 @@ fn json(r: &Report) -> String {
     let mut s = String::new();
     let _ = write!(
         s,
-        "{{\"vectors\":{},\"f32_vectors\":{},\"samples\":{},\"seed\":{},\"opt_level\":{},\"wall_secs\":{},\"variants\":[",
+        "{{\"spec_sha256\":{},\"vectors\":{},\"f32_vectors\":{},\"samples\":{},\"seed\":{},\"opt_level\":{},\"wall_secs\":{},\"variants\":[",
+        js(pil_controllers::firmware::SPEC_SHA256),
         r.args.count,
         r.args
             .count
@@ -1064,7 +1117,7 @@ fn json(r: &Report) -> String {
         s,
         "],\"ratios\":[{}],\"replay\":{{\"scenario\":{},\"samples\":{},\"law\":{},\"final_theta\":{:.6},\"last_second_max_theta\":{:.6}}}",
         ratios.join(","),
-        js(plant::SCENARIO),
+        js(&r.recording.scenario),
         rec.readings.len(),
         js(&format!("{:?}", pil_controllers::generated::REPLAY_LAW)),
         rec.final_theta,
@@ -1106,16 +1159,25 @@ fn main() {
         eprintln!("pil-runner: error: {e}");
         std::process::exit(1);
     };
-    if let Some(p) = pil_controllers::asac2011::PERTURBED {
+    if let Some(p) = pil_controllers::firmware::PERTURBED {
         fail(format!(
             "the runner's own copy of the generated code is perturbed ({p}): unset PIL_PERTURB and rebuild"
         ));
     }
+    let _ = PROGRESS.set(Progress::of(&args));
     let ctrls: Vec<Ctrl> = pil_controllers!(ctrl_list);
     let tools = elf::LlvmTools::find(&args.toolchain).unwrap_or_else(|e| fail(e));
 
     // The closed-loop stream, for the firmware build and the host reference.
-    let recording = plant::record();
+    let spec = match &args.spec {
+        Some(path) => model_spec::Spec::load(path),
+        None => model_spec::Spec::bundled(),
+    }
+    .unwrap_or_else(|d| {
+        eprint!("{d}");
+        std::process::exit(2)
+    });
+    let recording = plant::record(&spec).unwrap_or_else(|e| fail(e));
     let replay_path = pil_root().join("target/pil/replay.txt");
     let replay_text: String = recording
         .readings
@@ -1160,6 +1222,7 @@ fn main() {
                 b.elf()
             };
             list.push((im, elf, t.elapsed().as_secs_f64()));
+            progress(&format!("built {} image {im}", variant.name()));
         }
         elfs.push((variant, list));
     }
@@ -1268,17 +1331,18 @@ mod tests {
     }
 
     /// Largest |baseline − generated| output over the vectors, in output LSBs.
-    fn deviation(base: &str, generated: &str, count: usize) -> i32 {
+    /// The largest output difference of `base` and `generated` over `count` random
+    /// vectors, or `None` when the firmware has no such module (nor its baseline).
+    fn deviation(base: &str, generated: &str, count: usize) -> Option<i32> {
         let ctrls: Vec<Ctrl> = pil_controllers!(ctrl_list);
         let inputs = random_inputs(count);
-        let run = |n: &str| (ctrls.iter().find(|c| c.name == n).unwrap().host)(&inputs);
-        let (b, g) = (run(base), run(generated));
+        let run = |n: &str| Some((ctrls.iter().find(|c| c.name == n)?.host)(&inputs));
+        let (b, g) = (run(base)?, run(generated)?);
         b.outputs
             .iter()
             .zip(&g.outputs)
             .map(|(&b, &g)| (b as i32 - g as i32).abs())
             .max()
-            .unwrap()
     }
 
     #[test]
@@ -1294,8 +1358,9 @@ mod tests {
             ("backstepping_f32", "backstepping", 160),
             ("sliding_mode_f32", "sliding_mode", 40),
         ] {
-            let d = deviation(base, generated, 1000);
-            assert!(d <= lsb, "{base} vs {generated}: {d} LSB > {lsb}");
+            if let Some(d) = deviation(base, generated, 1000) {
+                assert!(d <= lsb, "{base} vs {generated}: {d} LSB > {lsb}");
+            }
         }
     }
 
@@ -1303,7 +1368,7 @@ mod tests {
     fn the_f32_kalman_filter_tracks_the_generated_one_on_the_recorded_stream() {
         // On random sensor codes the innovation saturates the filters differently; on a
         // real sensor stream they must agree closely.
-        let rec = plant::record();
+        let rec = plant::record(&plant::tests::spec()).unwrap();
         // The Kalman filter's inputs: gyro, accel_x, accel_z and the previous total torque
         // (in the filter's Q3.12), from the recording.
         let mut prev = 0i32;
@@ -1318,8 +1383,16 @@ mod tests {
             f32_filter.step(&x, &mut a);
             fixed_filter.step(&x, &mut b);
             worst = worst.max((a[0] as i32 - b[0] as i32).abs());
-            // The total torque C = left + right, from Q2.13 wheel torques to Q3.12.
-            prev = (t[0] as i32 + t[1] as i32) >> 1;
+            // The total torque C = left + right, from the wheel-torque format to the
+            // filter's `torque_prev` format.
+            use pil_controllers::firmware::{balancer, kalman};
+            let shift = balancer::TORQUE_FRAC - kalman::TORQUE_PREV_FRAC;
+            let total = t[0] as i32 + t[1] as i32;
+            prev = if shift >= 0 {
+                total >> shift
+            } else {
+                total << -shift
+            };
         }
         // θ in Q0.15: 33 LSB = 1e-3 rad.
         assert!(worst <= 33, "theta differs by {worst} LSB");

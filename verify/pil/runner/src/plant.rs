@@ -1,112 +1,253 @@
 //! The closed-loop scenario whose sensor stream the target replays: the host's generated
-//! `Balancer` balancing a simulated robot, recorded sample by sample.
+//! `Balancer` balancing the spec's robot, recorded sample by sample.
 //!
-//! The plant is the bundled spec's model, written out here (the pil workspace does not
-//! link the host workspace's `verify` crate, whose plant compiles the spec at run time and
-//! pulls in the whole design stack): the `[definitions]` `f1..f4`, `g1`, `g2`, the yaw
-//! equation, the `[parameters]` values, integrated with RK4 under a zero-order hold. The
-//! sensors are ideal (no noise, no bias), as `verify`'s sensor model describes them: ADC
-//! codes `round(v / lsb) + mid` clipped to 10 bits, the accelerometer at the axle
-//! (`a_x = g·sinθ − ẍ·cosθ`, `a_z = g·cosθ + ẍ·sinθ`), 16-bit encoder counters of the wheel
-//! angle relative to the body. Deterministic, so the stream is the same on every run.
+//! Everything robot-dependent comes from the spec the runner is given (`--spec`): the
+//! dynamics (`[states]` derivatives with `[definitions]` inlined) compiled once by
+//! model-spec's flat-program compiler and integrated with RK4 under a zero-order hold at
+//! `[target] sample_time`; the actuators (each wheel limited to `torque_limit`, then
+//! `C = CL + CR`, `Cd = CR − CL` clipped to their input ranges); the sensors of
+//! `[sensors]`: offset-binary ADC codes `round(v / lsb) + mid` clipped to the channel's
+//! `adc_bits`, the gyro reading the state it `measures`, the accelerometer's specific force
+//! at the axle (`a_x = g·sinθ − ẍ·cosθ`, `a_z = g·cosθ + ẍ·sinθ`), encoder counters of the
+//! wheel angles relative to the body at `counts_per_rev`, wrapped at `counter_bits`. The
+//! sensors are ideal (no noise, no bias) and the run deterministic, as `verify`'s ideal
+//! sensor model describes them. The scenario is the spec's first that starts tilted, has
+//! only `balance` commands and no disturbance ([`replay_scenario`]).
 
-use pil_controllers::asac2011::balancer::{Balancer, SensorReadings, TORQUE_FRAC};
+use model_spec::Spec;
+use model_spec::flat::{Arithmetic, FlatProgram, Registers, Signature};
+use model_spec::spec::{GRAVITY, Operation, Scenario, TRACK_WIDTH, WHEEL_RADIUS};
+use pil_controllers::firmware::balancer::{Balancer, SensorReadings, TORQUE_FRAC};
 use pil_controllers::generated::REPLAY_LAW;
 
-/// The spec's `[parameters]` (model-spec/robots/asac2011.toml).
-const MW: f64 = 0.5;
-const MB: f64 = 7.0;
-const R: f64 = 0.07;
-const L: f64 = 0.3;
-const D: f64 = 0.41;
-const G: f64 = 9.8;
-const BODY_DEPTH: f64 = 0.1;
-/// `[target] sample_time`, s.
-const TS: f64 = 0.005;
 /// RK4 substeps per sample.
 const SUBSTEPS: usize = 10;
-/// `[sensors]`: full scales, ADC mid-scale and largest code (10 bits), encoder counts.
-const GYRO_FULL_SCALE: f64 = 5.236;
-const ACCEL_FULL_SCALE: f64 = 19.6;
-const ADC_MID: f64 = 512.0;
-const ADC_MAX: f64 = 1023.0;
-const COUNTS_PER_REV: f64 = 2000.0;
 
-/// The scenario: the spec's `tilt_5deg` (Fig. 10: θ0 = 5°, stay at x = 0, 6 s).
-pub const SCENARIO: &str = "tilt_5deg";
-const THETA0_DEG: f64 = 5.0;
-const DURATION: f64 = 6.0;
-
-/// State `[θ, θ̇, x, ẋ, δ, δ̇]`.
-type State = [f64; 6];
-
-/// `d/dt` of the state under total torque `c` and difference torque `cd` (N·m); also
-/// returns `ẍ` for the accelerometer.
-fn derivative(s: &State, c: f64, cd: f64) -> (State, f64) {
-    let (theta, theta_dot) = (s[0], s[1]);
-    let (sin, cos) = theta.sin_cos();
-    let m = 2.0 * MW + MB;
-    let q = MW * R + MB * L;
-    let d1 = 0.75 * q * cos * cos / (m * L) - 1.0;
-    let f1 = -(0.75 * G * sin / L) / d1;
-    let f2 = (0.75 * MB * L * sin * cos * theta_dot * theta_dot / (m * L)) / d1;
-    let g1 = (0.75 / (MB * L * L) + 0.75 * cos / (m * R * L)) / d1;
-    let d2 = m - 0.75 * q * cos * cos / L;
-    let f3 = -(0.75 * G * q * sin * cos / L) / d2;
-    let f4 = (MB * L * sin * theta_dot * theta_dot) / d2;
-    let g2 = (1.0 / R + 0.75 * q * cos / (MB * L * L)) / d2;
-    let jy = MB * (D * D + BODY_DEPTH * BODY_DEPTH) / 12.0 + 2.0 * MW * (D / 2.0).powi(2);
-    let x_ddot = f3 + f4 + g2 * c;
-    (
-        [
-            theta_dot,
-            f1 + f2 + g1 * c,
-            s[3],
-            x_ddot,
-            s[5],
-            D / (2.0 * R) * cd / jy,
-        ],
-        x_ddot,
-    )
+/// The scenario the replay records: the spec's first that starts with a nonzero pitch,
+/// commands nothing but `balance` and has no disturbance (what a replay of sensor words
+/// alone can reproduce).
+pub fn replay_scenario(spec: &Spec) -> Result<&Scenario, String> {
+    let theta = spec
+        .state_index("theta")
+        .ok_or("the spec has no state `theta`")?;
+    spec.scenarios
+        .iter()
+        .find(|s| {
+            s.initial_state.get(theta).is_some_and(|&t| t != 0.0)
+                && s.disturbances.is_empty()
+                && s.commands
+                    .iter()
+                    .all(|c| matches!(c.operation, Operation::Balance))
+        })
+        .ok_or_else(|| {
+            format!(
+                "{}: no scenario starts tilted with only `balance` commands and no disturbance, so there is none to replay",
+                spec.source.path
+            )
+        })
 }
 
-/// One RK4 step of `h` seconds.
-fn rk4(s: &State, c: f64, cd: f64, h: f64) -> State {
-    let add = |a: &State, k: &State, f: f64| -> State { std::array::from_fn(|i| a[i] + f * k[i]) };
-    let (k1, _) = derivative(s, c, cd);
-    let (k2, _) = derivative(&add(s, &k1, h / 2.0), c, cd);
-    let (k3, _) = derivative(&add(s, &k2, h / 2.0), c, cd);
-    let (k4, _) = derivative(&add(s, &k3, h), c, cd);
-    std::array::from_fn(|i| s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+/// An offset-binary ADC channel of `bits` bits and full scale `±full_scale`.
+#[derive(Clone, Copy, Debug)]
+struct Adc {
+    mid: f64,
+    max_code: f64,
+    lsb: f64,
 }
 
-/// An ADC code of a value.
-fn adc(value: f64, full_scale: f64) -> u16 {
-    ((value / (full_scale / ADC_MID)).round() + ADC_MID).clamp(0.0, ADC_MAX) as u16
-}
-
-/// The 16-bit counter of a relative wheel angle (floor to whole counts, wrapped).
-fn counter(phi_rel: f64) -> u16 {
-    let count = (phi_rel * COUNTS_PER_REV / std::f64::consts::TAU).floor() as i64;
-    count.rem_euclid(1 << 16) as u16
-}
-
-/// What the sensors read in state `s`, with the axle's acceleration `x_ddot`.
-fn sense(s: &State, x_ddot: f64) -> SensorReadings {
-    let (theta, x, delta) = (s[0], s[2], s[4]);
-    let (sin, cos) = theta.sin_cos();
-    let half_track = delta * D / 2.0;
-    SensorReadings {
-        gyro: adc(s[1], GYRO_FULL_SCALE),
-        accel_x: adc(G * sin - x_ddot * cos, ACCEL_FULL_SCALE),
-        accel_z: adc(G * cos + x_ddot * sin, ACCEL_FULL_SCALE),
-        encoder_left: counter((x - half_track) / R - theta),
-        encoder_right: counter((x + half_track) / R - theta),
+impl Adc {
+    fn new(bits: u32, full_scale: f64) -> Result<Adc, String> {
+        if !((1..=16).contains(&bits) && full_scale.is_finite() && full_scale > 0.0) {
+            return Err(format!(
+                "an ADC channel of the PIL needs 1..=16 bits and a positive full scale, got {bits} bits, ±{full_scale}"
+            ));
+        }
+        let mid = f64::from(1u32 << (bits - 1));
+        Ok(Adc {
+            mid,
+            max_code: f64::from((1u32 << bits) - 1),
+            lsb: full_scale / mid,
+        })
     }
+
+    /// The code of a value (a NaN reads mid-scale).
+    fn encode(&self, value: f64) -> u16 {
+        if value.is_nan() {
+            return self.mid as u16;
+        }
+        // The clamp to the code range makes the cast exact.
+        ((value / self.lsb).round() + self.mid).clamp(0.0, self.max_code) as u16
+    }
+}
+
+/// The spec's robot with ideal sensors.
+pub struct Plant {
+    dynamics: FlatProgram,
+    registers: Registers<f64>,
+    n_states: usize,
+    /// Indices of `theta`, `theta_dot`, `x`, `x_dot`, and `delta` when yaw is modelled.
+    theta: usize,
+    x: usize,
+    x_dot: usize,
+    delta: Option<usize>,
+    /// The state the gyro measures.
+    gyro_state: usize,
+    /// Indices of `C` and `Cd` in the input vector.
+    total: usize,
+    difference: Option<usize>,
+    input_range: Vec<[f64; 2]>,
+    torque_limit: f64,
+    gravity: f64,
+    wheel_radius: f64,
+    track: f64,
+    gyro: Adc,
+    accelerometer: Adc,
+    radians_per_count: f64,
+    counter_modulus: i64,
+    sample_time: f64,
+}
+
+impl Plant {
+    /// The plant of a spec, compiled once.
+    pub fn new(spec: &Spec) -> Result<Plant, String> {
+        let state = |name: &str| {
+            spec.state_index(name)
+                .ok_or_else(|| format!("the spec has no state `{name}`"))
+        };
+        let parameter = |name: &str| {
+            spec.parameter(name)
+                .ok_or_else(|| format!("the spec has no parameter `{name}`"))
+        };
+        let names: Vec<&str> = spec
+            .states
+            .iter()
+            .map(|s| s.name.as_str())
+            .chain(spec.inputs.iter().map(|u| u.name.as_str()))
+            .collect();
+        let constants = |name: &str| spec.parameter(name);
+        let signature = Signature::new(&names).with_constants(&constants);
+        let dynamics =
+            FlatProgram::compile(&spec.expanded_dynamics(), &signature, Arithmetic::Fused)
+                .map_err(|e| format!("compiling the spec's dynamics: {e}"))?;
+        let registers = dynamics
+            .registers(&[])
+            .map_err(|e| format!("binding the spec's dynamics: {e}"))?;
+        let sensors = &spec.sensors;
+        let encoders = &sensors.encoders;
+        if encoders.counts_per_rev == 0 || !(1..=32).contains(&encoders.counter_bits) {
+            return Err(format!(
+                "encoders need counts_per_rev > 0 and 1..=32 counter bits, got {} and {}",
+                encoders.counts_per_rev, encoders.counter_bits
+            ));
+        }
+        Ok(Plant {
+            registers,
+            n_states: spec.states.len(),
+            theta: state("theta")?,
+            x: state("x")?,
+            x_dot: state("x_dot")?,
+            delta: spec.state_index("delta"),
+            gyro_state: state(&sensors.gyro.measures)?,
+            total: spec.input_index("C").ok_or("the spec has no input `C`")?,
+            difference: spec.input_index("Cd"),
+            input_range: spec.inputs.iter().map(|u| u.range).collect(),
+            torque_limit: spec.actuators.wheel.torque_limit.abs(),
+            gravity: parameter(GRAVITY)?,
+            wheel_radius: parameter(WHEEL_RADIUS)?,
+            track: parameter(TRACK_WIDTH)?,
+            gyro: Adc::new(sensors.gyro.adc_bits, sensors.gyro.full_scale)?,
+            accelerometer: Adc::new(
+                sensors.accelerometer.adc_bits,
+                sensors.accelerometer.full_scale,
+            )?,
+            radians_per_count: std::f64::consts::TAU / f64::from(encoders.counts_per_rev),
+            counter_modulus: 1i64 << encoders.counter_bits,
+            sample_time: spec.target.sample_time,
+            dynamics,
+        })
+    }
+
+    /// The input vector of the wheel torques `(left, right)`, N·m: each limited, then
+    /// `C`, `Cd` clipped to their ranges; other inputs zero.
+    fn input(&self, left: f64, right: f64) -> Vec<f64> {
+        let limit = |t: f64| t.clamp(-self.torque_limit, self.torque_limit);
+        let (left, right) = (limit(left), limit(right));
+        let mut input = vec![0.0; self.input_range.len()];
+        let mut set = |index: usize, value: f64| {
+            let [lo, hi] = self.input_range[index];
+            input[index] = value.clamp(lo, hi);
+        };
+        set(self.total, left + right);
+        if let Some(index) = self.difference {
+            set(index, right - left);
+        }
+        input
+    }
+
+    /// `d/dt` of `state` under `input`.
+    fn derivative(&mut self, state: &[f64], input: &[f64]) -> Result<Vec<f64>, String> {
+        let variables = self.registers.variables_mut();
+        variables[..self.n_states].copy_from_slice(state);
+        variables[self.n_states..].copy_from_slice(input);
+        let mut out = vec![0.0; self.n_states];
+        self.dynamics
+            .run(&mut self.registers, &mut out)
+            .map_err(|e| format!("evaluating the spec's dynamics: {e}"))?;
+        Ok(out)
+    }
+
+    /// One RK4 step of `h` seconds with the input held.
+    fn rk4(&mut self, state: &mut [f64], input: &[f64], h: f64) -> Result<(), String> {
+        let shifted = |k: &[f64], f: f64| -> Vec<f64> {
+            state.iter().zip(k).map(|(x, d)| x + f * d).collect()
+        };
+        let k1 = self.derivative(state, input)?;
+        let k2 = self.derivative(&shifted(&k1, h / 2.0), input)?;
+        let k3 = self.derivative(&shifted(&k2, h / 2.0), input)?;
+        let k4 = self.derivative(&shifted(&k3, h), input)?;
+        for (i, x) in state.iter_mut().enumerate() {
+            *x += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        Ok(())
+    }
+
+    /// The counter register of a relative wheel angle (floor to whole counts, wrapped at
+    /// the counter's width), as its low 16 bits: the replay word (the adapter widens it
+    /// back, sign-extending, for counters wider than 16 bits).
+    fn counter(&self, phi_rel: f64) -> u16 {
+        let count = (phi_rel / self.radians_per_count).floor() as i64;
+        // Truncation to the low 16 bits is the point.
+        count.rem_euclid(self.counter_modulus) as u16
+    }
+
+    /// What the sensors read in `state`, with the axle's acceleration `x_ddot`.
+    fn sense(&self, state: &[f64], x_ddot: f64) -> SensorReadings {
+        let (theta, x) = (state[self.theta], state[self.x]);
+        let delta = self.delta.map_or(0.0, |d| state[d]);
+        let (sin, cos) = theta.sin_cos();
+        let half_track = delta * self.track / 2.0;
+        let g = self.gravity;
+        let r = self.wheel_radius;
+        readings(
+            self.gyro.encode(state[self.gyro_state]),
+            self.accelerometer.encode(g * sin - x_ddot * cos),
+            self.accelerometer.encode(g * cos + x_ddot * sin),
+            self.counter((x - half_track) / r - theta),
+            self.counter((x + half_track) / r - theta),
+        )
+    }
+}
+
+/// The firmware's `SensorReadings` from five 16-bit words (encoder words widened as the
+/// replay adapter does).
+fn readings(gyro: u16, accel_x: u16, accel_z: u16, left: u16, right: u16) -> SensorReadings {
+    pil_controllers::generated::readings_of(&[gyro, accel_x, accel_z, left, right])
 }
 
 /// The recorded scenario.
 pub struct Recording {
+    /// The scenario's name.
+    pub scenario: String,
     /// The sensor readings of every sample, as the five words of a replay vector.
     pub readings: Vec<[u16; 5]>,
     /// The host `Balancer`'s wheel torques `[left, right]` (raw) at every sample.
@@ -117,13 +258,19 @@ pub struct Recording {
     pub last_second_max_theta: f64,
 }
 
-/// Runs the scenario with the host's generated `Balancer` ([`REPLAY_LAW`]).
-pub fn record() -> Recording {
+/// Runs the replay scenario of `spec` with the host's generated `Balancer`
+/// ([`REPLAY_LAW`]).
+pub fn record(spec: &Spec) -> Result<Recording, String> {
+    let scenario = replay_scenario(spec)?;
+    let mut plant = Plant::new(spec)?;
     let mut balancer = Balancer::new(REPLAY_LAW);
-    let mut s: State = [THETA0_DEG.to_radians(), 0.0, 0.0, 0.0, 0.0, 0.0];
-    let (mut c, mut cd) = (0.0, 0.0);
-    let samples = (DURATION / TS).round() as usize;
+    let mut state = scenario.initial_state.clone();
+    state.resize(plant.n_states, 0.0);
+    let mut input = plant.input(0.0, 0.0);
+    let ts = plant.sample_time;
+    let samples = (scenario.duration / ts).round() as usize;
     let mut rec = Recording {
+        scenario: scenario.name.clone(),
         readings: Vec::with_capacity(samples),
         torques: Vec::with_capacity(samples),
         final_theta: 0.0,
@@ -132,42 +279,48 @@ pub fn record() -> Recording {
     let scale = f64::from(1u32 << TORQUE_FRAC);
     for k in 0..samples {
         // The accelerometer sees the acceleration under the torque still being applied.
-        let (_, x_ddot) = derivative(&s, c, cd);
-        let r = sense(&s, x_ddot);
+        let x_ddot = plant.derivative(&state, &input)?[plant.x_dot];
+        let r = plant.sense(&state, x_ddot);
         let t = balancer.step(&r);
-        rec.readings.push([
-            r.gyro,
-            r.accel_x,
-            r.accel_z,
-            r.encoder_left,
-            r.encoder_right,
-        ]);
+        rec.readings.push(pil_controllers::generated::words_of(&r));
         rec.torques.push([t.left, t.right]);
-        let (left, right) = (f64::from(t.left) / scale, f64::from(t.right) / scale);
-        (c, cd) = (left + right, right - left);
+        input = plant.input(f64::from(t.left) / scale, f64::from(t.right) / scale);
         for _ in 0..SUBSTEPS {
-            s = rk4(&s, c, cd, TS / SUBSTEPS as f64);
+            plant.rk4(&mut state, &input, ts / SUBSTEPS as f64)?;
         }
-        if (k as f64) * TS >= DURATION - 1.0 {
-            rec.last_second_max_theta = rec.last_second_max_theta.max(s[0].abs());
+        if (k as f64) * ts >= scenario.duration - 1.0 {
+            rec.last_second_max_theta = rec.last_second_max_theta.max(state[plant.theta].abs());
         }
     }
-    rec.final_theta = s[0];
-    rec
+    rec.final_theta = state[plant.theta];
+    Ok(rec)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// The spec the host tests run on: `PIL_SPEC` (what `twsbr pil` sets), else the
+    /// bundled one.
+    pub(crate) fn spec() -> Spec {
+        let loaded = match std::env::var_os("PIL_SPEC") {
+            Some(path) if !path.is_empty() => Spec::load(std::path::Path::new(&path)),
+            _ => Spec::bundled(),
+        };
+        loaded.unwrap_or_else(|d| panic!("the spec does not load:\n{d}"))
+    }
 
     #[test]
     fn the_recorded_scenario_balances_and_is_deterministic() {
-        let a = record();
-        let b = record();
+        let spec = spec();
+        let a = record(&spec).unwrap();
+        let b = record(&spec).unwrap();
         assert_eq!(a.readings, b.readings);
         assert_eq!(a.torques, b.torques);
-        assert_eq!(a.readings.len(), 1200);
-        // From 5 degrees the loop must bring the pitch back near upright.
+        let scenario = replay_scenario(&spec).unwrap();
+        let expected = (scenario.duration / spec.target.sample_time).round() as usize;
+        assert_eq!(a.readings.len(), expected);
+        // From the scenario's tilt the loop must bring the pitch back near upright.
         assert!(
             a.last_second_max_theta < 1f64.to_radians(),
             "pitch over the last second up to {} rad",
@@ -177,9 +330,20 @@ mod tests {
 
     #[test]
     fn sensors_at_rest_read_mid_scale_and_one_g() {
-        let r = sense(&[0.0; 6], 0.0);
-        assert_eq!((r.gyro, r.accel_x), (512, 512));
-        assert_eq!(r.accel_z, adc(G, ACCEL_FULL_SCALE));
-        assert_eq!((r.encoder_left, r.encoder_right), (0, 0));
+        let spec = spec();
+        let plant = Plant::new(&spec).unwrap();
+        let rest = vec![0.0; plant.n_states];
+        let words = pil_controllers::generated::words_of(&plant.sense(&rest, 0.0));
+        let mid = |bits: u32| 1u16 << (bits - 1);
+        assert_eq!(words[0], mid(spec.sensors.gyro.adc_bits));
+        assert_eq!(words[1], mid(spec.sensors.accelerometer.adc_bits));
+        assert_eq!(words[2], plant.accelerometer.encode(plant.gravity));
+        assert_eq!((words[3], words[4]), (0, 0));
+    }
+
+    #[test]
+    fn the_replay_scenario_of_the_bundled_spec_is_tilt_5deg() {
+        let spec = Spec::bundled().unwrap();
+        assert_eq!(replay_scenario(&spec).unwrap().name, "tilt_5deg");
     }
 }
