@@ -293,9 +293,12 @@ fn adapters(d: &Derived) -> String {
     let mut list = vec![
         "$crate::standin::Null".to_string(),
         "$crate::selftest::AbiSelfTest".into(),
-        "$crate::standin::FixedDot".into(),
-        "$crate::standin::FixedDotWide".into(),
     ];
+    if d.modules.iter().any(|m| m.name == "pole_placement") {
+        // The hand-written routine pole placement is compared with, with its gains.
+        list.push("$crate::standin::FixedDot".into());
+        list.push("$crate::standin::FixedDotWide".into());
+    }
     for m in &d.modules {
         let inputs: Vec<String> = m
             .inputs

@@ -1,18 +1,62 @@
 //! The minimal hand-written routine a pole-placement step is compared with: `u = -K x`
-//! with four states in `i16`, gains in Q3.12, four multiply-accumulates into a saturating
-//! `i32`, a round-half-up shift back to `i16` and a clamp to the actuator range. Written
-//! two ways (the generic `i32` multiply and the 16x16->32 helper). Also [`Null`], the
-//! harness's own overhead.
+//! with four states in `i16`, the design's pole-placement gains `K` (the firmware
+//! program's `K_THETA`, `K_THETA_DOT`, `K_X`, `K_X_DOT`) in `i16` with [`SHIFT`] fraction
+//! bits, four multiply-accumulates into a saturating `i32`, a round-half-up shift back to
+//! `i16` and a clamp to the actuator range. Written two ways (the generic `i32` multiply
+//! and the 16x16->32 helper). Also [`Null`], the harness's own overhead.
 
 use crate::{Controller, MAX_OUT, Range, Role, VEC_WORDS, image};
 
 /// Four full-range `i16` inputs.
 const FOUR_WORDS: &[Range] = &[Range::FULL_I16; 4];
 
-/// Fractional bits of the gains.
-pub const SHIFT: u32 = 12;
-/// Gains `K` in Q3.12 (1.25, -5.75, 0.4375, 7.5).
-pub const K_Q12: [i16; 4] = [5120, -23552, 1792, 30720];
+/// The design's pole-placement gains `K`, real (zeros when the firmware has no pole
+/// placement: the stand-ins are then not listed).
+#[cfg(firmware_has_pole_placement)]
+const K_REAL: [f32; 4] = {
+    use crate::baseline::f32_programs::pole_placement as p;
+    [p::K_THETA, p::K_THETA_DOT, p::K_X, p::K_X_DOT]
+};
+#[cfg(not(firmware_has_pole_placement))]
+const K_REAL: [f32; 4] = [0.0; 4];
+
+/// Fractional bits of the gains: the most (at least 1) that keep every `|K|` within `i16`.
+pub const SHIFT: u32 = {
+    let mut largest = 0.0_f32;
+    let mut k = 0;
+    while k < 4 {
+        let magnitude = if K_REAL[k] < 0.0 {
+            -K_REAL[k]
+        } else {
+            K_REAL[k]
+        };
+        if magnitude > largest {
+            largest = magnitude;
+        }
+        k += 1;
+    }
+    let mut shift = 14;
+    while shift > 1 && largest * (1u32 << shift) as f32 >= 32767.0 {
+        shift -= 1;
+    }
+    shift
+};
+
+/// The gains `K` with [`SHIFT`] fraction bits (rounded to nearest).
+pub const K_RAW: [i16; 4] = {
+    let mut raw = [0i16; 4];
+    let mut k = 0;
+    while k < 4 {
+        let scaled = K_REAL[k] * (1u32 << SHIFT) as f32;
+        raw[k] = (if scaled >= 0.0 {
+            scaled + 0.5
+        } else {
+            scaled - 0.5
+        }) as i16;
+        k += 1;
+    }
+    raw
+};
 /// Actuator limits (output units).
 pub const U_MAX: i16 = 12000;
 /// Actuator limits (output units).
@@ -57,7 +101,7 @@ impl Controller for FixedDot {
     fn step(&mut self, x: &[i16; VEC_WORDS], u: &mut [i16; MAX_OUT]) {
         let mut acc: i32 = 0;
         for i in 0..4 {
-            acc = acc.saturating_add(K_Q12[i] as i32 * x[i] as i32);
+            acc = acc.saturating_add(K_RAW[i] as i32 * x[i] as i32);
         }
         u[0] = finish_i32(acc);
     }
@@ -97,7 +141,7 @@ impl Controller for FixedDotWide {
     fn step(&mut self, x: &[i16; VEC_WORDS], u: &mut [i16; MAX_OUT]) {
         let mut acc: i32 = 0;
         for i in 0..4 {
-            acc = acc.saturating_add(mul_wide(K_Q12[i], x[i]));
+            acc = acc.saturating_add(mul_wide(K_RAW[i], x[i]));
         }
         u[0] = finish_i32(acc);
     }

@@ -1298,7 +1298,7 @@ mod tests {
     fn reference_law(x: &[i16; VEC_WORDS]) -> i16 {
         let sat = |v: i64| v.clamp(i32::MIN as i64, i32::MAX as i64);
         let mut acc = 0i64;
-        for (&k, &xi) in standin::K_Q12.iter().zip(x) {
+        for (&k, &xi) in standin::K_RAW.iter().zip(x) {
             acc = sat(acc + k as i64 * xi as i64);
         }
         let r = sat(sat(-acc) + (1 << (standin::SHIFT - 1))).div_euclid(1 << standin::SHIFT);
@@ -1396,6 +1396,52 @@ mod tests {
         }
         // θ in Q0.15: 33 LSB = 1e-3 rad.
         assert!(worst <= 33, "theta differs by {worst} LSB");
+    }
+
+    /// For each listed controller that is a module of the firmware's `HARNESS` list:
+    /// one step from reset through the adapter equals one step of the module's
+    /// `step_words` on the same words, over `count` vectors. Returns the modules checked.
+    macro_rules! harness_agreement {
+        ($($c:ty),* $(,)?) => {{
+            let mut checked: Vec<&'static str> = Vec::new();
+            $(
+                let name = <$c as Controller>::NAME;
+                if let Some((_, step_words)) =
+                    pil_controllers::firmware::HARNESS.iter().find(|(n, _)| *n == name)
+                {
+                    let ranges = <$c as Controller>::INPUTS;
+                    let n_out = <$c as Controller>::N_OUT;
+                    let mut vectors = Vectors::new(pil_vectors::DEFAULT_SEED, ranges);
+                    for k in 0..500 {
+                        let x = vectors.next_vector();
+                        let mut adapter = <$c as Controller>::new();
+                        let mut u = [0i16; MAX_OUT];
+                        adapter.step(&x, &mut u);
+                        let words: Vec<i32> = ranges
+                            .iter()
+                            .zip(&x)
+                            .map(|(r, &w)| if r.unsigned { w as u16 as i32 } else { w as i32 })
+                            .collect();
+                        let mut out = vec![0i32; n_out];
+                        step_words(&mut [], &words, &mut out);
+                        let expected: Vec<i16> = out.iter().map(|&o| o as i16).collect();
+                        assert_eq!(&u[..n_out], &expected[..], "{name}, vector {k}: {x:?}");
+                    }
+                    checked.push(name);
+                }
+            )*
+            checked
+        }};
+    }
+
+    #[test]
+    fn every_module_of_the_firmware_has_an_adapter_that_reads_its_words_in_struct_order() {
+        let checked: Vec<&str> = pil_controllers!(harness_agreement);
+        let modules: Vec<&str> = pil_controllers::firmware::HARNESS
+            .iter()
+            .map(|(name, _)| *name)
+            .collect();
+        assert_eq!(checked, modules);
     }
 
     #[test]
