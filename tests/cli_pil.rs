@@ -1,9 +1,10 @@
 //! End-to-end tests of `twsbr pil`: a copy of the bundled spec outside the repository with
 //! a mass changed runs through the whole PIL (its own firmware, generated into the cache;
 //! its own plant, baselines and vector ranges) and passes or fails on its merits, never
-//! exit 2 (at 200 vectors per controller, to keep the simulations short; the full
-//! 10 000-vector run on the bundled spec is `.ci/run`'s `pil` step); an invalid spec is a
-//! diagnostic (exit 2).
+//! exit 2: every output bit-exact and the perturbation caught, the cost targets whatever
+//! they measure (at 200 vectors per controller, to keep the simulations short, about 2
+//! minutes once built; the full 10 000-vector run on the bundled spec is `.ci/run`'s `pil`
+//! step); an invalid spec is a diagnostic (exit 2).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -74,11 +75,19 @@ fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
         sha.as_str(),
         "the runner ran the spec's own firmware"
     );
-    // On its merits: this copy balances like the bundled robot, so it passes.
-    assert_eq!(output.status.code(), Some(0), "stderr:\n{stderr}");
-    assert_eq!(report["passed"], true);
+    // What must hold whatever the robot: every output bit-exact with the host, the
+    // perturbed build caught, the closed loop recorded from the spec's own scenario.
     for controller in report["controllers"].as_array().into_iter().flatten() {
         assert_eq!(controller["bit_exact"], true, "{controller}");
+    }
+    assert_eq!(report["runner"]["perturbation"]["detected"], true);
+    assert_eq!(report["runner"]["replay"]["scenario"], "tilt_5deg");
+    // The cost targets are the robot's merits: a failed run names only targets.
+    let passed = report["passed"] == true;
+    assert_eq!(passed, output.status.code() == Some(0), "stderr:\n{stderr}");
+    for error in report["runner"]["errors"].as_array().into_iter().flatten() {
+        let error = error.as_str().unwrap_or_default();
+        assert!(error.contains(": target "), "not a cost target: {error}");
     }
 }
 

@@ -136,12 +136,11 @@ fn with_progress(command: &mut Command, first: &str, show: bool) -> std::io::Res
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
             match progress_line(&line) {
                 Some((done, total, what)) if show => {
-                    if bar.length().is_none() {
-                        if let Ok(style) =
+                    if bar.length().is_none()
+                        && let Ok(style) =
                             ProgressStyle::with_template("{bar:30} {pos}/{len} {msg} ({elapsed})")
-                        {
-                            bar.set_style(style);
-                        }
+                    {
+                        bar.set_style(style);
                     }
                     bar.set_length(total);
                     bar.set_position(done);
