@@ -3,7 +3,7 @@
 //! (`verify/pil/runner`), which compares the two bit for bit.
 //!
 //! - [`firmware`]: the firmware generated from the spec under test (the crate `twsbr pil`
-//!   passes in `PIL_FIRMWARE`; the committed copy of the bundled spec's when unset),
+//!   passes in `PIL_FIRMWARE`, a crate of its per-spec cache),
 //!   brought in as source by `build.rs`;
 //!   [`generated`]: the adapters that plug each of its modules, and the `Balancer`, in.
 //! - [`baseline`]: the same laws written straightforwardly in f32 (soft-float on the
