@@ -16,6 +16,7 @@
 pub mod audit;
 pub mod certificates;
 pub mod gains;
+pub mod implemented;
 pub mod linalg;
 pub mod lmi;
 pub mod nonlinear;

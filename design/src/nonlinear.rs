@@ -41,7 +41,7 @@ mod backstepping;
 mod plant;
 mod search;
 mod sliding;
-mod tape;
+pub(crate) mod tape;
 
 use model_spec::Spec;
 use model_spec::interval::Interval;

@@ -192,6 +192,9 @@ pub struct Reduction {
     pub reduced: DMatrix<f64>,
     /// The conserved directions w (wᵀA_cl = wᵀ, wᵀB = 0), normalized.
     pub conserved: Vec<DVector<f64>>,
+    /// An orthonormal basis of the invariant subspace (its columns), so that
+    /// `A_cl·basis = basis·reduced`.
+    pub basis: DMatrix<f64>,
 }
 
 /// Finds structural eigenvalues at 1 that feedback cannot move and restricts the closed
@@ -264,7 +267,11 @@ pub fn reduce_conserved_modes(
             "the subspace w'x = 0 is not invariant to working precision (error {invariance_error:.3e})"
         )));
     }
-    Some(Ok(Reduction { reduced, conserved }))
+    Some(Ok(Reduction {
+        reduced,
+        conserved,
+        basis,
+    }))
 }
 
 /// The decay certificate of one linear loop, restricted to the complement of its conserved

@@ -16,8 +16,9 @@ use crate::plant::LinearPlant;
 /// How many uncertain parameters the vertex enumeration accepts (2^12 = 4096 vertices).
 pub const MAX_UNCERTAIN_PARAMETERS: usize = 12;
 
-/// Parameter assignments: each uncertain parameter at `levels` points of its range.
-fn grid(spec: &Spec, levels: &[f64]) -> Vec<Vec<(String, f64)>> {
+/// Parameter assignments: each uncertain parameter at `levels` points of its range
+/// (`[-1.0, 1.0]`: the vertices of the box).
+pub fn grid(spec: &Spec, levels: &[f64]) -> Vec<Vec<(String, f64)>> {
     let uncertain: Vec<(&String, f64, f64)> = spec
         .parameters
         .iter()
@@ -39,19 +40,41 @@ fn grid(spec: &Spec, levels: &[f64]) -> Vec<Vec<(String, f64)>> {
     points
 }
 
+/// The value of a parameter at a point of the box (the nominal value for the others).
+pub fn parameter_at(spec: &Spec, point: &[(String, f64)], name: &str) -> Option<f64> {
+    point
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, v)| *v)
+        .or_else(|| spec.parameter(name))
+}
+
+/// The vertices of the spec's parameter box, or why there is nothing to enumerate: no
+/// uncertain parameter, or more than [`MAX_UNCERTAIN_PARAMETERS`].
+pub fn box_vertices(spec: &Spec) -> Result<Vec<Vec<(String, f64)>>, String> {
+    let uncertain = spec
+        .parameters
+        .values()
+        .filter(|p| p.uncertainty.is_some())
+        .count();
+    if uncertain == 0 {
+        return Err("the spec declares no parameter uncertainty: nothing to certify".into());
+    }
+    if uncertain > MAX_UNCERTAIN_PARAMETERS {
+        return Err(format!(
+            "{uncertain} uncertain parameters exceed the {MAX_UNCERTAIN_PARAMETERS} the vertex enumeration accepts"
+        ));
+    }
+    Ok(grid(spec, &[-1.0, 1.0]))
+}
+
 /// The sampled closed loop A_d − B_d·K of the balance subsystem at one parameter point.
 fn closed_loop_at(
     spec: &Spec,
     point: &[(String, f64)],
     k: &DMatrix<f64>,
 ) -> Result<DMatrix<f64>, String> {
-    let parameter = |name: &str| {
-        point
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, v)| *v)
-            .or_else(|| spec.parameter(name))
-    };
+    let parameter = |name: &str| parameter_at(spec, point, name);
     let plant = LinearPlant::upright_with(spec, &parameter).map_err(|e| e.to_string())?;
     let balance = plant.subsystem(&spec.balance_subsystem());
     let discrete = balance
@@ -67,26 +90,11 @@ pub fn robust_certificate(
     k: &DMatrix<f64>,
     options: &DecayOptions,
 ) -> Certificate {
-    let uncertain = spec
-        .parameters
-        .values()
-        .filter(|p| p.uncertainty.is_some())
-        .count();
-    if uncertain == 0 {
-        return Certificate::failed(
-            name,
-            "the spec declares no parameter uncertainty: nothing to certify",
-        );
-    }
-    if uncertain > MAX_UNCERTAIN_PARAMETERS {
-        return Certificate::failed(
-            name,
-            format!(
-                "{uncertain} uncertain parameters exceed the {MAX_UNCERTAIN_PARAMETERS} the vertex enumeration accepts"
-            ),
-        );
-    }
-    let vertices = grid(spec, &[-1.0, 1.0]);
+    let vertices = match box_vertices(spec) {
+        Ok(vertices) => vertices,
+        Err(reason) => return Certificate::failed(name, reason),
+    };
+    let uncertain = vertices.first().map_or(0, Vec::len);
     let matrices: Result<Vec<DMatrix<f64>>, String> = vertices
         .iter()
         .map(|v| closed_loop_at(spec, v, k))

@@ -18,7 +18,7 @@
 //! distances plus bipartite matching), so it is also correct for conjugate pairs and repeated
 //! poles.
 
-use nalgebra::{Complex, DMatrix};
+use nalgebra::{Complex, DMatrix, DVector};
 
 use super::checks;
 use super::{LinalgError, Result};
@@ -38,7 +38,7 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
     checks::square(a, "eigenvalues: matrix")?;
     checks::finite(a, "eigenvalues: matrix")?;
     let mut h = a.clone();
-    balance(&mut h);
+    let _ = balance(&mut h);
     hessenberg(&mut h);
     let mut eig = hqr(&h)?;
     sort_poles(&mut eig);
@@ -161,12 +161,22 @@ fn augment(
     false
 }
 
-/// Parlett–Reinsch balancing `A ← D⁻¹·A·D` with `D` a diagonal of powers of two.
-fn balance(a: &mut DMatrix<f64>) {
+/// The Parlett–Reinsch balancing of `a`: `(D⁻¹·A·D, diag(D))` with `D` a diagonal of powers
+/// of two, so the similarity is exact. Certificates use it to condition their LMIs.
+pub fn balanced(a: &DMatrix<f64>) -> (DMatrix<f64>, DVector<f64>) {
+    let mut b = a.clone();
+    let d = balance(&mut b);
+    (b, d)
+}
+
+/// Parlett–Reinsch balancing `A ← D⁻¹·A·D` with `D` a diagonal of powers of two; returns
+/// `diag(D)`.
+fn balance(a: &mut DMatrix<f64>) -> DVector<f64> {
     const RADIX: f64 = 2.0;
     const RADIX2: f64 = RADIX * RADIX;
     const F_MAX: f64 = 1e150;
     let n = a.nrows();
+    let mut scale = DVector::from_element(n, 1.0);
     for _ in 0..MAX_BALANCE_SWEEPS {
         let mut converged = true;
         for i in 0..n {
@@ -199,12 +209,14 @@ fn balance(a: &mut DMatrix<f64>) {
                 row /= f;
                 let mut col = a.column_mut(i);
                 col *= f;
+                scale[i] *= f;
             }
         }
         if converged {
             break;
         }
     }
+    scale
 }
 
 /// In-place Householder reduction to upper Hessenberg form (entries below the subdiagonal

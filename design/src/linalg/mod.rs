@@ -36,7 +36,7 @@ pub use controllability::{
     observability, observability_matrix,
 };
 pub use discretize::{expm, zoh};
-pub use eigen::{eigenvalues, match_poles, spectral_abscissa, spectral_radius};
+pub use eigen::{balanced, eigenvalues, match_poles, spectral_abscissa, spectral_radius};
 pub use kalman::{Kalman, kalman_steady};
 pub use lyapunov::{Lyapunov, MAX_KRONECKER_DIM, lyap_continuous, lyap_discrete};
 pub use placement::{

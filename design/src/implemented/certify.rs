@@ -1,0 +1,430 @@
+//! Decay and robust certificates of the implemented loop: P ≻ 0 with AᵀPA ⪯ ρ²P for the
+//! linearized loop the firmware runs, nominally (`<law>.implemented.decay`) and with one
+//! common P at every vertex of the parameter box (`<law>.implemented.robust`).
+//!
+//! Both reuse [`crate::certificates::decay`]: the best ρ by bisection, each candidate P
+//! re-verified from eigenvalues without the solver. Two structures of the implemented loop
+//! are used, each exact:
+//! - **Decoupled blocks.** The yaw loop does not touch the balance loop in the
+//!   linearization (zero entries, not small ones), so each connected block of the loop
+//!   matrix is certified on its own and the block-diagonal P certifies the whole with the
+//!   largest of the blocks' ρ.
+//! - **Lines of equilibria.** A law with an integrator of the pitch error beside the
+//!   position PD (PID, backstepping) has an eigenvalue at exactly 1 that no gain moves: at
+//!   rest, the integral's torque and the position torque cancel at any position, so the
+//!   robot can come to rest anywhere on a line (x, z). Such a block is certified on the
+//!   complement of its conserved quantity wᵀξ (the invariant subspace wᵀξ = 0): it
+//!   converges to the line, not to the origin, and the detail says so. At the vertices of
+//!   the parameter box each loop has its own line; its transverse dynamics are written in
+//!   the nominal transverse coordinates projected along its own line, and one P is sought
+//!   for all of them.
+
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+
+use super::{ImplementedLoop, LoopGains, PitchLaw, Scope};
+use crate::certificates::Certificate;
+use crate::certificates::decay::{
+    DecayOptions, EIGENVALUE_AT_ONE, common_decay, reduce_conserved_modes,
+};
+use crate::certificates::robust::{box_vertices, parameter_at};
+use crate::gains::continuous_equivalent;
+use model_spec::Spec;
+
+/// A certified block of the loop, with the data that make the claim (for re-checks).
+#[derive(Clone, Debug)]
+pub struct CertifiedBlock {
+    /// The loop states of the block.
+    pub states: Vec<String>,
+    /// Their indices in the loop state.
+    pub indices: Vec<usize>,
+    /// For a block with a line of equilibria: the transverse basis U (block coordinates
+    /// ξ_b = U·η on the invariant subspace of the nominal loop).
+    pub transverse: Option<DMatrix<f64>>,
+    /// The balancing scale `diag(D)` (powers of two) of the certified coordinates: the
+    /// matrices and P below are in `D⁻¹·η` (η the block's, or transverse, coordinates).
+    pub scale: DVector<f64>,
+    /// The matrices certified (one per loop; the transverse ones when reduced), balanced.
+    pub matrices: Vec<DMatrix<f64>>,
+    /// The Lyapunov matrix, when found.
+    pub p: Option<DMatrix<f64>>,
+    /// The certified rate.
+    pub rho: Option<f64>,
+}
+
+/// A certificate of the implemented loop with the blocks behind it.
+#[derive(Clone, Debug)]
+pub struct LoopCertificate {
+    /// The reported certificate.
+    pub certificate: Certificate,
+    /// The blocks, each with its matrices and P.
+    pub blocks: Vec<CertifiedBlock>,
+    /// The coordinates `S` the blocks are in (`S·ξ`, the loop's difference coordinates).
+    pub coordinates: DMatrix<f64>,
+}
+
+/// The connected blocks of the union of the matrices' sparsity patterns (i ~ j when an
+/// entry (i, j) or (j, i) is nonzero in any of them), each sorted.
+pub fn decoupled_blocks(matrices: &[&DMatrix<f64>]) -> Vec<Vec<usize>> {
+    let n = matrices.first().map_or(0, |m| m.nrows());
+    let mut label: Vec<usize> = (0..n).collect();
+    fn root(label: &mut [usize], mut i: usize) -> usize {
+        while label[i] != i {
+            label[i] = label[label[i]];
+            i = label[i];
+        }
+        i
+    }
+    for m in matrices {
+        for i in 0..n {
+            for j in 0..n {
+                if m[(i, j)] != 0.0 {
+                    let (a, b) = (root(&mut label, i), root(&mut label, j));
+                    if a != b {
+                        label[a.max(b)] = a.min(b);
+                    }
+                }
+            }
+        }
+    }
+    let mut blocks: Vec<Vec<usize>> = Vec::new();
+    let mut roots: Vec<usize> = Vec::new();
+    for i in 0..n {
+        let r = root(&mut label, i);
+        match roots.iter().position(|&x| x == r) {
+            Some(k) => blocks[k].push(i),
+            None => {
+                roots.push(r);
+                blocks.push(vec![i]);
+            }
+        }
+    }
+    blocks
+}
+
+fn sub_block(m: &DMatrix<f64>, indices: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(indices.len(), indices.len(), |i, j| m[(indices[i], indices[j])])
+}
+
+/// Null vectors of `m` for its `count` smallest singular values (eigenvectors of mᵀm).
+fn null_vectors(m: &DMatrix<f64>, count: usize) -> Vec<DVector<f64>> {
+    let eigen = SymmetricEigen::new(m.transpose() * m);
+    let mut order: Vec<usize> = (0..m.ncols()).collect();
+    order.sort_by(|&i, &j| eigen.eigenvalues[i].total_cmp(&eigen.eigenvalues[j]));
+    order
+        .iter()
+        .take(count)
+        .map(|&i| eigen.eigenvectors.column(i).into_owned())
+        .collect()
+}
+
+/// Each matrix on the transverse subspace of its own line of equilibria, in the nominal
+/// transverse coordinates (`basis`, spanning the nominal invariant subspace) projected
+/// along its line: `A·U = U·A_red` with `U = (I − V(WᵀV)⁻¹Wᵀ)·basis`.
+fn transverse_matrices(
+    matrices: &[DMatrix<f64>],
+    basis: &DMatrix<f64>,
+    modes: usize,
+) -> Result<Vec<DMatrix<f64>>, String> {
+    let n = basis.nrows();
+    matrices
+        .iter()
+        .map(|a| {
+            let shifted = a - DMatrix::<f64>::identity(n, n);
+            let right = DMatrix::from_columns(&null_vectors(&shifted, modes));
+            let left = DMatrix::from_columns(&null_vectors(&shifted.transpose(), modes));
+            let scale = a.norm().max(1.0);
+            for (what, residual) in [
+                ("right", (&shifted * &right).norm()),
+                ("left", (shifted.transpose() * &left).norm()),
+            ] {
+                if residual > 1e-8 * scale {
+                    return Err(format!(
+                        "a vertex loop has no {what} eigenvector at 1 (residual {residual:.3e}): its line of equilibria is gone"
+                    ));
+                }
+            }
+            let coupling = left.transpose() * &right;
+            let inverse = coupling
+                .try_inverse()
+                .ok_or("the line of equilibria and its conserved quantity are orthogonal (a Jordan block)")?;
+            let projector = DMatrix::<f64>::identity(n, n) - &right * inverse * left.transpose();
+            let u = projector * basis;
+            let gram = u.transpose() * &u;
+            let gram_inverse = gram
+                .try_inverse()
+                .ok_or("the projected transverse basis is degenerate")?;
+            let reduced = &gram_inverse * u.transpose() * a * &u;
+            let invariance = (a * &u - &u * &reduced).norm();
+            if invariance > 1e-8 * scale {
+                return Err(format!(
+                    "the transverse subspace is not invariant to working precision (error {invariance:.3e})"
+                ));
+            }
+            Ok(reduced)
+        })
+        .collect()
+}
+
+/// The dominant poles of a loop matrix as text, ln(z)/Ts; with `skip_at_one`, the
+/// structural eigenvalues at 1 are left out.
+fn dominant_poles(a: &DMatrix<f64>, ts: f64, skip_at_one: bool) -> String {
+    let Ok(poles) = crate::linalg::eigenvalues(a) else {
+        return "eigenvalues not computed".into();
+    };
+    let one = nalgebra::Complex::new(1.0, 0.0);
+    let mut poles: Vec<_> = poles
+        .into_iter()
+        .filter(|z| !(skip_at_one && (z - one).norm() <= EIGENVALUE_AT_ONE))
+        .collect();
+    poles.sort_by(|x, y| y.norm().total_cmp(&x.norm()));
+    let top = poles.first().map_or(0.0, |p| p.norm());
+    let leading: Vec<_> = poles
+        .iter()
+        .filter(|p| p.norm() >= top - 1e-9 && p.im >= 0.0)
+        .copied()
+        .collect();
+    let continuous = continuous_equivalent(&leading, ts);
+    let described: Vec<String> = continuous
+        .iter()
+        .map(|s| {
+            if s.im.abs() < 1e-9 {
+                format!("{:+.3}", s.re)
+            } else {
+                format!("{:+.3} ± {:.3}j", s.re, s.im.abs())
+            }
+        })
+        .collect();
+    format!("dominant pole(s) ln(z)/Ts = {} 1/s", described.join(", "))
+}
+
+/// Certifies a set of loop matrices (one per parameter point) block by block, with the
+/// lines of equilibria reduced; `what` names the loops in the detail. The matrices are
+/// first written in the coordinates `S·ξ` (the loop's difference coordinates).
+pub fn certify_loops(
+    name: &str,
+    matrices: &[DMatrix<f64>],
+    coordinates: &DMatrix<f64>,
+    state_names: &[String],
+    ts: f64,
+    what: &str,
+    options: &DecayOptions,
+) -> LoopCertificate {
+    let failed = |detail: String| LoopCertificate {
+        certificate: Certificate::failed(name, detail),
+        blocks: Vec::new(),
+        coordinates: coordinates.clone(),
+    };
+    let Some(inverse) = coordinates.clone().try_inverse() else {
+        return failed("the difference coordinates are singular".into());
+    };
+    let matrices: Vec<DMatrix<f64>> = matrices.iter().map(|a| coordinates * a * &inverse).collect();
+    let Some(nominal) = matrices.first() else {
+        return failed("no loop to certify".into());
+    };
+    let radius = matrices
+        .iter()
+        .map(|a| crate::linalg::spectral_radius(a).unwrap_or(f64::INFINITY))
+        .fold(0.0, f64::max);
+    let references: Vec<&DMatrix<f64>> = matrices.iter().collect();
+    let blocks = decoupled_blocks(&references);
+    let mut certified = Vec::new();
+    let mut texts = Vec::new();
+    let (mut rho, mut margin, mut holds) = (0.0_f64, f64::INFINITY, true);
+    let mut status = "solved".to_string();
+    for indices in blocks {
+        let states: Vec<String> = indices.iter().map(|&i| state_names[i].clone()).collect();
+        let block: Vec<DMatrix<f64>> = matrices.iter().map(|m| sub_block(m, &indices)).collect();
+        let zero_input = DMatrix::zeros(indices.len(), 1);
+        let (reduced, transverse, line) = match reduce_conserved_modes(&block[0], &zero_input) {
+            None => (block.clone(), None, String::new()),
+            Some(Err(reason)) => {
+                holds = false;
+                margin = f64::NEG_INFINITY;
+                texts.push(format!("block [{}]: {reason}", states.join(", ")));
+                certified.push(CertifiedBlock {
+                    states,
+                    indices,
+                    transverse: None,
+                    scale: DVector::from_element(block[0].nrows(), 1.0),
+                    matrices: block,
+                    p: None,
+                    rho: None,
+                });
+                continue;
+            }
+            Some(Ok(reduction)) => {
+                let modes = reduction.conserved.len();
+                match transverse_matrices(&block, &reduction.basis, modes) {
+                    Ok(reduced) => {
+                        let described: Vec<String> = reduction
+                            .conserved
+                            .iter()
+                            .map(|w| {
+                                w.iter()
+                                    .zip(&states)
+                                    .filter(|(c, _)| c.abs() > 1e-6)
+                                    .map(|(c, s)| format!("{c:+.4}*{s}"))
+                                    .collect::<Vec<_>>()
+                                    .join(" ")
+                            })
+                            .collect();
+                        (
+                            reduced,
+                            Some(reduction.basis.clone()),
+                            format!(
+                                " has a line of equilibria (an eigenvalue at exactly 1 that no gain moves: at rest the integral's torque and the position torque cancel at any position), so it converges to that line, not to the origin; it conserves {} and is certified on the subspace where that quantity is 0:",
+                                described.join(" and ")
+                            ),
+                        )
+                    }
+                    Err(reason) => {
+                        holds = false;
+                        margin = f64::NEG_INFINITY;
+                        texts.push(format!("block [{}]: {reason}", states.join(", ")));
+                        certified.push(CertifiedBlock {
+                            states,
+                            indices,
+                            transverse: None,
+                            scale: DVector::from_element(block[0].nrows(), 1.0),
+                            matrices: block,
+                            p: None,
+                            rho: None,
+                        });
+                        continue;
+                    }
+                }
+            }
+        };
+        // Balancing (an exact similarity by powers of two) conditions the LMI: the loop
+        // mixes radians, metres, newton-metres and their rates.
+        let (_, scale) = crate::linalg::balanced(&reduced[0]);
+        let reduced: Vec<DMatrix<f64>> = reduced
+            .iter()
+            .map(|a| {
+                DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] * scale[j] / scale[i])
+            })
+            .collect();
+        let result = common_decay(name, &reduced, options);
+        let c = &result.certificate;
+        holds &= c.holds;
+        margin = margin.min(c.margin);
+        rho = rho.max(c.value.unwrap_or(f64::INFINITY));
+        if !c.holds {
+            status = c.solver_status.clone();
+        }
+        texts.push(format!("block [{}]{line} {}", states.join(", "), c.detail));
+        certified.push(CertifiedBlock {
+            states,
+            indices,
+            transverse,
+            scale,
+            matrices: reduced,
+            p: result.p,
+            rho: c.value,
+        });
+    }
+    let structural = certified.iter().any(|b| b.transverse.is_some());
+    let verdict = if radius > 1.0 + 1e-9 || (radius >= 1.0 - 1e-12 && !structural) {
+        format!(
+            "spectral radius {radius:.6} > 1: unstable ({}). ",
+            dominant_poles(&matrices[0], ts, false)
+        )
+    } else {
+        format!(
+            "spectral radius {radius:.6} ({}). ",
+            dominant_poles(nominal, ts, structural)
+        )
+    };
+    LoopCertificate {
+        certificate: Certificate {
+            name: name.into(),
+            holds,
+            margin,
+            detail: format!("{what}: {verdict}{}", texts.join("; ")),
+            value: holds.then_some(rho),
+            solver_status: status,
+        },
+        blocks: certified,
+        coordinates: coordinates.clone(),
+    }
+}
+
+/// What the linearized implemented loop is, in words, for the certificates' details.
+pub fn loop_description(law: PitchLaw, ts: f64) -> String {
+    format!(
+        "the implemented {} loop linearized at upright (the plant under a ZOH at Ts = {ts} s, the Kalman filter with the accelerometer compensation, odometry with the estimated pitch and one-sample differences, the law, the position PD, the yaw PD, and the one-sample memories; ideal sensors, every clamp idle)",
+        law.name()
+    )
+}
+
+/// `<law>.implemented.decay` of a built loop.
+pub fn decay_certificate(
+    spec: &Spec,
+    implemented: &ImplementedLoop,
+    options: &DecayOptions,
+) -> LoopCertificate {
+    let ts = spec.target.sample_time;
+    certify_loops(
+        &format!("{}.implemented.decay", implemented.law.name()),
+        std::slice::from_ref(&implemented.closed_loop),
+        &implemented.program.difference_coordinates(),
+        &implemented.program.coordinate_names(),
+        ts,
+        &loop_description(implemented.law, ts),
+        options,
+    )
+}
+
+/// `<law>.implemented.robust`: one P for the loop at every vertex of the parameter box
+/// (the plant's parameters at the vertex, the controller's nominal, as in the firmware).
+pub fn robust_certificate(
+    spec: &Spec,
+    gains: &LoopGains,
+    law: PitchLaw,
+    options: &DecayOptions,
+) -> LoopCertificate {
+    let name = format!("{}.implemented.robust", law.name());
+    let failed = |detail: String| LoopCertificate {
+        certificate: Certificate::failed(&name, detail),
+        blocks: Vec::new(),
+        coordinates: DMatrix::zeros(0, 0),
+    };
+    let vertices = match box_vertices(spec) {
+        Ok(vertices) => vertices,
+        Err(reason) => return failed(reason),
+    };
+    let nominal = match ImplementedLoop::build(spec, gains, law, Scope::Full) {
+        Ok(nominal) => nominal,
+        Err(error) => return failed(format!("cannot build the implemented loop: {error}")),
+    };
+    let mut matrices = vec![nominal.closed_loop.clone()];
+    for vertex in &vertices {
+        match ImplementedLoop::build_with(spec, gains, law, Scope::Full, &|name| {
+            parameter_at(spec, vertex, name)
+        }) {
+            Ok(built) => matrices.push(built.closed_loop),
+            Err(error) => {
+                return failed(format!("cannot build the loop at a vertex of the box: {error}"));
+            }
+        }
+    }
+    let ts = spec.target.sample_time;
+    let mut result = certify_loops(
+        &name,
+        &matrices,
+        &nominal.program.difference_coordinates(),
+        &nominal.program.coordinate_names(),
+        ts,
+        &format!(
+            "{} at the nominal point and the {} vertices of the box over {} uncertain parameters (the plant's parameters there, the controller's nominal)",
+            loop_description(law, ts),
+            vertices.len(),
+            vertices.first().map_or(0, Vec::len)
+        ),
+        options,
+    );
+    result.certificate.detail.push_str(
+        "; the vertices do not bound the family by convexity (the loop depends nonlinearly on the parameters): this certifies the vertices",
+    );
+    result
+}

@@ -1,0 +1,550 @@
+//! The firmware's sample step as data: a list of named signals, each a smooth expression
+//! of the loop state and earlier signals with an optional clamp, then the plant under a
+//! zero-order hold.
+//!
+//! One description serves every use:
+//! - [`LoopProgram::step`] runs it in `f64` (the nonlinear one-sample map: the plant by
+//!   RK4, every clamp applied), which the cross-check against verify's float reference
+//!   iterates;
+//! - [`LoopProgram::linearize`] differentiates it at upright symbolically (each signal's
+//!   partial derivatives with [`Expr::derivative`], chained), with the plant by the exact
+//!   ZOH of its Jacobian, into a [`LinearStep`]: the saturation clamps as explicit channels
+//!   and every other clamp as a linear signal that must stay inside its limits;
+//! - the region certificate bounds the nonlinear signals over boxes with the same
+//!   expressions.
+//!
+//! Clamps are kept out of the expressions (they are not differentiable): a [`Clamp`]
+//! either is one of the saturations the region certificate models ([`ClampKind::Saturation`],
+//! the torque limits and the position clamp), or must be idle where the loop is
+//! certified ([`ClampKind::Idle`]: ADC ranges, declared state ranges, anti-windup, the
+//! a_z floor, the boundary layer of sliding mode).
+
+use std::collections::HashMap;
+
+use model_spec::expr::Expr;
+use nalgebra::DMatrix;
+
+use crate::nonlinear::tape::Tape;
+
+/// What a clamp does in the certified region.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ClampKind {
+    /// A saturation the region certificate models (Hu–Lin): the torque limits and the
+    /// position clamp. The name is the channel's, e.g. `pitch torque limit`.
+    Saturation(String),
+    /// A clamp that must be idle where the loop is certified (its reason, e.g.
+    /// `gyro ADC range`).
+    Idle(String),
+}
+
+/// `clamp(value, lo, hi)` on a signal (`lo` may be −∞, `hi` +∞ for one-sided limits).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Clamp {
+    /// Lower limit.
+    pub lo: f64,
+    /// Upper limit.
+    pub hi: f64,
+    /// Its role.
+    pub kind: ClampKind,
+}
+
+/// One signal of the sample step.
+#[derive(Clone, Debug)]
+pub struct Signal {
+    /// Its name (`@`-prefixed, so it cannot clash with a spec name).
+    pub name: String,
+    /// Its value before the clamp: a smooth expression of loop states and earlier signals,
+    /// parameters already substituted.
+    pub expr: Expr,
+    /// The clamp applied to it, if any.
+    pub clamp: Option<Clamp>,
+    /// What it is, for reports.
+    pub doc: String,
+}
+
+/// How a loop state gets its next value.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Update {
+    /// A plant state: integrated over the sample under the held inputs.
+    Plant,
+    /// A controller memory: the value of this signal.
+    Signal(String),
+}
+
+/// One component of the loop state.
+#[derive(Clone, Debug)]
+pub struct LoopState {
+    /// Its name: the spec's state name for plant states, `@`-prefixed for the
+    /// controller's memory.
+    pub name: String,
+    /// Its update.
+    pub update: Update,
+    /// The loop state this memory is a near-copy of (θ̂ of θ, the previous position of x,
+    /// the held torque of the commanded one), if any: the certificates work in the
+    /// difference coordinates `copy − original`, which keep their LMIs well conditioned.
+    pub tracks: Option<String>,
+    /// What it is.
+    pub doc: String,
+}
+
+/// The plant under the zero-order hold: the spec's dynamics with the plant's parameters.
+#[derive(Clone, Debug)]
+pub struct SampledPlant {
+    /// Each state's time derivative, definitions inlined and parameters substituted.
+    pub dynamics: Vec<Expr>,
+    /// State names, in order (they are the first loop states).
+    pub state_names: Vec<String>,
+    /// Input names, in order.
+    pub input_names: Vec<String>,
+    /// The ZOH discretization at upright: x⁺ = Ad·x + Bd·u.
+    pub ad: DMatrix<f64>,
+    /// Its input matrix.
+    pub bd: DMatrix<f64>,
+    /// The sample time, s.
+    pub ts: f64,
+    /// The dynamics compiled, over the states then the inputs.
+    tape: Tape,
+}
+
+impl SampledPlant {
+    /// The sampled plant; fails when the dynamics cannot be compiled.
+    pub fn new(
+        dynamics: Vec<Expr>,
+        state_names: Vec<String>,
+        input_names: Vec<String>,
+        (ad, bd): (DMatrix<f64>, DMatrix<f64>),
+        ts: f64,
+    ) -> Result<SampledPlant, String> {
+        let variables: Vec<&str> = state_names
+            .iter()
+            .chain(&input_names)
+            .map(String::as_str)
+            .collect();
+        let outputs: Vec<&Expr> = dynamics.iter().collect();
+        let tape = Tape::compile(&outputs, &variables)?;
+        Ok(SampledPlant {
+            dynamics,
+            state_names,
+            input_names,
+            ad,
+            bd,
+            ts,
+            tape,
+        })
+    }
+
+    /// dx/dt at a state and input (`None` where the dynamics cannot be evaluated).
+    pub fn derivative(&self, state: &[f64], input: &[f64]) -> Option<Vec<f64>> {
+        let variables: Vec<f64> = state.iter().chain(input).copied().collect();
+        let mut scratch = Vec::with_capacity(self.tape.len());
+        self.tape.eval_f64(&variables, &mut scratch)?;
+        Some(
+            (0..self.dynamics.len())
+                .map(|i| self.tape.output_f64(i, &scratch))
+                .collect(),
+        )
+    }
+
+    /// The state one sample later under the held input, by `substeps` RK4 steps.
+    pub fn flow(&self, state: &[f64], input: &[f64], substeps: usize) -> Option<Vec<f64>> {
+        let substeps = substeps.max(1);
+        let h = self.ts / substeps as f64;
+        let mut x = state.to_vec();
+        let shifted = |x: &[f64], k: &[f64], a: f64| -> Vec<f64> {
+            x.iter().zip(k).map(|(x, k)| x + a * k).collect()
+        };
+        for _ in 0..substeps {
+            let k1 = self.derivative(&x, input)?;
+            let k2 = self.derivative(&shifted(&x, &k1, h / 2.0), input)?;
+            let k3 = self.derivative(&shifted(&x, &k2, h / 2.0), input)?;
+            let k4 = self.derivative(&shifted(&x, &k3, h), input)?;
+            for (i, value) in x.iter_mut().enumerate() {
+                *value += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+}
+
+/// The whole sample step.
+#[derive(Clone, Debug)]
+pub struct LoopProgram {
+    /// The loop state ξ: the plant's states first (in the spec's order), then the
+    /// controller's memory.
+    pub states: Vec<LoopState>,
+    /// The signals, in the order they are computed.
+    pub signals: Vec<Signal>,
+    /// The plant.
+    pub plant: SampledPlant,
+    /// For each plant input, the signal applied over the next sample (`None`: 0).
+    pub plant_inputs: Vec<Option<String>>,
+}
+
+/// A saturation channel of the linearized step: `w = clamp(v, lo, hi)` with `v` linear in
+/// the loop state and the earlier channels' outputs.
+#[derive(Clone, Debug)]
+pub struct Channel {
+    /// The signal it clamps.
+    pub signal: String,
+    /// Its role, e.g. `pitch torque limit`.
+    pub name: String,
+    /// The clamp's limits.
+    pub lo: f64,
+    /// The clamp's upper limit.
+    pub hi: f64,
+    /// `v` as a row over `[ξ; w]` (only earlier channels' entries are nonzero).
+    pub input: DMatrix<f64>,
+}
+
+/// A clamp that must stay idle, linearized: `lo ≤ row·[ξ; w] + value_at_upright ≤ hi`.
+#[derive(Clone, Debug)]
+pub struct IdleLimit {
+    /// The clamped signal.
+    pub signal: String,
+    /// Why it is clamped.
+    pub reason: String,
+    /// The signal's linearization, a row over `[ξ; w]`.
+    pub row: DMatrix<f64>,
+    /// Its value at upright.
+    pub value_at_upright: f64,
+    /// The limits.
+    pub lo: f64,
+    /// The upper limit.
+    pub hi: f64,
+}
+
+/// The sample step linearized at upright, with its saturations explicit:
+/// `ξ⁺ = next·[ξ; w]`, `w_i = clamp(channels[i].input·[ξ; w], lo_i, hi_i)`.
+#[derive(Clone, Debug)]
+pub struct LinearStep {
+    /// The loop state's dimension.
+    pub n: usize,
+    /// The saturation channels, in evaluation order.
+    pub channels: Vec<Channel>,
+    /// The next loop state as rows over `[ξ; w]` (n × (n + channels)).
+    pub next: DMatrix<f64>,
+    /// Every other clamp, as a linear signal that must stay within its limits.
+    pub idle: Vec<IdleLimit>,
+    /// Every signal's linearization over `[ξ; w]` (clamps as identity, saturation
+    /// channels as their `w`), in the program's order.
+    pub signal_rows: Vec<(String, DMatrix<f64>)>,
+}
+
+impl LinearStep {
+    /// The closed loop with no clamp active: every channel passes its input, so
+    /// `ξ⁺ = A_cl·ξ`.
+    pub fn closed_loop(&self) -> DMatrix<f64> {
+        let n = self.n;
+        // Each channel's output as a row over ξ alone, substituting the earlier ones.
+        let mut outputs: Vec<DMatrix<f64>> = Vec::with_capacity(self.channels.len());
+        for channel in &self.channels {
+            outputs.push(self.eliminate(&channel.input, &outputs));
+        }
+        let mut closed = DMatrix::zeros(n, n);
+        for i in 0..n {
+            let row = self.eliminate(&self.next.rows(i, 1).into_owned(), &outputs);
+            closed.row_mut(i).copy_from(&row);
+        }
+        closed
+    }
+
+    /// A row over `[ξ; w]` as a row over ξ, with the channel outputs given over ξ.
+    fn eliminate(&self, row: &DMatrix<f64>, outputs: &[DMatrix<f64>]) -> DMatrix<f64> {
+        let mut reduced = row.columns(0, self.n).into_owned();
+        for (index, output) in outputs.iter().enumerate() {
+            let weight = row[(0, self.n + index)];
+            if weight != 0.0 {
+                reduced += output * weight;
+            }
+        }
+        reduced
+    }
+
+    /// A signal's row over `[ξ; w]`, by name.
+    pub fn signal_row(&self, name: &str) -> Option<&DMatrix<f64>> {
+        self.signal_rows
+            .iter()
+            .find(|(signal, _)| signal == name)
+            .map(|(_, row)| row)
+    }
+}
+
+/// Why a sample step could not be run or linearized.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ProgramError {
+    /// A signal or update names something that is neither a loop state nor an earlier
+    /// signal.
+    #[error("signal `{signal}` uses `{name}`, which is neither a loop state nor an earlier signal")]
+    UnknownName {
+        /// The signal.
+        signal: String,
+        /// The name.
+        name: String,
+    },
+    /// A signal could not be evaluated.
+    #[error("signal `{signal}` cannot be evaluated: {reason}")]
+    Evaluation {
+        /// The signal.
+        signal: String,
+        /// Why.
+        reason: String,
+    },
+    /// A signal's derivative could not be formed.
+    #[error("signal `{signal}` cannot be differentiated in `{name}`: {reason}")]
+    Derivative {
+        /// The signal.
+        signal: String,
+        /// The variable.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+    /// A clamp is active at upright, so the step cannot be linearized there.
+    #[error("the clamp on `{signal}` ({reason}) is active at upright (value {value})")]
+    ActiveAtUpright {
+        /// The signal.
+        signal: String,
+        /// The clamp's role.
+        reason: String,
+        /// The signal's value at upright.
+        value: f64,
+    },
+    /// The plant could not be integrated.
+    #[error("the plant cannot be integrated from this state")]
+    Plant,
+}
+
+impl LoopProgram {
+    /// The loop state's dimension.
+    pub fn n(&self) -> usize {
+        self.states.len()
+    }
+
+    /// The loop state names, in order.
+    pub fn state_names(&self) -> Vec<String> {
+        self.states.iter().map(|s| s.name.clone()).collect()
+    }
+
+    /// The index of a loop state by name.
+    pub fn state_index(&self, name: &str) -> Option<usize> {
+        self.states.iter().position(|s| s.name == name)
+    }
+
+    /// The names of the difference coordinates: `(copy - original)` for a tracking memory.
+    pub fn coordinate_names(&self) -> Vec<String> {
+        self.states
+            .iter()
+            .map(|state| match &state.tracks {
+                Some(original) => format!("({} - {original})", state.name),
+                None => state.name.clone(),
+            })
+            .collect()
+    }
+
+    /// The difference coordinates `S`: `(S·ξ)_i = ξ_i − ξ_j` for a memory i that tracks
+    /// state j, `ξ_i` otherwise (unit lower or upper triangular, so invertible).
+    pub fn difference_coordinates(&self) -> DMatrix<f64> {
+        let n = self.n();
+        let mut s = DMatrix::identity(n, n);
+        for (i, state) in self.states.iter().enumerate() {
+            if let Some(j) = state.tracks.as_deref().and_then(|t| self.state_index(t)) {
+                s[(i, j)] -= 1.0;
+            }
+        }
+        s
+    }
+
+    /// Every signal's value (after its clamp) at the loop state `xi`.
+    pub fn signal_values(&self, xi: &[f64]) -> Result<Vec<f64>, ProgramError> {
+        let mut values: HashMap<&str, f64> = self
+            .states
+            .iter()
+            .zip(xi)
+            .map(|(state, value)| (state.name.as_str(), *value))
+            .collect();
+        let mut out = Vec::with_capacity(self.signals.len());
+        for signal in &self.signals {
+            let value = signal
+                .expr
+                .eval(&|name: &str| values.get(name).copied())
+                .map_err(|error| ProgramError::Evaluation {
+                    signal: signal.name.clone(),
+                    reason: error.to_string(),
+                })?;
+            let value = match &signal.clamp {
+                Some(clamp) => value.max(clamp.lo).min(clamp.hi),
+                None => value,
+            };
+            values.insert(signal.name.as_str(), value);
+            out.push(value);
+        }
+        Ok(out)
+    }
+
+    /// One sample of the nonlinear loop: the firmware's step in real arithmetic (every
+    /// clamp applied), then the plant over `Ts` by `substeps` RK4 steps.
+    pub fn step(&self, xi: &[f64], substeps: usize) -> Result<Vec<f64>, ProgramError> {
+        let values = self.signal_values(xi)?;
+        let signal = |name: &str| -> Option<f64> {
+            self.signals
+                .iter()
+                .position(|s| s.name == name)
+                .map(|i| values[i])
+        };
+        let n_plant = self.plant.state_names.len();
+        let input: Vec<f64> = self
+            .plant_inputs
+            .iter()
+            .map(|source| source.as_deref().and_then(signal).unwrap_or(0.0))
+            .collect();
+        let plant_next = self
+            .plant
+            .flow(&xi[..n_plant], &input, substeps)
+            .ok_or(ProgramError::Plant)?;
+        self.states
+            .iter()
+            .enumerate()
+            .map(|(index, state)| match &state.update {
+                Update::Plant => Ok(plant_next[index]),
+                Update::Signal(name) => signal(name).ok_or_else(|| ProgramError::UnknownName {
+                    signal: state.name.clone(),
+                    name: name.clone(),
+                }),
+            })
+            .collect()
+    }
+
+    /// The step linearized at upright (ξ = 0), symbolically.
+    pub fn linearize(&self) -> Result<LinearStep, ProgramError> {
+        let n = self.n();
+        let upright = self.signal_values(&vec![0.0; n])?;
+        let channel_count = self
+            .signals
+            .iter()
+            .filter(|s| matches!(s.clamp, Some(Clamp { kind: ClampKind::Saturation(_), .. })))
+            .count();
+        let width = n + channel_count;
+        let mut rows: HashMap<String, DMatrix<f64>> = HashMap::new();
+        let mut values: HashMap<String, f64> = HashMap::new();
+        for (index, state) in self.states.iter().enumerate() {
+            let mut row = DMatrix::zeros(1, width);
+            row[(0, index)] = 1.0;
+            rows.insert(state.name.clone(), row);
+            values.insert(state.name.clone(), 0.0);
+        }
+        let mut channels = Vec::new();
+        let mut idle = Vec::new();
+        let mut signal_rows = Vec::new();
+        for (signal, value) in self.signals.iter().zip(&upright) {
+            let mut row = DMatrix::zeros(1, width);
+            for name in signal.expr.free_variables() {
+                let Some(source) = rows.get(&name) else {
+                    return Err(ProgramError::UnknownName {
+                        signal: signal.name.clone(),
+                        name,
+                    });
+                };
+                let derivative =
+                    signal
+                        .expr
+                        .derivative(&name)
+                        .map_err(|error| ProgramError::Derivative {
+                            signal: signal.name.clone(),
+                            name: name.clone(),
+                            reason: error.to_string(),
+                        })?;
+                let slope = derivative
+                    .eval(&|v: &str| values.get(v).copied())
+                    .map_err(|error| ProgramError::Evaluation {
+                        signal: signal.name.clone(),
+                        reason: error.to_string(),
+                    })?;
+                if slope != 0.0 {
+                    row += source * slope;
+                }
+            }
+            match &signal.clamp {
+                Some(clamp) => {
+                    let reason = match &clamp.kind {
+                        ClampKind::Saturation(name) | ClampKind::Idle(name) => name.clone(),
+                    };
+                    if !(clamp.lo < *value && *value < clamp.hi) {
+                        return Err(ProgramError::ActiveAtUpright {
+                            signal: signal.name.clone(),
+                            reason,
+                            value: *value,
+                        });
+                    }
+                    match &clamp.kind {
+                        ClampKind::Saturation(name) => {
+                            let output = n + channels.len();
+                            channels.push(Channel {
+                                signal: signal.name.clone(),
+                                name: name.clone(),
+                                lo: clamp.lo,
+                                hi: clamp.hi,
+                                input: row,
+                            });
+                            row = DMatrix::zeros(1, width);
+                            row[(0, output)] = 1.0;
+                        }
+                        ClampKind::Idle(reason) => idle.push(IdleLimit {
+                            signal: signal.name.clone(),
+                            reason: reason.clone(),
+                            row: row.clone(),
+                            value_at_upright: *value,
+                            lo: clamp.lo,
+                            hi: clamp.hi,
+                        }),
+                    }
+                }
+                None => {}
+            }
+            signal_rows.push((signal.name.clone(), row.clone()));
+            rows.insert(signal.name.clone(), row);
+            values.insert(signal.name.clone(), *value);
+        }
+        let n_plant = self.plant.state_names.len();
+        let mut input_rows = Vec::with_capacity(self.plant_inputs.len());
+        for source in &self.plant_inputs {
+            input_rows.push(match source {
+                Some(name) => rows.get(name).cloned().ok_or_else(|| ProgramError::UnknownName {
+                    signal: "plant input".into(),
+                    name: name.clone(),
+                })?,
+                None => DMatrix::zeros(1, width),
+            });
+        }
+        let mut next = DMatrix::zeros(n, width);
+        for (index, state) in self.states.iter().enumerate() {
+            let row = match &state.update {
+                Update::Plant => {
+                    let mut row = DMatrix::zeros(1, width);
+                    for j in 0..n_plant {
+                        row[(0, j)] += self.plant.ad[(index, j)];
+                    }
+                    for (j, input_row) in input_rows.iter().enumerate() {
+                        row += input_row * self.plant.bd[(index, j)];
+                    }
+                    row
+                }
+                Update::Signal(name) => {
+                    rows.get(name)
+                        .cloned()
+                        .ok_or_else(|| ProgramError::UnknownName {
+                            signal: state.name.clone(),
+                            name: name.clone(),
+                        })?
+                }
+            };
+            next.row_mut(index).copy_from(&row);
+        }
+        Ok(LinearStep {
+            n,
+            channels,
+            next,
+            idle,
+            signal_rows,
+        })
+    }
+}

@@ -1,0 +1,1 @@
+//! Region of attraction of the implemented loop.
