@@ -407,6 +407,7 @@ fn nonlinear_certificate(check: &NonlinearCheck) -> Certificate {
         margin: -check.margin,
         detail: check.detail.clone(),
         value,
+        theta0_deg: None,
         solver_status: format!("interval grid, {} cells", check.cells_checked),
     }
 }

@@ -179,6 +179,7 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
                 matrices.len()
             ),
             value: Some(rho),
+            theta0_deg: None,
             solver_status: "solved".into(),
         },
         p: Some(p),

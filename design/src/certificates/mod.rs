@@ -37,6 +37,9 @@ pub struct Certificate {
     pub detail: String,
     /// The figure of merit: the decay rate ρ, the certified pitch angle in degrees, ...
     pub value: Option<f64>,
+    /// For a region of attraction: the largest certified initial pitch, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta0_deg: Option<f64>,
     /// The solver's last status.
     pub solver_status: String,
 }
@@ -50,6 +53,7 @@ impl Certificate {
             margin: f64::NEG_INFINITY,
             detail: detail.into(),
             value: None,
+            theta0_deg: None,
             solver_status: "not run".into(),
         }
     }

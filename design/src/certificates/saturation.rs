@@ -167,6 +167,7 @@ pub fn saturation_certificate(
             max_eigenvalue(&p) / min_eigenvalue(&p)
         ),
         value: Some(degrees),
+        theta0_deg: None,
         solver_status: solution.status.to_string(),
     }
 }

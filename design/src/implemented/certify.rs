@@ -342,6 +342,7 @@ pub fn certify_loops(
             margin,
             detail: format!("{what}: {verdict}{}", texts.join("; ")),
             value: holds.then_some(rho),
+            theta0_deg: None,
             solver_status: status,
         },
         blocks: certified,

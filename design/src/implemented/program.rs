@@ -214,20 +214,29 @@ pub struct IdleLimit {
 }
 
 /// The sample step linearized at upright, with its saturations explicit:
-/// `ξ⁺ = next·[ξ; w]`, `w_i = clamp(channels[i].input·[ξ; w], lo_i, hi_i)`.
+/// `ξ⁺ = next·[ξ; w; e]`, `w_i = clamp(channels[i].input·[ξ; w; e], lo_i, hi_i)`.
+///
+/// `e` are optional additive errors ([`LoopProgram::linearize_with_errors`]): one per
+/// named signal (its value minus its linearization) and, when asked, one per plant state
+/// (the ZOH flow minus `Ad·x + Bd·u`). With them the linear rows describe the nonlinear
+/// step exactly; without them (`e` empty) they are its linearization.
 #[derive(Clone, Debug)]
 pub struct LinearStep {
     /// The loop state's dimension.
     pub n: usize,
     /// The saturation channels, in evaluation order.
     pub channels: Vec<Channel>,
-    /// The next loop state as rows over `[ξ; w]` (n × (n + channels)).
+    /// The error variables, in order: the signals', then the plant states'.
+    pub errors: Vec<String>,
+    /// The next loop state as rows over `[ξ; w; e]`.
     pub next: DMatrix<f64>,
     /// Every other clamp, as a linear signal that must stay within its limits.
     pub idle: Vec<IdleLimit>,
-    /// Every signal's linearization over `[ξ; w]` (clamps as identity, saturation
+    /// Every signal's linearization over `[ξ; w; e]` (clamps as identity, saturation
     /// channels as their `w`), in the program's order.
     pub signal_rows: Vec<(String, DMatrix<f64>)>,
+    /// Each plant input's row over `[ξ; w; e]` (the torques applied over the sample).
+    pub input_rows: Vec<DMatrix<f64>>,
 }
 
 impl LinearStep {
@@ -248,7 +257,30 @@ impl LinearStep {
         closed
     }
 
-    /// A row over `[ξ; w]` as a row over ξ, with the channel outputs given over ξ.
+    /// A row over `[ξ; w; e]` as a row over `[ξ; e]` with every channel passing its input.
+    pub fn without_saturation(&self, row: &DMatrix<f64>) -> DMatrix<f64> {
+        let (n, k, m) = (self.n, self.channels.len(), self.errors.len());
+        let mut outputs: Vec<DMatrix<f64>> = Vec::with_capacity(k);
+        let split = |row: &DMatrix<f64>, outputs: &[DMatrix<f64>]| {
+            let mut reduced = DMatrix::zeros(1, n + m);
+            reduced.columns_mut(0, n).copy_from(&row.columns(0, n));
+            reduced.columns_mut(n, m).copy_from(&row.columns(n + k, m));
+            for (index, output) in outputs.iter().enumerate() {
+                let weight = row[(0, n + index)];
+                if weight != 0.0 {
+                    reduced += output * weight;
+                }
+            }
+            reduced
+        };
+        for channel in &self.channels {
+            let output = split(&channel.input, &outputs);
+            outputs.push(output);
+        }
+        split(row, &outputs)
+    }
+
+    /// A row over `[ξ; w; e]` as a row over ξ, with the channel outputs given over ξ.
     fn eliminate(&self, row: &DMatrix<f64>, outputs: &[DMatrix<f64>]) -> DMatrix<f64> {
         let mut reduced = row.columns(0, self.n).into_owned();
         for (index, output) in outputs.iter().enumerate() {
@@ -416,6 +448,17 @@ impl LoopProgram {
 
     /// The step linearized at upright (ξ = 0), symbolically.
     pub fn linearize(&self) -> Result<LinearStep, ProgramError> {
+        self.linearize_with_errors(&[], false)
+    }
+
+    /// The step linearized at upright with an additive error variable on each of
+    /// `error_signals` (before its clamp) and, with `flow_errors`, on each plant state's
+    /// next value.
+    pub fn linearize_with_errors(
+        &self,
+        error_signals: &[&str],
+        flow_errors: bool,
+    ) -> Result<LinearStep, ProgramError> {
         let n = self.n();
         let upright = self.signal_values(&vec![0.0; n])?;
         let channel_count = self
@@ -423,7 +466,18 @@ impl LoopProgram {
             .iter()
             .filter(|s| matches!(s.clamp, Some(Clamp { kind: ClampKind::Saturation(_), .. })))
             .count();
-        let width = n + channel_count;
+        let n_plant = self.plant.state_names.len();
+        let mut errors: Vec<String> = error_signals.iter().map(|s| s.to_string()).collect();
+        if flow_errors {
+            errors.extend(self.plant.state_names.iter().map(|s| format!("flow.{s}")));
+        }
+        let width = n + channel_count + errors.len();
+        let error_column = |name: &str| {
+            errors
+                .iter()
+                .position(|e| e == name)
+                .map(|i| n + channel_count + i)
+        };
         let mut rows: HashMap<String, DMatrix<f64>> = HashMap::new();
         let mut values: HashMap<String, f64> = HashMap::new();
         for (index, state) in self.states.iter().enumerate() {
@@ -462,6 +516,9 @@ impl LoopProgram {
                 if slope != 0.0 {
                     row += source * slope;
                 }
+            }
+            if let Some(column) = error_column(&signal.name) {
+                row[(0, column)] += 1.0;
             }
             match &signal.clamp {
                 Some(clamp) => {
@@ -504,7 +561,6 @@ impl LoopProgram {
             rows.insert(signal.name.clone(), row);
             values.insert(signal.name.clone(), *value);
         }
-        let n_plant = self.plant.state_names.len();
         let mut input_rows = Vec::with_capacity(self.plant_inputs.len());
         for source in &self.plant_inputs {
             input_rows.push(match source {
@@ -526,6 +582,9 @@ impl LoopProgram {
                     for (j, input_row) in input_rows.iter().enumerate() {
                         row += input_row * self.plant.bd[(index, j)];
                     }
+                    if let Some(column) = error_column(&format!("flow.{}", state.name)) {
+                        row[(0, column)] += 1.0;
+                    }
                     row
                 }
                 Update::Signal(name) => {
@@ -542,9 +601,11 @@ impl LoopProgram {
         Ok(LinearStep {
             n,
             channels,
+            errors,
             next,
             idle,
             signal_rows,
+            input_rows,
         })
     }
 }
