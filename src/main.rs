@@ -1,9 +1,11 @@
-//! The `twsbr` command line: `check`, `design`, `generate`, `verify` and `pil`.
+//! The `twsbr` command line: `check`, `design`, `check-certificates`, `generate`, `verify`
+//! and `pil`.
 //!
 //! Exit codes are part of the interface: 0 when the command did what was asked and every
 //! check held, 1 when something failed (a certificate, a verification), 2 for invalid
 //! input (a spec that does not validate, a bad command line).
 
+mod cache;
 mod commands;
 
 use std::path::PathBuf;
@@ -37,14 +39,35 @@ enum Command {
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
+        /// Write each rigorous proof as a certificate file into this directory (absent, empty,
+        /// or written by twsbr before).
+        #[arg(long, value_name = "DIR")]
+        certificates: Option<PathBuf>,
+        /// Write the certificate files even into a directory twsbr did not write (no file
+        /// there is deleted).
+        #[arg(long, requires = "certificates")]
+        force: bool,
     },
-    /// Generate a standalone no_std firmware crate for a spec.
+    /// Re-check the certificate files of a directory with the independent checker.
+    CheckCertificates {
+        /// The directory `design --certificates` wrote.
+        dir: PathBuf,
+    },
+    /// Generate the firmware for a spec: a standalone no_std crate, or C99 modules.
     Generate {
         /// The spec (TOML). Defaults to the bundled spec.
         spec: Option<PathBuf>,
-        /// The directory to write the crate into.
+        /// The directory to write the crate (or the C files) into: new, empty, or written by
+        /// an earlier `twsbr generate`.
         #[arg(long)]
         out: PathBuf,
+        /// The output language: `rust` (a crate) or `c` (`<robot>.h`, `<robot>.c`, `fx.h`).
+        #[arg(long, value_enum, default_value_t = commands::generate::Language::Rust)]
+        lang: commands::generate::Language,
+        /// Write into a directory that holds other files (they are left alone: twsbr never
+        /// overwrites or deletes a file it did not write).
+        #[arg(long)]
+        force: bool,
     },
     /// Processor-in-the-loop: run the committed generated firmware on a simulated 16-bit MCU
     /// (MSP430), check it bit for bit against the host, measure its cost, estimate the HCS12X.
@@ -56,21 +79,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Run the fixed-point firmware against the float reference in closed loop: every
-    /// controller on every scenario, the paper's claims, Monte Carlo; exit 1 if a check fails.
+    /// Run the spec's fixed-point firmware against the float reference in closed loop:
+    /// every controller on every scenario, the paper's claims, Monte Carlo; exit 1 if a
+    /// check fails. The firmware is generated and built for the spec (cached in
+    /// target/twsbr/).
     Verify {
-        /// The spec (TOML). Defaults to the bundled spec; it must be the spec the linked
-        /// firmware was generated from.
+        /// The spec (TOML). Defaults to the bundled spec.
         spec: Option<PathBuf>,
-        /// The report directory (Markdown, JSON, figures).
-        #[arg(long, default_value = commands::verify::DEFAULT_REPORT_DIR)]
-        report: PathBuf,
-        /// Monte Carlo draws (at most 10^6).
-        #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
-        monte_carlo: u32,
-        /// Print the result as JSON on stdout.
-        #[arg(long)]
-        json: bool,
+        /// The report, the Monte Carlo draws and the output format.
+        #[command(flatten)]
+        options: verify::command::Options,
     },
 }
 
@@ -78,15 +96,23 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Check { spec, json } => commands::check::run(spec.as_deref(), json),
-        Command::Design { spec, json } => commands::design::run(spec.as_deref(), json),
-        Command::Generate { spec, out } => commands::generate::run(spec.as_deref(), &out),
-        Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
-        Command::Verify {
+        Command::Design {
             spec,
-            report,
-            monte_carlo,
             json,
-        } => commands::verify::run(spec.as_deref(), &report, monte_carlo as usize, json),
+            certificates,
+            force,
+        } => commands::design::run(spec.as_deref(), json, certificates.as_deref(), force),
+        Command::CheckCertificates { dir } => commands::check_certificates::run(&dir),
+        Command::Generate {
+            spec,
+            out,
+            lang,
+            force,
+        } => {
+            commands::generate::run(spec.as_deref(), &out, lang, force)
+        }
+        Command::Pil { spec, json } => commands::pil::run(spec.as_deref(), json),
+        Command::Verify { spec, options } => commands::verify::run(spec.as_deref(), &options),
     };
     outcome.exit_code()
 }

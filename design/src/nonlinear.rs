@@ -41,7 +41,6 @@ mod backstepping;
 mod plant;
 mod search;
 mod sliding;
-pub(crate) mod tape;
 
 use model_spec::Spec;
 use model_spec::interval::Interval;
@@ -369,7 +368,7 @@ pub fn check_backstepping(spec: &Spec) -> Option<NonlinearCheck> {
 /// [`check_backstepping`] on an extracted plant (e.g. with another torque limit).
 pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> NonlinearCheck {
     let name = BACKSTEPPING_CHECK;
-    let Backstepping { k1, k2, c1 } = *gains;
+    let Backstepping { k1, k2, c1, .. } = *gains;
     if !(k1.is_finite() && k2.is_finite() && c1.is_finite() && c1 >= 0.0) {
         return failed(
             name,

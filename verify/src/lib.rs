@@ -5,20 +5,22 @@
 //! answers the same wheel torques, and [`compare`] measures it against the float
 //! reference.
 //!
-//! - [`compile`]: spec expressions compiled once into a flat register program.
 //! - [`plant`]: the spec's dynamics by RK4 under a zero-order hold, actuator limits.
 //! - [`sensors`]: gyro, accelerometer and encoders as raw codes and counts.
 //! - [`controller`]: the [`Controller`] trait.
 //! - [`estimation`]: the float Kalman filter and encoder odometry.
 //! - [`float`]: the float reference controllers ([`FloatController`], [`ControllerKind`]).
-//! - [`fixed`]: any firmware with the Balancer API as a [`Controller`] ([`FixedController`],
-//!   [`Linked`] for the `generated` crate, [`firmware_adapter!`] for others).
+//! - [`fixed`]: any firmware with the Balancer API, given at run time as a `&dyn`
+//!   [`Firmware`] ([`firmware_adapter!`] implements it), as a [`Controller`]
+//!   ([`FixedController`]).
 //! - [`runner`]: one scenario with one controller and one seed ([`run_scenario`]).
 //! - [`metrics`](mod@metrics): settling, overshoot, torque, saturation, pass/fail, run comparison.
 //! - [`report`]: controller × scenario matrices and the paper's claims.
 //! - [`suite`]: the whole suite, back to back, judged into one pass/fail.
 //! - [`monte_carlo`]: robustness draws, each reproducible from its seed.
-//! - [`figures`] and [`output`]: the report directory (Markdown, JSON, SVG and PNG).
+//! - [`figures`] and [`output`]: the report directory (Markdown, JSON, SVG and PNG);
+//!   [`directory`]: output directories written whole, never at a user file's expense.
+//! - [`command`]: the command a per-spec runner runs ([`command::main`]).
 //!
 //! Nothing here panics: every failure is a [`VerifyError`] or a [`runner::Termination`] of
 //! the run.
@@ -29,8 +31,9 @@
 //! sees ẍ makes the sampled closed loop unstable on the bundled spec; the firmware does
 //! the same.
 
-pub mod compile;
+pub mod command;
 pub mod controller;
+pub mod directory;
 pub mod estimation;
 pub mod figures;
 pub mod fixed;
@@ -46,7 +49,7 @@ pub mod suite;
 
 pub use controller::{Controller, StateEstimate, StepInfo};
 pub use estimation::Compensation;
-pub use fixed::{Firmware, FixedController, Linked};
+pub use fixed::{Firmware, FixedController};
 pub use float::{ControllerKind, FloatController};
 pub use metrics::{Comparison, Metrics, Verdict, compare, judge, metrics};
 pub use plant::{Plant, WheelTorques};
@@ -62,12 +65,10 @@ pub enum VerifyError {
     /// The spec lacks a parameter the sensors or controllers need.
     #[error("the spec has no parameter '{0}'")]
     MissingParameter(String),
-    /// Expressions could not be compiled.
-    #[error("compiling the dynamics: {0}")]
-    Compile(#[from] compile::CompileError),
-    /// The plant could not be evaluated.
-    #[error("evaluating the dynamics: {0}")]
-    Evaluate(#[from] compile::ProgramError),
+    /// Spec expressions (the dynamics, the models of the estimator and the laws) could
+    /// not be compiled or evaluated.
+    #[error("the compiled spec expressions: {0}")]
+    Flat(#[from] model_spec::flat::FlatError),
     /// Vectors of the wrong length.
     #[error("expected {expected_states} states and {expected_inputs} inputs")]
     Dimension {

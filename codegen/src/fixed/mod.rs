@@ -11,7 +11,7 @@
 //!    `|fixed − real|` for every value on every piece. The module docs of `lower.rs` list
 //!    the policy (i16 storage, exact 16×16→32 products, i32 sums, round-to-nearest
 //!    requantization, 32/16 division, tables) and every error rule.
-//! 4. **Emission** (`emit.rs`): a `pub mod` of `no_std` Rust (i16/i32/u16/u32 only, no
+//! 4. **Emission** ([`crate::emit`]): a `pub mod` of `no_std` Rust (or a C99 module) (i16/i32/u16/u32 only, no
 //!    panics, no `unsafe`, no loops) that calls the runtime [`runtime`] module, which
 //!    [`runtime_module`] splices into the generated crate. The [`CompiledModule::run`]
 //!    interpreter calls the same runtime functions, so it is bit-exact with the firmware.
@@ -37,7 +37,6 @@
 //! 32 for accumulators and filter states whose small increments must not round away), or in
 //! 32 bits when named in [`CompileOptions::wide`].
 
-mod emit;
 mod format;
 mod graph;
 mod interp;
@@ -52,9 +51,11 @@ pub mod runtime;
 use model_spec::interval::Interval;
 use proc_macro2::TokenStream;
 
-pub use emit::runtime_module;
+pub use crate::emit::rust::runtime_module;
+pub(crate) use format::short as short_number;
 pub use format::{Format, FormatError, MAX_FRAC, MIN_FRAC};
 pub use lower::{LoweredProgram, Op, Value, ValueId};
+pub(crate) use tables::{ATAN_FRAC, atan_constants};
 pub use tables::{Table, TableFunction};
 
 use crate::program::{InputKind, Program};
@@ -286,6 +287,25 @@ pub struct OpCounts {
     /// Comparisons: clamps (2), min/max (1), saturations (2), `abs` and the `atan2` octant
     /// tests.
     pub compares: usize,
+}
+
+/// How a compiled module holds one of its program's named constants: one lowered constant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct HeldConstant {
+    /// The raw integer.
+    pub raw: i32,
+    /// Its format: the value held is `raw · 2^-frac`.
+    pub format: Format,
+    /// Whether it holds the constant's negation.
+    pub negated: bool,
+}
+
+impl HeldConstant {
+    /// The value of the named constant it stands for (the negation undone).
+    pub fn value(&self) -> f64 {
+        let held = self.format.to_real(i64::from(self.raw));
+        if self.negated { -held } else { held }
+    }
 }
 
 /// A compiled module: its formats, ranges, error bounds, integer program and emitter.
@@ -957,6 +977,27 @@ impl CompiledModule {
         tables + constants
     }
 
+    /// Every lowered constant that holds the program constant `name` (or its negation), in
+    /// value order, one per format it is held in; empty when the compiler folded it away
+    /// (a gain of exactly 0 or 1 multiplies nothing).
+    pub fn held(&self, name: &str) -> Vec<HeldConstant> {
+        let mut held: Vec<HeldConstant> = Vec::new();
+        for value in &self.lowered.values {
+            let (Op::Const { raw }, Some(constant)) = (&value.op, &value.constant) else {
+                continue;
+            };
+            let entry = HeldConstant {
+                raw: *raw,
+                format: value.format,
+                negated: constant.negated,
+            };
+            if constant.name == name && !held.contains(&entry) {
+                held.push(entry);
+            }
+        }
+        held
+    }
+
     /// The gains multiplied in 32 bits ([`Op::MulWide`]), by the bits of their f64 value,
     /// in program order.
     fn wide_gains(&self) -> Vec<u64> {
@@ -1111,11 +1152,11 @@ impl CompiledModule {
 
     /// The emitted module as tokens: `pub mod <name> { ... }`.
     pub fn tokens(&self) -> TokenStream {
-        emit::module(self)
+        crate::emit::rust::module(self)
     }
 
     /// The emitted module as formatted source text (prettyplease).
     pub fn source(&self) -> String {
-        emit::source(self.tokens())
+        crate::emit::rust::source(self.tokens())
     }
 }

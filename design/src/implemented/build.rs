@@ -55,9 +55,11 @@ pub struct FirmwareLimits {
 impl FirmwareLimits {
     /// The limits the firmware of this spec uses.
     pub fn of(spec: &Spec) -> FirmwareLimits {
-        let torque = spec
-            .input_index("C")
-            .map_or(0.0, |i| spec.inputs[i].range[0].abs().max(spec.inputs[i].range[1].abs()));
+        let torque = spec.input_index("C").map_or(0.0, |i| {
+            spec.inputs[i].range[0]
+                .abs()
+                .max(spec.inputs[i].range[1].abs())
+        });
         let pid_integral = match &spec.controllers.pid {
             Some(pid) if pid.ki > 0.0 => (torque / pid.ki).min(2.0),
             _ => 1.0,
@@ -218,7 +220,8 @@ fn parameter(
     name: &str,
     what: &str,
 ) -> Result<f64, ImplementedError> {
-    lookup(name).ok_or_else(|| ImplementedError::MissingRole(format!("parameter `{name}` ({what})")))
+    lookup(name)
+        .ok_or_else(|| ImplementedError::MissingRole(format!("parameter `{name}` ({what})")))
 }
 
 /// Writes the sample step of `law` for `spec`, with the plant's parameters from
@@ -241,7 +244,12 @@ pub fn program(
         _ => Vec::new(),
     };
     let zeroed = |e: &Expr| {
-        e.substitute(&|name: &str| held_at_zero.iter().any(|h| h == name).then_some(Expr::Num(0.0)))
+        e.substitute(&|name: &str| {
+            held_at_zero
+                .iter()
+                .any(|h| h == name)
+                .then_some(Expr::Num(0.0))
+        })
     };
 
     // The plant: every spec state (but the yaw states held at zero in the balance scope).
@@ -257,8 +265,9 @@ pub fn program(
         .map(|u| u.name.clone())
         .filter(|name| !held_at_zero.contains(name))
         .collect();
-    let with_plant_parameters =
-        |e: &Expr| zeroed(&spec.expand(e)).substitute(&|name: &str| plant_parameter(name).map(Expr::Num));
+    let with_plant_parameters = |e: &Expr| {
+        zeroed(&spec.expand(e)).substitute(&|name: &str| plant_parameter(name).map(Expr::Num))
+    };
     let dynamics: Vec<Expr> = plant_states
         .iter()
         .filter_map(|name| spec.state_index(name))
@@ -280,17 +289,30 @@ pub fn program(
     }
     let linear = LinearPlant::upright_with(spec, plant_parameter)
         .map_err(|error| ImplementedError::Dynamics(error.to_string()))?;
-    let state_index: Vec<usize> = plant_states.iter().filter_map(|n| spec.state_index(n)).collect();
-    let input_index: Vec<usize> = plant_inputs_names.iter().filter_map(|n| spec.input_index(n)).collect();
+    let state_index: Vec<usize> = plant_states
+        .iter()
+        .filter_map(|n| spec.state_index(n))
+        .collect();
+    let input_index: Vec<usize> = plant_inputs_names
+        .iter()
+        .filter_map(|n| spec.input_index(n))
+        .collect();
     let a = nalgebra::DMatrix::from_fn(state_index.len(), state_index.len(), |i, j| {
         linear.a[(state_index[i], state_index[j])]
     });
     let b = nalgebra::DMatrix::from_fn(state_index.len(), input_index.len(), |i, j| {
         linear.b[(state_index[i], input_index[j])]
     });
-    let zoh = crate::linalg::zoh(&a, &b, ts).map_err(|error| ImplementedError::Dynamics(error.to_string()))?;
-    let plant = SampledPlant::new(dynamics, plant_states.clone(), plant_inputs_names.clone(), zoh, ts)
-        .map_err(ImplementedError::Dynamics)?;
+    let zoh = crate::linalg::zoh(&a, &b, ts)
+        .map_err(|error| ImplementedError::Dynamics(error.to_string()))?;
+    let plant = SampledPlant::new(
+        dynamics,
+        plant_states.clone(),
+        plant_inputs_names.clone(),
+        zoh,
+        ts,
+    )
+    .map_err(ImplementedError::Dynamics)?;
 
     let mut w = Writer {
         states: plant_states
@@ -318,14 +340,19 @@ pub fn program(
         .collect();
     let held = |name: &str| format!("@u_prev.{name}");
     let x_ddot = x_ddot.substitute(&|name: &str| {
-        held_inputs.iter().any(|h| h == name).then(|| var(&held(name)))
+        held_inputs
+            .iter()
+            .any(|h| h == name)
+            .then(|| var(&held(name)))
     });
     let gravity = plant_parameter("g").unwrap_or(9.80665);
     let sensors = &spec.sensors;
     let measures = spec
         .state_index(&sensors.gyro.measures)
         .map(|i| spec.states[i].name.clone())
-        .ok_or_else(|| ImplementedError::MissingRole(format!("the gyro's state `{}`", sensors.gyro.measures)))?;
+        .ok_or_else(|| {
+            ImplementedError::MissingRole(format!("the gyro's state `{}`", sensors.gyro.measures))
+        })?;
     let omega = w.signal(
         "@omega",
         var(&measures),
@@ -341,20 +368,31 @@ pub fn program(
     let accel_fs = sensors.accelerometer.full_scale;
     let accel_x = w.signal(
         "@accel_x",
-        sub(scaled(gravity, sin(var("theta"))), mul(base.clone(), cos(var("theta")))),
+        sub(
+            scaled(gravity, sin(var("theta"))),
+            mul(base.clone(), cos(var("theta"))),
+        ),
         symmetric_idle(accel_fs, "accelerometer ADC range"),
         "forward-axis specific force at the axle",
     );
     let accel_z = w.signal(
         "@accel_z",
-        add(scaled(gravity, cos(var("theta"))), mul(base, sin(var("theta")))),
+        add(
+            scaled(gravity, cos(var("theta"))),
+            mul(base, sin(var("theta"))),
+        ),
         symmetric_idle(accel_fs, "accelerometer ADC range"),
         "up-axis specific force at the axle",
     );
 
     // 2. The Kalman filter with the accelerometer compensation.
     let [l_theta, l_bias] = gains.kalman;
-    let rate = w.signal("@rate", sub(omega.clone(), var("@bias")), None, "bias-corrected rate ω − b̂");
+    let rate = w.signal(
+        "@rate",
+        sub(omega.clone(), var("@bias")),
+        None,
+        "bias-corrected rate ω − b̂",
+    );
     let theta_pred = w.signal(
         "@theta_pred",
         add(var("@theta_hat"), scaled(ts, rate.clone())),
@@ -390,7 +428,11 @@ pub fn program(
     let up = w.signal(
         "@accel_z_comp",
         sub(accel_z, mul(base_hat.clone(), sin(theta_pred.clone()))),
-        idle(limits.accel_z_floor, f64::INFINITY, "a_z floor of the compensated angle"),
+        idle(
+            limits.accel_z_floor,
+            f64::INFINITY,
+            "a_z floor of the compensated angle",
+        ),
         "compensated up-axis acceleration",
     );
     let theta_acc = w.signal(
@@ -402,7 +444,12 @@ pub fn program(
         None,
         "compensated accelerometer angle",
     );
-    let innovation = w.signal("@innovation", sub(theta_acc, theta_pred.clone()), None, "innovation");
+    let innovation = w.signal(
+        "@innovation",
+        sub(theta_acc, theta_pred.clone()),
+        None,
+        "innovation",
+    );
     let theta_new = w.signal(
         "@theta_new",
         add(theta_pred, scaled(l_theta, innovation.clone())),
@@ -417,22 +464,42 @@ pub fn program(
     );
     let [t_lo, t_hi] = range(spec, "theta")?;
     let [r_lo, r_hi] = range(spec, "theta_dot")?;
-    w.signal("@theta_hat_next", theta_new.clone(), idle(t_lo, t_hi, "filter state range"), "θ̂ kept");
+    w.signal(
+        "@theta_hat_next",
+        theta_new.clone(),
+        idle(t_lo, t_hi, "filter state range"),
+        "θ̂ kept",
+    );
     w.signal(
         "@bias_next",
         bias_new.clone(),
         symmetric_idle(limits.gyro_bias, "gyro-bias estimate range"),
         "b̂ kept",
     );
-    let theta_est = w.signal("@theta_est", theta_new, idle(t_lo, t_hi, "pitch estimate range"), "pitch estimate θ̂");
+    let theta_est = w.signal(
+        "@theta_est",
+        theta_new,
+        idle(t_lo, t_hi, "pitch estimate range"),
+        "pitch estimate θ̂",
+    );
     let rate_est = w.signal(
         "@rate_est",
         sub(omega, bias_new),
         idle(r_lo, r_hi, "pitch-rate estimate range"),
         "pitch-rate estimate θ̇̂ = ω − b̂⁺",
     );
-    w.memory("@theta_hat", "@theta_hat_next", Some("theta"), "the filter's pitch estimate");
-    w.memory("@bias", "@bias_next", None, "the filter's gyro-bias estimate");
+    w.memory(
+        "@theta_hat",
+        "@theta_hat_next",
+        Some("theta"),
+        "the filter's pitch estimate",
+    );
+    w.memory(
+        "@bias",
+        "@bias_next",
+        None,
+        "the filter's gyro-bias estimate",
+    );
 
     // 3. Odometry, with the estimated pitch.
     let r_nominal = parameter(&nominal, "R", "wheel radius")?;
@@ -442,7 +509,10 @@ pub fn program(
     let x_now = w.signal(
         "@x_now",
         add(
-            sub(scaled(r_nominal / r_plant, var("x")), scaled(r_nominal, var("theta"))),
+            sub(
+                scaled(r_nominal / r_plant, var("x")),
+                scaled(r_nominal, var("theta")),
+            ),
             scaled(r_nominal, theta_est.clone()),
         ),
         idle(x_lo, x_hi, "position range"),
@@ -454,8 +524,18 @@ pub fn program(
         idle(v_lo * ts, v_hi * ts, "velocity range times Ts"),
         "position change over one sample",
     );
-    let x_dot_est = w.signal("@x_dot_est", scaled(1.0 / ts, x_step), None, "velocity by differencing");
-    w.memory("@x_prev", "@x_now", Some("x"), "odometry's previous position");
+    let x_dot_est = w.signal(
+        "@x_dot_est",
+        scaled(1.0 / ts, x_step),
+        None,
+        "velocity by differencing",
+    );
+    w.memory(
+        "@x_prev",
+        "@x_now",
+        Some("x"),
+        "odometry's previous position",
+    );
     let yaw_signals = if keep_yaw {
         let d_nominal = parameter(&nominal, "D", "wheel distance")?;
         let d_plant = parameter(plant_parameter, "D", "wheel distance")?;
@@ -473,8 +553,18 @@ pub fn program(
             idle(dd_lo * ts, dd_hi * ts, "yaw-rate range times Ts"),
             "heading change over one sample",
         );
-        let delta_dot_est = w.signal("@delta_dot_est", scaled(1.0 / ts, delta_step), None, "yaw rate by differencing");
-        w.memory("@delta_prev", "@delta_now", Some("delta"), "odometry's previous heading");
+        let delta_dot_est = w.signal(
+            "@delta_dot_est",
+            scaled(1.0 / ts, delta_step),
+            None,
+            "yaw rate by differencing",
+        );
+        w.memory(
+            "@delta_prev",
+            "@delta_now",
+            Some("delta"),
+            "odometry's previous heading",
+        );
         Some((delta_now, delta_dot_est))
     } else {
         None
@@ -507,7 +597,10 @@ pub fn program(
                     k.len()
                 )));
             };
-            let position_part = Expr::neg(add(scaled(k2, x_now.clone()), scaled(k3, x_dot_est.clone())));
+            let position_part = Expr::neg(add(
+                scaled(k2, x_now.clone()),
+                scaled(k3, x_dot_est.clone()),
+            ));
             let position_part = w.signal(
                 "@position_part",
                 position_part,
@@ -516,17 +609,25 @@ pub fn program(
             );
             pitch_limit(
                 &mut w,
-                add(Expr::neg(add(scaled(k0, theta_est.clone()), scaled(k1, rate_est.clone()))), position_part),
+                add(
+                    Expr::neg(add(
+                        scaled(k0, theta_est.clone()),
+                        scaled(k1, rate_est.clone()),
+                    )),
+                    position_part,
+                ),
             )
         }
         PitchLaw::Pid => {
-            let pid = spec
-                .controllers
-                .pid
-                .as_ref()
-                .ok_or_else(|| ImplementedError::MissingGain("the spec has no PID gains".into()))?;
+            let pid =
+                spec.controllers.pid.as_ref().ok_or_else(|| {
+                    ImplementedError::MissingGain("the spec has no PID gains".into())
+                })?;
             let torque = add(
-                add(scaled(pid.kp, theta_est.clone()), scaled(-pid.ki, var("@z"))),
+                add(
+                    scaled(pid.kp, theta_est.clone()),
+                    scaled(-pid.ki, var("@z")),
+                ),
                 scaled(pid.kd, rate_est.clone()),
             );
             let out = pitch_limit(&mut w, torque);
@@ -536,18 +637,24 @@ pub fn program(
                 symmetric_idle(limits.pid_integral, "PID anti-windup"),
                 "the integral after this sample",
             );
-            w.memory("@z", "@z_next", None, "the PID's integral of the pitch error");
+            w.memory(
+                "@z",
+                "@z_next",
+                None,
+                "the PID's integral of the pitch error",
+            );
             out
         }
         PitchLaw::Backstepping => {
-            let gains = spec
-                .controllers
-                .backstepping
-                .as_ref()
-                .ok_or_else(|| ImplementedError::MissingGain("the spec has no backstepping gains".into()))?;
+            let gains = spec.controllers.backstepping.as_ref().ok_or_else(|| {
+                ImplementedError::MissingGain("the spec has no backstepping gains".into())
+            })?;
             let (k1, k2, c1) = (gains.k1, gains.k2, gains.c1);
             let (f, g) = law_dynamics(spec, &theta_est, &rate_est)?;
-            let e2 = sub(add(scaled(k1, e1.clone()), scaled(c1, var("@z"))), rate_est.clone());
+            let e2 = sub(
+                add(scaled(k1, e1.clone()), scaled(c1, var("@z"))),
+                rate_est.clone(),
+            );
             let numerator = sub(
                 add(scaled(1.0 + c1 - k1 * k1, e1.clone()), scaled(k1 + k2, e2)),
                 add(scaled(k1 * c1, var("@z")), f),
@@ -559,17 +666,22 @@ pub fn program(
                 symmetric_idle(limits.backstepping_integral, "backstepping anti-windup"),
                 "the integral after this sample",
             );
-            w.memory("@z", "@z_next", None, "backstepping's integral z1 of the pitch error");
+            w.memory(
+                "@z",
+                "@z_next",
+                None,
+                "backstepping's integral z1 of the pitch error",
+            );
             out
         }
         PitchLaw::SlidingMode => {
-            let gains = spec
-                .controllers
-                .sliding_mode
-                .as_ref()
-                .ok_or_else(|| ImplementedError::MissingGain("the spec has no sliding-mode gains".into()))?;
+            let gains = spec.controllers.sliding_mode.as_ref().ok_or_else(|| {
+                ImplementedError::MissingGain("the spec has no sliding-mode gains".into())
+            })?;
             if gains.tau == 0.0 {
-                return Err(ImplementedError::MissingGain("sliding mode needs tau != 0".into()));
+                return Err(ImplementedError::MissingGain(
+                    "sliding mode needs tau != 0".into(),
+                ));
             }
             let (f, g) = law_dynamics(spec, &theta_est, &rate_est)?;
             let surface = w.signal(
@@ -579,13 +691,17 @@ pub fn program(
                 "sliding surface S = τ·ė + e, inside the boundary layer (sat linear)",
             );
             let numerator = sub(
-                scaled(1.0 / gains.tau, sub(scaled(gains.k, surface), rate_est.clone())),
+                scaled(
+                    1.0 / gains.tau,
+                    sub(scaled(gains.k, surface), rate_est.clone()),
+                ),
                 f,
             );
             pitch_limit(&mut w, Expr::div(numerator, g))
         }
     };
-    let additive = position.is_some_and(|p| p.combine == model_spec::spec::PositionCombine::Additive);
+    let additive =
+        position.is_some_and(|p| p.combine == model_spec::spec::PositionCombine::Additive);
     let total = match (law, position, position_clamp) {
         (PitchLaw::PolePlacement, _, _) | (_, None, _) => pitch_torque,
         (_, Some(_), _) if !additive => pitch_torque,
@@ -600,7 +716,12 @@ pub fn program(
         }
     };
     let total = w.signal("@total", total, None, "total torque C = C_T + C_X");
-    w.memory("@torque_prev", "@total", None, "the total torque commanded last sample (compensation)");
+    w.memory(
+        "@torque_prev",
+        "@total",
+        None,
+        "the total torque commanded last sample (compensation)",
+    );
 
     // 5. Yaw, the wheel split and the applied torques.
     let wheel = spec.actuators.wheel.torque_limit;
@@ -609,7 +730,11 @@ pub fn program(
     let cd_slot = plant_inputs_names.iter().position(|n| n == "Cd");
     match yaw_signals {
         Some((delta_now, delta_dot_est)) => {
-            let yaw = spec.controllers.yaw.as_ref().map_or((0.0, 0.0), |y| (y.kp, y.kd));
+            let yaw = spec
+                .controllers
+                .yaw
+                .as_ref()
+                .map_or((0.0, 0.0), |y| (y.kp, y.kd));
             let cd_range = spec
                 .input_index("Cd")
                 .map(|i| spec.inputs[i].range)
@@ -638,7 +763,12 @@ pub fn program(
                 saturation(-wheel, wheel, "right wheel torque limit"),
                 "right wheel torque",
             );
-            w.signal("@C", add(left.clone(), right.clone()), None, "applied C = CL + CR");
+            w.signal(
+                "@C",
+                add(left.clone(), right.clone()),
+                None,
+                "applied C = CL + CR",
+            );
             w.signal("@Cd", sub(right, left), None, "applied Cd = CR − CL");
             if let Some(slot) = c_slot {
                 plant_inputs[slot] = Some("@C".into());

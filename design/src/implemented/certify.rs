@@ -28,6 +28,7 @@ use crate::certificates::decay::{
 };
 use crate::certificates::robust::{box_vertices, parameter_at};
 use crate::gains::continuous_equivalent;
+use crate::rigorous::Rigorous;
 use model_spec::Spec;
 
 /// A certified block of the loop, with the data that make the claim (for re-checks).
@@ -102,7 +103,9 @@ pub fn decoupled_blocks(matrices: &[&DMatrix<f64>]) -> Vec<Vec<usize>> {
 }
 
 fn sub_block(m: &DMatrix<f64>, indices: &[usize]) -> DMatrix<f64> {
-    DMatrix::from_fn(indices.len(), indices.len(), |i, j| m[(indices[i], indices[j])])
+    DMatrix::from_fn(indices.len(), indices.len(), |i, j| {
+        m[(indices[i], indices[j])]
+    })
 }
 
 /// Null vectors of `m` for its `count` smallest singular values (eigenvectors of mᵀm).
@@ -217,7 +220,10 @@ pub fn certify_loops(
     let Some(inverse) = coordinates.clone().try_inverse() else {
         return failed("the difference coordinates are singular".into());
     };
-    let matrices: Vec<DMatrix<f64>> = matrices.iter().map(|a| coordinates * a * &inverse).collect();
+    let matrices: Vec<DMatrix<f64>> = matrices
+        .iter()
+        .map(|a| coordinates * a * &inverse)
+        .collect();
     let Some(nominal) = matrices.first() else {
         return failed("no loop to certify".into());
     };
@@ -300,9 +306,7 @@ pub fn certify_loops(
         let (_, scale) = crate::linalg::balanced(&reduced[0]);
         let reduced: Vec<DMatrix<f64>> = reduced
             .iter()
-            .map(|a| {
-                DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] * scale[j] / scale[i])
-            })
+            .map(|a| DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] * scale[j] / scale[i]))
             .collect();
         let result = common_decay(name, &reduced, options);
         let c = &result.certificate;
@@ -344,6 +348,9 @@ pub fn certify_loops(
             value: holds.then_some(rho),
             theta0_deg: None,
             solver_status: status,
+            rigorous: Rigorous::unproven("not yet proven in interval arithmetic"),
+            relied_on: false,
+            proof: None,
         },
         blocks: certified,
         coordinates: coordinates.clone(),
@@ -405,7 +412,9 @@ pub fn robust_certificate(
         }) {
             Ok(built) => matrices.push(built.closed_loop),
             Err(error) => {
-                return failed(format!("cannot build the loop at a vertex of the box: {error}"));
+                return failed(format!(
+                    "cannot build the loop at a vertex of the box: {error}"
+                ));
             }
         }
     }

@@ -15,6 +15,7 @@
 
 pub mod build;
 pub mod certify;
+mod compiled;
 pub mod program;
 pub mod region;
 

@@ -24,7 +24,7 @@ use std::collections::HashMap;
 use model_spec::expr::Expr;
 use nalgebra::DMatrix;
 
-use crate::nonlinear::tape::Tape;
+use super::compiled::Compiled;
 
 /// What a clamp does in the certified region.
 #[derive(Clone, Debug, PartialEq)]
@@ -103,7 +103,7 @@ pub struct SampledPlant {
     /// The sample time, s.
     pub ts: f64,
     /// The dynamics compiled, over the states then the inputs.
-    tape: Tape,
+    tape: Compiled,
 }
 
 impl SampledPlant {
@@ -121,7 +121,7 @@ impl SampledPlant {
             .map(String::as_str)
             .collect();
         let outputs: Vec<&Expr> = dynamics.iter().collect();
-        let tape = Tape::compile(&outputs, &variables)?;
+        let tape = Compiled::compile(&outputs, &variables)?;
         Ok(SampledPlant {
             dynamics,
             state_names,
@@ -136,13 +136,7 @@ impl SampledPlant {
     /// dx/dt at a state and input (`None` where the dynamics cannot be evaluated).
     pub fn derivative(&self, state: &[f64], input: &[f64]) -> Option<Vec<f64>> {
         let variables: Vec<f64> = state.iter().chain(input).copied().collect();
-        let mut scratch = Vec::with_capacity(self.tape.len());
-        self.tape.eval_f64(&variables, &mut scratch)?;
-        Some(
-            (0..self.dynamics.len())
-                .map(|i| self.tape.output_f64(i, &scratch))
-                .collect(),
-        )
+        self.tape.eval_f64(&variables)
     }
 
     /// The state one sample later under the held input, by `substeps` RK4 steps.
@@ -464,7 +458,15 @@ impl LoopProgram {
         let channel_count = self
             .signals
             .iter()
-            .filter(|s| matches!(s.clamp, Some(Clamp { kind: ClampKind::Saturation(_), .. })))
+            .filter(|s| {
+                matches!(
+                    s.clamp,
+                    Some(Clamp {
+                        kind: ClampKind::Saturation(_),
+                        ..
+                    })
+                )
+            })
             .count();
         let n_plant = self.plant.state_names.len();
         let mut errors: Vec<String> = error_signals.iter().map(|s| s.to_string()).collect();
@@ -507,12 +509,13 @@ impl LoopProgram {
                             name: name.clone(),
                             reason: error.to_string(),
                         })?;
-                let slope = derivative
-                    .eval(&|v: &str| values.get(v).copied())
-                    .map_err(|error| ProgramError::Evaluation {
-                        signal: signal.name.clone(),
-                        reason: error.to_string(),
-                    })?;
+                let slope =
+                    derivative
+                        .eval(&|v: &str| values.get(v).copied())
+                        .map_err(|error| ProgramError::Evaluation {
+                            signal: signal.name.clone(),
+                            reason: error.to_string(),
+                        })?;
                 if slope != 0.0 {
                     row += source * slope;
                 }
@@ -564,10 +567,13 @@ impl LoopProgram {
         let mut input_rows = Vec::with_capacity(self.plant_inputs.len());
         for source in &self.plant_inputs {
             input_rows.push(match source {
-                Some(name) => rows.get(name).cloned().ok_or_else(|| ProgramError::UnknownName {
-                    signal: "plant input".into(),
-                    name: name.clone(),
-                })?,
+                Some(name) => rows
+                    .get(name)
+                    .cloned()
+                    .ok_or_else(|| ProgramError::UnknownName {
+                        signal: "plant input".into(),
+                        name: name.clone(),
+                    })?,
                 None => DMatrix::zeros(1, width),
             });
         }

@@ -51,12 +51,13 @@ use model_spec::expr::Expr;
 use model_spec::interval::Interval;
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
+use super::compiled::Compiled;
 use super::program::{LinearStep, LoopProgram};
 use super::{ImplementedLoop, LoopGains, PitchLaw, Scope};
 use crate::certificates::Certificate;
 use crate::certificates::decay::EIGENVALUE_AT_ONE;
 use crate::lmi::{AffineMatrix, LmiProblem, SolveOptions};
-use crate::nonlinear::tape::Tape;
+use crate::rigorous::Rigorous;
 
 /// The contraction asked of the region's Lyapunov function: ρ² = 1 − this.
 pub const REGION_CONTRACTION: f64 = 1e-4;
@@ -134,14 +135,14 @@ enum StageModel {
     Generic {
         derivatives: Vec<Expr>,
         /// `[φ, ∂φ/∂z_1, ...]`.
-        tape: Tape,
+        tape: Compiled,
     },
     /// The compensated accelerometer angle, `φ = atan2(Y, X)` with
     /// `Y = δ + ẍ̂·(cos ε⁻ − 1)`, `X = g − ẍ̂·sin ε⁻` and `δ = ẍ̂ − ẍ`, bounded through
     /// the mean value theorem of the base acceleration F(θ, θ̇, C).
     Accelerometer {
         /// `[F, ∂F/∂θ, ∂F/∂θ̇, ∂F/∂C]` over (θ, θ̇, C).
-        tape: Tape,
+        tape: Compiled,
         /// Its value at upright (the gradient of F there).
         gradient: [f64; 3],
         gravity: f64,
@@ -158,9 +159,9 @@ struct Flow {
     /// (s, u) inputs: plant states, then inputs.
     inputs: Vec<StageInput>,
     /// The dynamics, compiled over (s, u).
-    field: Tape,
+    field: Compiled,
     /// The Jacobian of the dynamics over (s, u), row-major, compiled.
-    jacobian: Tape,
+    jacobian: Compiled,
     /// The continuous Jacobian at upright, extended with zero rows for u.
     a_ext: DMatrix<f64>,
     n_states: usize,
@@ -309,7 +310,8 @@ impl Region {
         };
         let mut next = DMatrix::zeros(n, n + m);
         for i in 0..n {
-            next.row_mut(i).copy_from(&flat(&linear.next.rows(i, 1).into_owned()));
+            next.row_mut(i)
+                .copy_from(&flat(&linear.next.rows(i, 1).into_owned()));
         }
 
         let mut stages = vec![accelerometer_stage(spec, program, &signal, &state)?];
@@ -441,7 +443,13 @@ impl Region {
                 .coordinates
                 .iter()
                 .zip(&shape)
-                .map(|(c, s)| if c.stage_input { BOX_SLACK * theta * s } else { 0.0 })
+                .map(|(c, s)| {
+                    if c.stage_input {
+                        BOX_SLACK * theta * s
+                    } else {
+                        0.0
+                    }
+                })
                 .collect();
             match self.solve(&half, Some(theta), false) {
                 Ok(found) => found,
@@ -514,6 +522,11 @@ impl Region {
                         value: Some(degrees),
                         theta0_deg: Some(degrees),
                         solver_status: "solved".into(),
+                        rigorous: Rigorous::unproven(
+                            "the region is not proven in interval arithmetic",
+                        ),
+                        relied_on: false,
+                        proof: None,
                     },
                     data: Some(RegionData {
                         theta0: candidate.theta0,
@@ -589,13 +602,26 @@ impl Region {
             let mut offset = 0;
             for (stage, slopes) in self.stages.iter().zip(&stage_slopes) {
                 for (k, input) in stage.inputs.iter().enumerate() {
-                    eprintln!("  {} / {}: half {:.3e} grad {:.3e} slope {:?}", stage.what, input.name, half[offset + k], stage.gradient[k], slopes.coefficients[k]);
+                    eprintln!(
+                        "  {} / {}: half {:.3e} grad {:.3e} slope {:?}",
+                        stage.what,
+                        input.name,
+                        half[offset + k],
+                        stage.gradient[k],
+                        slopes.coefficients[k]
+                    );
                 }
                 offset += stage.inputs.len();
             }
             for (row, slopes) in flow_slopes.iter().enumerate() {
                 for (k, input) in self.flow.inputs.iter().enumerate() {
-                    eprintln!("  flow row {row} / {}: half {:.3e} a {:.3e} slope {:?}", input.name, half[offset + k], self.flow.a_ext[(row, k)], slopes.coefficients[k]);
+                    eprintln!(
+                        "  flow row {row} / {}: half {:.3e} a {:.3e} slope {:?}",
+                        input.name,
+                        half[offset + k],
+                        self.flow.a_ext[(row, k)],
+                        slopes.coefficients[k]
+                    );
                 }
             }
         }
@@ -674,7 +700,12 @@ impl Region {
                     (
                         row.clone(),
                         slopes.rad(k),
-                        half_of(half, &self.coordinates, &self.flow.inputs[k].name, "plant flow"),
+                        half_of(
+                            half,
+                            &self.coordinates,
+                            &self.flow.inputs[k].name,
+                            "plant flow",
+                        ),
                     )
                 })
                 .collect();
@@ -689,7 +720,15 @@ impl Region {
         {
             return Err("a nonlinear error is unbounded on the box".into());
         }
-        self.lmi(&next, &rows, half, &residual_rows, &allowances, scale, linear_only)
+        self.lmi(
+            &next,
+            &rows,
+            half,
+            &residual_rows,
+            &allowances,
+            scale,
+            linear_only,
+        )
     }
 
     /// The LMI on given rows (over `[ξ; residuals]`); see the module doc. `scale` is the
@@ -857,25 +896,32 @@ impl Region {
 
         let mut problem = LmiProblem::new();
         let p = problem.add_symmetric("P", n_t);
-        let multipliers: Vec<_> = (0..k).map(|i| problem.add_scalar(&format!("s{i}"))).collect();
+        let multipliers: Vec<_> = (0..k)
+            .map(|i| problem.add_scalar(&format!("s{i}")))
+            .collect();
         let mut room = Vec::new();
         let built = (|| -> Result<(), crate::lmi::LmiError> {
             problem.require_psd(
                 "P > 0",
-                p.expr().sub(&AffineMatrix::constant(DMatrix::identity(n_t, n_t) * strictness))?,
+                p.expr().sub(&AffineMatrix::constant(
+                    DMatrix::identity(n_t, n_t) * strictness,
+                ))?,
             )?;
             let lyapunov = AffineMatrix::block(vec![
                 vec![p.expr().scale(rho_squared), AffineMatrix::zeros(n_t, k)],
                 vec![AffineMatrix::zeros(k, n_t), AffineMatrix::zeros(k, k)],
             ])?;
-            let mut decrease = lyapunov.sub(&p.expr().left_mul(&map.transpose())?.right_mul(&map)?)?;
+            let mut decrease =
+                lyapunov.sub(&p.expr().left_mul(&map.transpose())?.right_mul(&map)?)?;
             for (multiplier, form) in multipliers.iter().zip(&forms) {
                 decrease = decrease.sub(&multiplier.times(form))?;
                 problem.require_nonneg("multiplier", multiplier.expr())?;
             }
             problem.require_psd(
                 "V decreases",
-                decrease.sub(&AffineMatrix::constant(DMatrix::identity(width, width) * strictness))?,
+                decrease.sub(&AffineMatrix::constant(
+                    DMatrix::identity(width, width) * strictness,
+                ))?,
             )?;
             // The box: each coordinate's linear part on E, plus its residual and line parts,
             // within its half-width or limit.
@@ -916,24 +962,44 @@ impl Region {
             return Err(format!("cannot build the region LMI: {error}"));
         }
         if let Some((_, _, name)) = room.iter().find(|(_, left, _)| *left <= 0.0) {
-            return Err(format!("the nonlinear errors alone fill the room of {name}"));
+            return Err(format!(
+                "the nonlinear errors alone fill the room of {name}"
+            ));
         }
         let solution = problem
             .solve(&self.solver)
             .map_err(|error| format!("solver setup failed: {error}"))?;
         if std::env::var("REGION_DEBUG").is_ok() {
             eprintln!("scales d {:?}", d.as_slice());
-            eprintln!("stein diag {:?}", (0..n_t).map(|i| stein.x[(i, i)]).collect::<Vec<_>>());
-            for (c, left, name) in &room { eprintln!("  room {name}: |c|/left {:.3e} left {left:.3e} c {:?}", c.norm() / left, c.iter().map(|x| format!("{x:.2e}")).collect::<Vec<_>>()); }
+            eprintln!(
+                "stein diag {:?}",
+                (0..n_t).map(|i| stein.x[(i, i)]).collect::<Vec<_>>()
+            );
+            for (c, left, name) in &room {
+                eprintln!(
+                    "  room {name}: |c|/left {:.3e} left {left:.3e} c {:?}",
+                    c.norm() / left,
+                    c.iter().map(|x| format!("{x:.2e}")).collect::<Vec<_>>()
+                );
+            }
             eprintln!("zeta0 {:?}", zeta0.as_slice());
-            eprintln!("region lmi: n_t {n_t} k {k} boxes {} status {} iters {} time {:.3}", room.len(), solution.status, solution.iterations, solution.solve_time);
+            eprintln!(
+                "region lmi: n_t {n_t} k {k} boxes {} status {} iters {} time {:.3}",
+                room.len(),
+                solution.status,
+                solution.iterations,
+                solution.solve_time
+            );
         }
         if !solution.status.is_solved() {
             return Ok(None);
         }
         let p_value = solution.value_of_symmetric(&p);
         let p_value = (&p_value + p_value.transpose()) * 0.5;
-        let multiplier_values: Vec<f64> = multipliers.iter().map(|v| solution.value_of_scalar(v)).collect();
+        let multiplier_values: Vec<f64> = multipliers
+            .iter()
+            .map(|v| solution.value_of_scalar(v))
+            .collect();
         // Re-verify from eigenvalues of the rebuilt matrices, without the solver.
         if multiplier_values.iter().any(|s| *s < 0.0) || min_eigenvalue(&p_value) <= 0.0 {
             return Ok(None);
@@ -959,7 +1025,9 @@ impl Region {
         let extent = (zeta0.transpose() * &p_value * &zeta0)[(0, 0)];
         let margin = decrease_margin.min(box_margin);
         if std::env::var("REGION_DEBUG").is_ok() {
-            eprintln!("   margins decrease {decrease_margin:.3e} box {box_margin:.3e} extent {extent:.3e}");
+            eprintln!(
+                "   margins decrease {decrease_margin:.3e} box {box_margin:.3e} extent {extent:.3e}"
+            );
         }
         if margin < 0.0 || !(extent > 0.0) {
             return Ok(None);
@@ -1022,7 +1090,6 @@ impl Region {
             residual_bounds: residuals.iter().map(|r| r.bound).collect(),
         }))
     }
-
 }
 
 fn half_of(half: &[f64], coordinates: &[Coordinate], input: &str, stage: &str) -> f64 {
@@ -1134,9 +1201,18 @@ fn accelerometer_stage(
         ("theta".to_string(), state("theta")?),
         ("theta_dot".to_string(), state("theta_dot")?),
         ("T".to_string(), state("@torque_prev")?),
-        ("eps_pred".to_string(), signal("@theta_pred")? - state("theta")?),
-        ("eps_rate".to_string(), signal("@rate")? - state("theta_dot")?),
-        ("eps_u".to_string(), state("@u_prev.C")? - state("@torque_prev")?),
+        (
+            "eps_pred".to_string(),
+            signal("@theta_pred")? - state("theta")?,
+        ),
+        (
+            "eps_rate".to_string(),
+            signal("@rate")? - state("theta_dot")?,
+        ),
+        (
+            "eps_u".to_string(),
+            state("@u_prev.C")? - state("@torque_prev")?,
+        ),
     ];
     let names = ["theta", "theta_dot", "C"];
     let mut outputs = vec![base.clone()];
@@ -1152,7 +1228,7 @@ fn accelerometer_stage(
         .map(|e| e.eval(&zero).map_err(|e| e.to_string()))
         .collect::<Result<_, _>>()?;
     let references: Vec<&Expr> = outputs.iter().collect();
-    let tape = Tape::compile(&references, &names)?;
+    let tape = Compiled::compile(&references, &names)?;
     let slope = [at_zero[1], at_zero[2], at_zero[3]];
     let stage = Stage {
         what: "accelerometer angle".into(),
@@ -1249,12 +1325,14 @@ impl Stage {
             );
             derivatives.push(derivative);
         }
-        let value = function.eval(&zero).map_err(|e| format!("{what} at upright: {e}"))?;
+        let value = function
+            .eval(&zero)
+            .map_err(|e| format!("{what} at upright: {e}"))?;
         if value.abs() > 1e-12 {
             return Err(format!("{what} is {value} at upright, not 0"));
         }
         let references: Vec<&Expr> = std::iter::once(function).chain(&derivatives).collect();
-        let tape = Tape::compile(&references, &names)?;
+        let tape = Compiled::compile(&references, &names)?;
         Ok(Stage {
             what: what.into(),
             error,
@@ -1270,7 +1348,9 @@ impl Stage {
     /// Slopes on the box `half`: `φ(z) − ∇φ(0)·z = Σ_k c_k·z_k` with each c_k in an interval.
     fn slopes(&self, half: &[f64]) -> Result<Slopes, String> {
         match &self.model {
-            StageModel::Generic { derivatives, tape } => self.generic_slopes(derivatives, tape, half),
+            StageModel::Generic { derivatives, tape } => {
+                self.generic_slopes(derivatives, tape, half)
+            }
             StageModel::Accelerometer {
                 tape,
                 gradient,
@@ -1285,12 +1365,20 @@ impl Stage {
     /// box, z_k on its segment, the rest at 0). The first input's is its secant `φ(z_1)/z_1`
     /// on each cell away from 0 (tighter than the derivative's range), the others the
     /// derivative's range; a derivative that the zero inputs make constant is exact.
-    fn generic_slopes(&self, derivatives: &[Expr], tape: &Tape, half: &[f64]) -> Result<Slopes, String> {
+    fn generic_slopes(
+        &self,
+        derivatives: &[Expr],
+        tape: &Compiled,
+        half: &[f64],
+    ) -> Result<Slopes, String> {
         let p = self.inputs.len();
         let mut coefficients = Vec::with_capacity(p);
-        let mut scratch = Vec::new();
+        let mut scratch = tape.interval_scratch();
         for k in 0..p {
-            let later: Vec<&str> = self.inputs[k + 1..].iter().map(|i| i.name.as_str()).collect();
+            let later: Vec<&str> = self.inputs[k + 1..]
+                .iter()
+                .map(|i| i.name.as_str())
+                .collect();
             let restricted = derivatives[k]
                 .substitute(&|name: &str| later.contains(&name).then_some(Expr::Num(0.0)))
                 .simplify();
@@ -1329,11 +1417,17 @@ impl Stage {
                 hull = Some(hull.map_or(value, |h| h.hull(value)));
             });
             if let Some(error) = failure {
-                return Err(format!("{}: slope in {}: {error}", self.what, self.inputs[k].name));
+                return Err(format!(
+                    "{}: slope in {}: {error}",
+                    self.what, self.inputs[k].name
+                ));
             }
             let slope = hull.unwrap_or(Interval::point(0.0)) - Interval::point(self.gradient[k]);
             if !slope.is_finite() {
-                return Err(format!("{}: the slope in {} is unbounded", self.what, self.inputs[k].name));
+                return Err(format!(
+                    "{}: the slope in {} is unbounded",
+                    self.what, self.inputs[k].name
+                ));
             }
             coefficients.push(slope);
         }
@@ -1350,14 +1444,15 @@ impl Stage {
 /// partial derivatives on the box. The firmware's clamps on the way (the ADC ranges, the
 /// a_z floor) and the rotated form's X > 0 are checked on the same box.
 fn accelerometer_slopes(
-    tape: &Tape,
+    tape: &Compiled,
     gradient: [f64; 3],
     gravity: f64,
     floor: f64,
     full_scale: f64,
     half: &[f64],
 ) -> Result<Slopes, String> {
-    let [h_theta, h_rate, h_torque, h_pred, h_error_rate, h_u] = [half[0], half[1], half[2], half[3], half[4], half[5]];
+    let [h_theta, h_rate, h_torque, h_pred, h_error_rate, h_u] =
+        [half[0], half[1], half[2], half[3], half[4], half[5]];
     // Ranges of F and its partials where F or F̂ is evaluated (the hull of both boxes).
     let boxes = [
         Interval::symmetric(h_theta + h_pred),
@@ -1367,10 +1462,16 @@ fn accelerometer_slopes(
     let domains: Vec<Vec<Interval>> = boxes
         .iter()
         .zip([16usize, 4, 8])
-        .map(|(b, cells)| if b.width() == 0.0 { vec![*b] } else { b.split(cells) })
+        .map(|(b, cells)| {
+            if b.width() == 0.0 {
+                vec![*b]
+            } else {
+                b.split(cells)
+            }
+        })
         .collect();
     let mut ranges: Option<[Interval; 4]> = None;
-    let mut scratch = Vec::new();
+    let mut scratch = tape.interval_scratch();
     let mut failure = None;
     let mut point = vec![Interval::point(0.0); 3];
     for_each_cell(&domains, &mut point, &mut |cell| {
@@ -1403,10 +1504,15 @@ fn accelerometer_slopes(
     }
     // |Y| ≤ Σ|F_k|·|ε_k| + F_max·ε⁻²/2 on the box.
     let partial_max = [f_theta.mag(), f_rate.mag(), f_torque.mag()];
-    let y_max = partial_max[0] * h_pred + partial_max[1] * h_error_rate + partial_max[2] * h_u + f_max * h_pred * h_pred / 2.0;
+    let y_max = partial_max[0] * h_pred
+        + partial_max[1] * h_error_rate
+        + partial_max[2] * h_u
+        + f_max * h_pred * h_pred / 2.0;
     let q_max = y_max / x_min;
     if q_max >= 1.0 {
-        return Err("accelerometer angle: the compensated angle error is not small on the box".into());
+        return Err(
+            "accelerometer angle: the compensated angle error is not small on the box".into(),
+        );
     }
     // The checks, on the same box: the a_z floor (a_z' = X·cosθ − Y·sinθ) and |θ| < π/2.
     // The raw readings' ADC ranges are coordinates of the box; their nonlinear parts are
@@ -1423,7 +1529,8 @@ fn accelerometer_slopes(
     ];
     let f_nonlinear: f64 = (0..3).map(|k| partial_deviation[k] * widths[k]).sum();
     let f_linear: f64 = (0..3).map(|k| gradient[k].abs() * widths[k]).sum();
-    let accel_x = gravity * h_theta.powi(3) / 6.0 + f_nonlinear + f_linear * h_theta * h_theta / 2.0;
+    let accel_x =
+        gravity * h_theta.powi(3) / 6.0 + f_nonlinear + f_linear * h_theta * h_theta / 2.0;
     let accel_z = gravity * h_theta * h_theta / 2.0 + f_max * h_theta.sin();
     let compensated_z = x_min * h_theta.cos() - y_max * h_theta.sin();
     if compensated_z < floor {
@@ -1434,10 +1541,20 @@ fn accelerometer_slopes(
     // |atan q − q| + |Y/X − Y/g| ≤ κ·|Y|, κ = q_max²/(3·X_min) + F_max·sin ε⁻/(g·X_min).
     let kappa = q_max * q_max / (3.0 * x_min) + f_max * h_pred.sin() / (gravity * x_min);
     let quadratic = f_max * h_pred / 2.0;
-    let spread = |k: usize| kappa * partial_max[k] + if k == 0 { (kappa + 1.0 / gravity) * quadratic } else { 0.0 };
-    let pred = (f_theta - Interval::point(gradient[0])) * Interval::point(1.0 / gravity) + Interval::symmetric(spread(0));
-    let rate = (f_rate - Interval::point(gradient[1])) * Interval::point(1.0 / gravity) + Interval::symmetric(spread(1));
-    let held = (f_torque - Interval::point(gradient[2])) * Interval::point(-1.0 / gravity) + Interval::symmetric(spread(2));
+    let spread = |k: usize| {
+        kappa * partial_max[k]
+            + if k == 0 {
+                (kappa + 1.0 / gravity) * quadratic
+            } else {
+                0.0
+            }
+    };
+    let pred = (f_theta - Interval::point(gradient[0])) * Interval::point(1.0 / gravity)
+        + Interval::symmetric(spread(0));
+    let rate = (f_rate - Interval::point(gradient[1])) * Interval::point(1.0 / gravity)
+        + Interval::symmetric(spread(1));
+    let held = (f_torque - Interval::point(gradient[2])) * Interval::point(-1.0 / gravity)
+        + Interval::symmetric(spread(2));
     Ok(Slopes {
         coefficients: vec![
             Interval::point(0.0),
@@ -1452,7 +1569,11 @@ fn accelerometer_slopes(
 }
 
 /// Calls `f` on every cell of the product of `domains`.
-fn for_each_cell(domains: &[Vec<Interval>], point: &mut Vec<Interval>, f: &mut dyn FnMut(&[Interval])) {
+fn for_each_cell(
+    domains: &[Vec<Interval>],
+    point: &mut Vec<Interval>,
+    f: &mut dyn FnMut(&[Interval]),
+) {
     fn recurse(
         domains: &[Vec<Interval>],
         depth: usize,
@@ -1532,8 +1653,8 @@ fn flow_stage(
     Ok(Flow {
         errors,
         inputs,
-        field: Tape::compile(&field_refs, &names)?,
-        jacobian: Tape::compile(&jacobian_refs, &names)?,
+        field: Compiled::compile(&field_refs, &names)?,
+        jacobian: Compiled::compile(&jacobian_refs, &names)?,
         a_ext,
         n_states: states.len(),
         ts: plant.ts,
@@ -1553,7 +1674,13 @@ impl Flow {
         for k in 0..width {
             // Initial box: inputs up to k on the box, the rest at 0; inputs held constant.
             let start: Vec<Interval> = (0..width)
-                .map(|i| if i <= k { Interval::symmetric(half[i]) } else { Interval::point(0.0) })
+                .map(|i| {
+                    if i <= k {
+                        Interval::symmetric(half[i])
+                    } else {
+                        Interval::point(0.0)
+                    }
+                })
                 .collect();
             if half[k] == 0.0 {
                 columns.push(vec![Interval::point(0.0); n_s]);
@@ -1564,12 +1691,16 @@ impl Flow {
             let domains: Vec<Vec<Interval>> = (0..width)
                 .map(|i| {
                     let cells = CELLS.get(i).copied().unwrap_or(1);
-                    if enclosure[i].width() == 0.0 { vec![enclosure[i]] } else { enclosure[i].split(cells) }
+                    if enclosure[i].width() == 0.0 {
+                        vec![enclosure[i]]
+                    } else {
+                        enclosure[i].split(cells)
+                    }
                 })
                 .collect();
             let mut deviation: Vec<Interval> = vec![Interval::point(0.0); n_s * width];
             let mut first = true;
-            let mut scratch = Vec::new();
+            let mut scratch = self.jacobian.interval_scratch();
             let mut failure = None;
             let mut point = vec![Interval::point(0.0); width];
             for_each_cell(&domains, &mut point, &mut |cell| {
@@ -1595,22 +1726,31 @@ impl Flow {
             let secant: Option<Vec<Interval>> = if k == 0 {
                 let cells = enclosure[0].split(CELLS[0] * 2);
                 let mut hull: Option<Vec<Interval>> = None;
+                let mut field_scratch = self.field.interval_scratch();
                 for cell in cells {
                     let mut at = vec![Interval::point(0.0); width];
                     at[0] = cell;
                     // On a cell touching 0 the secant is a derivative on that cell.
-                    let tape = if cell.contains(0.0) { &self.jacobian } else { &self.field };
-                    tape.eval_interval(&at, &mut scratch)
-                        .map_err(|e| format!("plant flow: {e}"))?;
-                    let values: Vec<Interval> = (0..n_s)
-                        .map(|i| {
-                            if cell.contains(0.0) {
-                                self.jacobian.output(i * width, &scratch)
-                            } else {
-                                self.field.output(i, &scratch).div(cell).unwrap_or(Interval::ENTIRE)
-                            }
-                        })
-                        .collect();
+                    let values: Vec<Interval> = if cell.contains(0.0) {
+                        self.jacobian
+                            .eval_interval(&at, &mut scratch)
+                            .map_err(|e| format!("plant flow: {e}"))?;
+                        (0..n_s)
+                            .map(|i| self.jacobian.output(i * width, &scratch))
+                            .collect()
+                    } else {
+                        self.field
+                            .eval_interval(&at, &mut field_scratch)
+                            .map_err(|e| format!("plant flow: {e}"))?;
+                        (0..n_s)
+                            .map(|i| {
+                                self.field
+                                    .output(i, &field_scratch)
+                                    .div(cell)
+                                    .unwrap_or(Interval::ENTIRE)
+                            })
+                            .collect()
+                    };
                     hull = Some(match hull {
                         None => values,
                         Some(h) => h.iter().zip(&values).map(|(a, b)| a.hull(*b)).collect(),
@@ -1640,12 +1780,25 @@ impl Flow {
             }
             // Grönwall: J(Ts) − e^{A·Ts} = ∫ e^{A(Ts−τ)}·ΔA(τ)·J(τ) dτ, within
             // Ts·[ΔA] ± Ts·[(e^{|A|Ts} − I)|ΔA|e^{M·Ts} + |ΔA|(e^{M·Ts} − I)], M = |A| + |ΔA|.
-            let exp_m = crate::linalg::expm(&((&abs_a + &delta) * self.ts)).map_err(|e| e.to_string())?;
-            let second = ((&exp_abs_a - &identity) * &delta * &exp_m + &delta * (&exp_m - &identity)) * self.ts;
+            let exp_m =
+                crate::linalg::expm(&((&abs_a + &delta) * self.ts)).map_err(|e| e.to_string())?;
+            let second = ((&exp_abs_a - &identity) * &delta * &exp_m
+                + &delta * (&exp_m - &identity))
+                * self.ts;
             if std::env::var("REGION_DEBUG").is_ok() && k == 0 {
-                eprintln!("   flow col 0: enclosure {:?}", enclosure.iter().map(|e| format!("{:.3e}", e.mag())).collect::<Vec<_>>());
+                eprintln!(
+                    "   flow col 0: enclosure {:?}",
+                    enclosure
+                        .iter()
+                        .map(|e| format!("{:.3e}", e.mag()))
+                        .collect::<Vec<_>>()
+                );
                 eprintln!("   flow col 0: secant {:?}", secant);
-                eprintln!("   flow col 0: lower {:?} upper {:?}", lower.column(0).as_slice(), upper.column(0).as_slice());
+                eprintln!(
+                    "   flow col 0: lower {:?} upper {:?}",
+                    lower.column(0).as_slice(),
+                    upper.column(0).as_slice()
+                );
                 eprintln!("   flow col 0: second {:?}", second.column(0).as_slice());
             }
             let column: Vec<Interval> = (0..n_s)
@@ -1679,7 +1832,7 @@ impl Flow {
     /// Whether no dynamics depend on variable `k` anywhere (its Jacobian column is 0).
     fn untouched(&self, k: usize) -> bool {
         let width = self.inputs.len();
-        let mut scratch = Vec::new();
+        let mut scratch = self.jacobian.interval_scratch();
         let entire = vec![Interval::symmetric(1e3); width];
         if self.jacobian.eval_interval(&entire, &mut scratch).is_err() {
             return false;
@@ -1699,8 +1852,11 @@ impl Flow {
             .iter()
             .map(|x| *x + Interval::symmetric(1e-6 + 0.1 * x.mag()))
             .collect();
-        let span = Interval { lo: 0.0, hi: self.ts };
-        let mut scratch = Vec::new();
+        let span = Interval {
+            lo: 0.0,
+            hi: self.ts,
+        };
+        let mut scratch = self.field.interval_scratch();
         for _ in 0..30 {
             self.field
                 .eval_interval(&candidate, &mut scratch)
@@ -1717,6 +1873,8 @@ impl Flow {
                 candidate[i] = image[i] + Interval::symmetric(0.05 * image[i].mag() + 1e-9);
             }
         }
-        Err(format!("plant flow: no enclosure of the trajectories over one sample from {start:?} (last {candidate:?})"))
+        Err(format!(
+            "plant flow: no enclosure of the trajectories over one sample from {start:?} (last {candidate:?})"
+        ))
     }
 }
