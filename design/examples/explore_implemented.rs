@@ -10,24 +10,67 @@ fn main() {
     };
     let report = design::design(&spec);
     let gains = LoopGains {
-        kalman: [report.kalman.as_ref().unwrap().gain[0], report.kalman.as_ref().unwrap().gain[1]],
-        pole_placement: report.controllers.pole_placement.as_ref().map(|p| p.k.clone()),
+        kalman: [
+            report.kalman.as_ref().unwrap().gain[0],
+            report.kalman.as_ref().unwrap().gain[1],
+        ],
+        pole_placement: report
+            .controllers
+            .pole_placement
+            .as_ref()
+            .map(|p| p.k.clone()),
     };
     println!("kalman {:?}", gains.kalman);
-    if std::env::var("DEBUG_LMI").is_ok() { debug_lmi(&spec, &gains); return; }
+    if std::env::var("DEBUG_LMI").is_ok() {
+        debug_lmi(&spec, &gains);
+        return;
+    }
     for law in PitchLaw::declared(&spec) {
         for scope in [Scope::Full, Scope::Balance] {
             match ImplementedLoop::build(&spec, &gains, law, scope) {
                 Ok(l) => {
                     let eig = design::linalg::eigenvalues(&l.closed_loop).unwrap();
-                    let mut e: Vec<_> = eig.iter().map(|z| (z.norm(), z.ln() / spec.target.sample_time)).collect();
+                    let mut e: Vec<_> = eig
+                        .iter()
+                        .map(|z| (z.norm(), z.ln() / spec.target.sample_time))
+                        .collect();
                     e.sort_by(|a, b| b.0.total_cmp(&a.0));
-                    println!("{} {:?} n={} rho={:.6}", law.name(), scope, l.program.n(), l.spectral_radius().unwrap());
-                    for (r, s) in e.iter().take(6) { println!("   |z|={r:.6}  s={:.3}{:+.3}i", s.re, s.im); }
+                    println!(
+                        "{} {:?} n={} rho={:.6}",
+                        law.name(),
+                        scope,
+                        l.program.n(),
+                        l.spectral_radius().unwrap()
+                    );
+                    for (r, s) in e.iter().take(6) {
+                        println!("   |z|={r:.6}  s={:.3}{:+.3}i", s.re, s.im);
+                    }
                     println!("   states {:?}", l.state_names());
-                    println!("   channels {:?}", l.linear.channels.iter().map(|c| &c.name).collect::<Vec<_>>());
-                    if scope == Scope::Full { let c = design::implemented::certify::decay_certificate(&spec, &l, &design::certificates::decay::DecayOptions::default()); println!("   DECAY holds={} value={:?}\n     {}", c.certificate.holds, c.certificate.value, c.certificate.detail); }
-                    if scope == Scope::Balance && !matches!(law, PitchLaw::Pid | PitchLaw::Backstepping) { let (deg, t) = linear_region(&l, &spec, 1.0 - 1e-4); println!("   linear idle region {deg:.2} deg in {t:.3} s"); }
+                    println!(
+                        "   channels {:?}",
+                        l.linear
+                            .channels
+                            .iter()
+                            .map(|c| &c.name)
+                            .collect::<Vec<_>>()
+                    );
+                    if scope == Scope::Full {
+                        let c = design::implemented::certify::decay_certificate(
+                            &spec,
+                            &l,
+                            &design::certificates::decay::DecayOptions::default(),
+                        );
+                        println!(
+                            "   DECAY holds={} value={:?}\n     {}",
+                            c.certificate.holds, c.certificate.value, c.certificate.detail
+                        );
+                    }
+                    if scope == Scope::Balance
+                        && !matches!(law, PitchLaw::Pid | PitchLaw::Backstepping)
+                    {
+                        let (deg, t) = linear_region(&l, &spec, 1.0 - 1e-4);
+                        println!("   linear idle region {deg:.2} deg in {t:.3} s");
+                    }
                 }
                 Err(e) => println!("{} {:?}: error {e}", law.name(), scope),
             }
@@ -47,21 +90,68 @@ pub fn linear_region(l: &ImplementedLoop, spec: &Spec, rho2: f64) -> (f64, f64) 
     let q = problem.add_symmetric("Q", n);
     let t = problem.add_scalar("t");
     let closed = q.expr().left_mul(a).unwrap();
-    let block = AffineMatrix::block(vec![vec![q.expr().scale(rho2), closed.transpose()], vec![closed, q.expr()]]).unwrap();
-    problem.require_psd("c", block.sub(&AffineMatrix::constant(DMatrix::identity(2*n,2*n)*1e-7)).unwrap()).unwrap();
-    problem.require_psd("d", q.expr().sub(&t.times(&(&d * d.transpose()))).unwrap()).unwrap();
+    let block = AffineMatrix::block(vec![
+        vec![q.expr().scale(rho2), closed.transpose()],
+        vec![closed, q.expr()],
+    ])
+    .unwrap();
+    problem
+        .require_psd(
+            "c",
+            block
+                .sub(&AffineMatrix::constant(
+                    DMatrix::identity(2 * n, 2 * n) * 1e-7,
+                ))
+                .unwrap(),
+        )
+        .unwrap();
+    problem
+        .require_psd("d", q.expr().sub(&t.times(&(&d * d.transpose()))).unwrap())
+        .unwrap();
     // limits: channels and idle as linear rows over xi
     let mut rows: Vec<(String, DMatrix<f64>, f64)> = Vec::new();
     let lin = &l.linear;
     let mut outs: Vec<DMatrix<f64>> = Vec::new();
-    let elim = |row: &DMatrix<f64>, outs: &[DMatrix<f64>]| { let mut r = row.columns(0, n).into_owned(); for (i,o) in outs.iter().enumerate() { let w = row[(0, n+i)]; if w != 0.0 { r += o*w; } } r };
-    for c in &lin.channels { let o = elim(&c.input, &outs); rows.push((c.name.clone(), o.clone(), c.hi.min(-c.lo))); outs.push(o); }
-    for i in &lin.idle { let r = elim(&i.row, &outs); rows.push((format!("{} {}", i.signal, i.reason), r, (i.hi - i.value_at_upright).min(i.value_at_upright - i.lo))); }
-    for (k, s) in spec.states.iter().enumerate() { if let Some(j) = l.program.state_index(&s.name) { let mut r = DMatrix::zeros(1, n); r[(0,j)] = 1.0; rows.push((s.name.clone(), r, s.range[0].abs().min(s.range[1].abs()))); let _ = k; } }
+    let elim = |row: &DMatrix<f64>, outs: &[DMatrix<f64>]| {
+        let mut r = row.columns(0, n).into_owned();
+        for (i, o) in outs.iter().enumerate() {
+            let w = row[(0, n + i)];
+            if w != 0.0 {
+                r += o * w;
+            }
+        }
+        r
+    };
+    for c in &lin.channels {
+        let o = elim(&c.input, &outs);
+        rows.push((c.name.clone(), o.clone(), c.hi.min(-c.lo)));
+        outs.push(o);
+    }
+    for i in &lin.idle {
+        let r = elim(&i.row, &outs);
+        rows.push((
+            format!("{} {}", i.signal, i.reason),
+            r,
+            (i.hi - i.value_at_upright).min(i.value_at_upright - i.lo),
+        ));
+    }
+    for (k, s) in spec.states.iter().enumerate() {
+        if let Some(j) = l.program.state_index(&s.name) {
+            let mut r = DMatrix::zeros(1, n);
+            r[(0, j)] = 1.0;
+            rows.push((s.name.clone(), r, s.range[0].abs().min(s.range[1].abs())));
+            let _ = k;
+        }
+    }
     for (name, r, b) in &rows {
-        let mut sc = AffineScalar::constant(b*b);
-        let qa = q.expr().left_mul(r).unwrap().right_mul(&r.transpose()).unwrap();
-        sc = sc.sub(&qa.entry(0,0).unwrap());
+        let mut sc = AffineScalar::constant(b * b);
+        let qa = q
+            .expr()
+            .left_mul(r)
+            .unwrap()
+            .right_mul(&r.transpose())
+            .unwrap();
+        sc = sc.sub(&qa.entry(0, 0).unwrap());
         problem.require_nonneg(name, sc).unwrap();
     }
     problem.maximize(AffineScalar::from(t)).unwrap();
@@ -71,13 +161,18 @@ pub fn linear_region(l: &ImplementedLoop, spec: &Spec, rho2: f64) -> (f64, f64) 
     let tv = sol.value_of_scalar(&t);
     let qv = sol.value_of_symmetric(&q);
     // which constraints bind
-    for (name, r, b) in &rows { let v = (r * &qv * r.transpose())[(0,0)].sqrt(); if v > 0.95 * b { println!("      binds: {name} {v:.4} / {b:.4}"); } }
+    for (name, r, b) in &rows {
+        let v = (r * &qv * r.transpose())[(0, 0)].sqrt();
+        if v > 0.95 * b {
+            println!("      binds: {name} {v:.4} / {b:.4}");
+        }
+    }
     println!("    status {} iters {}", sol.status, sol.iterations);
     (tv.max(0.0).sqrt().to_degrees(), el)
 }
 
 pub fn debug_lmi(spec: &Spec, gains: &LoopGains) {
-    use design::certificates::decay::{common_decay, DecayOptions};
+    use design::certificates::decay::{DecayOptions, common_decay};
     let l = ImplementedLoop::build(spec, gains, PitchLaw::PolePlacement, Scope::Balance).unwrap();
     let a = l.closed_loop.clone();
     println!("A = {a:.4}");
@@ -93,7 +188,11 @@ pub fn debug_lmi(spec: &Spec, gains: &LoopGains) {
         let names = l.state_names();
         let idx = |s: &str| names.iter().position(|x| x == s).unwrap();
         let mut t = nalgebra::DMatrix::<f64>::identity(n, n);
-        for (copy, orig) in [("@theta_hat", "theta"), ("@x_prev", "x"), ("@u_prev.C", "@torque_prev")] {
+        for (copy, orig) in [
+            ("@theta_hat", "theta"),
+            ("@x_prev", "x"),
+            ("@u_prev.C", "@torque_prev"),
+        ] {
             t[(idx(copy), idx(orig))] = -1.0;
         }
         let ti = t.clone().try_inverse().unwrap();
@@ -105,8 +204,18 @@ pub fn debug_lmi(spec: &Spec, gains: &LoopGains) {
             let sol = design::linalg::lyap_discrete(&(b2.transpose() / rho), &q).unwrap();
             let e = nalgebra::SymmetricEigen::new(sol.x.clone()).eigenvalues;
             println!("diff coords rho {rho} stein P eig {:?}", e.as_slice());
-            let r = common_decay("x", &[b2.clone() / rho * 0.99999], &DecayOptions { bisection_steps: 0, ..DecayOptions::default() });
-            println!("  lmi {} {}", r.certificate.holds, r.certificate.solver_status);
+            let r = common_decay(
+                "x",
+                &[b2.clone() / rho * 0.99999],
+                &DecayOptions {
+                    bisection_steps: 0,
+                    ..DecayOptions::default()
+                },
+            );
+            println!(
+                "  lmi {} {}",
+                r.certificate.holds, r.certificate.solver_status
+            );
         }
         let r = common_decay("x", &[b2.clone()], &DecayOptions::default());
         println!("  bisection {}", r.certificate.detail);
@@ -122,8 +231,19 @@ pub fn debug_lmi(spec: &Spec, gains: &LoopGains) {
     }
     for rho in [0.9999, 0.999, 0.998, 0.997, 0.996] {
         for strict in [1e-7, 1e-3, 1.0] {
-        let r = common_decay("x", &[b.clone() / rho * 0.99999], &DecayOptions { bisection_steps: 0, strictness: strict, ..DecayOptions::default() });
-        println!("scaled by 1/{rho} strict {strict}: {} {} {}", r.certificate.holds, r.certificate.solver_status, r.certificate.detail);
+            let r = common_decay(
+                "x",
+                &[b.clone() / rho * 0.99999],
+                &DecayOptions {
+                    bisection_steps: 0,
+                    strictness: strict,
+                    ..DecayOptions::default()
+                },
+            );
+            println!(
+                "scaled by 1/{rho} strict {strict}: {} {} {}",
+                r.certificate.holds, r.certificate.solver_status, r.certificate.detail
+            );
         }
     }
 }

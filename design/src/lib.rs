@@ -350,6 +350,16 @@ pub fn design(spec: &Spec) -> DesignReport {
         }
     };
 
+    // The loop the firmware runs, for every declared pitch law (it needs the filter's gain).
+    if let Some(kalman) = &kalman {
+        certificates.extend(implemented_certificates(
+            spec,
+            kalman,
+            controllers.pole_placement.as_ref(),
+            &options,
+        ));
+    }
+
     let nonlinear: Vec<NonlinearCheck> = [
         nonlinear::check_backstepping(spec),
         nonlinear::check_sliding_mode(spec),
@@ -407,6 +417,38 @@ impl DesignReport {
             failures,
         }
     }
+}
+
+/// `<law>.implemented.decay` for every declared pitch law: the linearized loop the
+/// firmware runs (filter, odometry, law, position and yaw PD, every one-sample memory).
+/// (`<law>.implemented.robust` is not reported yet: on the bundled robot no common P is
+/// found over the box's vertices, see `implemented::certify::robust_certificate`.)
+fn implemented_certificates(
+    spec: &Spec,
+    kalman: &KalmanDesign,
+    pole_placement: Option<&PolePlacementDesign>,
+    options: &DecayOptions,
+) -> Vec<Certificate> {
+    let gains = implemented::LoopGains {
+        kalman: [
+            kalman.gain.first().copied().unwrap_or(0.0),
+            kalman.gain.get(1).copied().unwrap_or(0.0),
+        ],
+        pole_placement: pole_placement.map(|design| design.k.clone()),
+    };
+    let mut certificates = Vec::new();
+    for law in implemented::PitchLaw::declared(spec) {
+        let decay_name = format!("{}.implemented.decay", law.name());
+        match implemented::ImplementedLoop::build(spec, &gains, law, implemented::Scope::Full) {
+            Ok(built) => certificates
+                .push(implemented::certify::decay_certificate(spec, &built, options).certificate),
+            Err(error) => certificates.push(Certificate::failed(
+                decay_name,
+                format!("cannot build the implemented loop: {error}"),
+            )),
+        }
+    }
+    certificates
 }
 
 /// A nonlinear region check as a certificate: its margin turned so that > 0 is good, and

@@ -3,6 +3,7 @@
 use std::fmt::Write as _;
 
 use crate::DesignReport;
+use crate::certificates::Certificate;
 use crate::gains::PolePair;
 
 fn poles(list: &[PolePair]) -> String {
@@ -145,6 +146,14 @@ pub fn render_text(report: &DesignReport) -> String {
         let _ = writeln!(out, "\ndesign steps that failed:");
         for failure in &report.failures {
             let _ = writeln!(out, "  {}: {}", failure.step, failure.reason);
+        }
+    }
+    let failing: Vec<&Certificate> = report.certificates.iter().filter(|c| !c.holds).collect();
+    if !failing.is_empty() {
+        let _ = writeln!(out, "\ncertificates that fail:");
+        for c in failing {
+            let reason: String = c.detail.chars().take(160).collect();
+            let _ = writeln!(out, "  {}: {reason}", c.name);
         }
     }
     let unproven = report.unproven_relied_on();

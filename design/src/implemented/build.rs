@@ -31,47 +31,88 @@
 
 use model_spec::Spec;
 use model_spec::expr::{Expr, Func};
+use model_spec::interval::Interval;
 
 use super::program::{Clamp, ClampKind, LoopProgram, LoopState, SampledPlant, Signal, Update};
 use super::{ImplementedError, PitchLaw, Scope};
 use crate::plant::LinearPlant;
+use crate::rigorous::interval_matrix::{IntervalMatrix, is_exact_zero};
 
-/// The firmware's own limits that are not spec entries (yet): the values
-/// `codegen/src/firmware.rs` writes.
+/// The firmware's limits that the loop's clamps use, from the spec's entries (each with
+/// its documented, derived default in `model_spec::spec::defaults`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FirmwareLimits {
-    /// The floor on the compensated up-axis acceleration, m/s² (`ACCEL_Z_FLOOR`).
+    /// The floor on the compensated up-axis acceleration, m/s² (`estimator.accel_z_floor`).
     pub accel_z_floor: f64,
-    /// The largest heading error the yaw PD acts on, rad (`YAW_ERROR_LIMIT`).
+    /// The largest heading error the yaw PD acts on, rad (`commands.max_heading_error`).
     pub yaw_error: f64,
-    /// The clamp on the backstepping integral z1, rad·s.
+    /// The clamp on the backstepping integral z1, rad·s
+    /// (`controllers.backstepping.integral_limit`; 0 when the law is not declared).
     pub backstepping_integral: f64,
-    /// The clamp on the PID integral, rad·s: `min(C_max/ki, 2)`, 1 without integral action.
+    /// The clamp on the PID integral, rad·s (`controllers.pid.integral_limit`; 0 when the
+    /// law is not declared).
     pub pid_integral: f64,
-    /// The clamp on the gyro-bias estimate, rad/s: `2·max(sensors.gyro.bias, 0.01)`.
+    /// The clamp on the gyro-bias estimate, rad/s (`estimator.bias_limit`).
     pub gyro_bias: f64,
 }
 
 impl FirmwareLimits {
     /// The limits the firmware of this spec uses.
     pub fn of(spec: &Spec) -> FirmwareLimits {
-        let torque = spec.input_index("C").map_or(0.0, |i| {
-            spec.inputs[i].range[0]
-                .abs()
-                .max(spec.inputs[i].range[1].abs())
-        });
-        let pid_integral = match &spec.controllers.pid {
-            Some(pid) if pid.ki > 0.0 => (torque / pid.ki).min(2.0),
-            _ => 1.0,
-        };
+        let controllers = &spec.controllers;
         FirmwareLimits {
-            accel_z_floor: 1.96,
-            yaw_error: 1.0,
-            backstepping_integral: 0.5,
-            pid_integral,
-            gyro_bias: 2.0 * spec.sensors.gyro.bias.max(0.01),
+            accel_z_floor: spec.estimator.accel_z_floor,
+            yaw_error: spec.commands.max_heading_error,
+            backstepping_integral: controllers
+                .backstepping
+                .as_ref()
+                .map_or(0.0, |b| b.integral_limit),
+            pid_integral: controllers.pid.as_ref().map_or(0.0, |p| p.integral_limit),
+            gyro_bias: spec.estimator.bias_limit,
         }
     }
+}
+
+/// The ZOH enclosure block by block: the states split into the connected components of
+/// A's exactly-nonzero entries, each discretized with the inputs that reach it, so that the
+/// decoupling (yaw from balance) stays exact zeros in the enclosure (one exponential of the
+/// whole would spread its remainder bound over every entry).
+fn structured_zoh_enclosure(
+    a: &IntervalMatrix,
+    b: &IntervalMatrix,
+    ts: f64,
+) -> Result<(IntervalMatrix, IntervalMatrix), String> {
+    let (n, m) = (a.nrows(), b.ncols());
+    let pattern =
+        nalgebra::DMatrix::from_fn(
+            n,
+            n,
+            |i, j| {
+                if is_exact_zero(a.get(i, j)) { 0.0 } else { 1.0 }
+            },
+        );
+    let mut ad = IntervalMatrix::zeros(n, n);
+    let mut bd = IntervalMatrix::zeros(n, m);
+    for states in super::certify::decoupled_blocks(&[&pattern]) {
+        let inputs: Vec<usize> = (0..m)
+            .filter(|&j| states.iter().any(|&i| !is_exact_zero(b.get(i, j))))
+            .collect();
+        let (block_ad, block_bd) = crate::rigorous::expm::zoh_enclosure(
+            &a.select(&states, &states),
+            &b.select(&states, &inputs),
+            ts,
+        )
+        .map_err(|error| error.to_string())?;
+        for (r, &i) in states.iter().enumerate() {
+            for (c, &j) in states.iter().enumerate() {
+                ad.set(i, j, block_ad.get(r, c));
+            }
+            for (c, &j) in inputs.iter().enumerate() {
+                bd.set(i, j, block_bd.get(r, c));
+            }
+        }
+    }
+    Ok((ad, bd))
 }
 
 /// The gains the loop uses that the design computes (the others are spec entries).
@@ -287,8 +328,11 @@ pub fn program(
             }
         }
     }
-    let linear = LinearPlant::upright_with(spec, plant_parameter)
-        .map_err(|error| ImplementedError::Dynamics(error.to_string()))?;
+    // The parameters are exact f64 numbers here, so their enclosures are points.
+    let linear = LinearPlant::upright_enclosed(spec, plant_parameter, &|name| {
+        plant_parameter(name).map(Interval::point)
+    })
+    .map_err(|error| ImplementedError::Dynamics(error.to_string()))?;
     let state_index: Vec<usize> = plant_states
         .iter()
         .filter_map(|n| spec.state_index(n))
@@ -305,11 +349,19 @@ pub fn program(
     });
     let zoh = crate::linalg::zoh(&a, &b, ts)
         .map_err(|error| ImplementedError::Dynamics(error.to_string()))?;
+    let zoh_enclosure = linear.enclosure.and_then(|(a, b)| {
+        structured_zoh_enclosure(
+            &a.select(&state_index, &state_index),
+            &b.select(&state_index, &input_index),
+            ts,
+        )
+    });
     let plant = SampledPlant::new(
         dynamics,
         plant_states.clone(),
         plant_inputs_names.clone(),
         zoh,
+        zoh_enclosure,
         ts,
     )
     .map_err(ImplementedError::Dynamics)?;

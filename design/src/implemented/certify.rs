@@ -28,8 +28,10 @@ use crate::certificates::decay::{
 };
 use crate::certificates::robust::{box_vertices, parameter_at};
 use crate::gains::continuous_equivalent;
-use crate::rigorous::Rigorous;
+use crate::rigorous::interval_matrix::{IntervalMatrix, mul_exact_aware};
+use crate::rigorous::{Claim, LoopEnclosure, PreparedLoop, Proven, Rigorous, prove_decay};
 use model_spec::Spec;
+use model_spec::interval::Interval;
 
 /// A certified block of the loop, with the data that make the claim (for re-checks).
 #[derive(Clone, Debug)]
@@ -203,9 +205,11 @@ fn dominant_poles(a: &DMatrix<f64>, ts: f64, skip_at_one: bool) -> String {
 /// Certifies a set of loop matrices (one per parameter point) block by block, with the
 /// lines of equilibria reduced; `what` names the loops in the detail. The matrices are
 /// first written in the coordinates `S·ξ` (the loop's difference coordinates).
+#[allow(clippy::too_many_arguments)]
 pub fn certify_loops(
     name: &str,
     matrices: &[DMatrix<f64>],
+    enclosures: &[Result<IntervalMatrix, String>],
     coordinates: &DMatrix<f64>,
     state_names: &[String],
     ts: f64,
@@ -223,6 +227,23 @@ pub fn certify_loops(
     let matrices: Vec<DMatrix<f64>> = matrices
         .iter()
         .map(|a| coordinates * a * &inverse)
+        .collect();
+    // The same change of coordinates on the enclosures: S and S⁻¹ are integer matrices, so
+    // exact in f64 (checked), and the products are outward rounded.
+    let exact_coordinates =
+        (coordinates * &inverse) == DMatrix::<f64>::identity(inverse.nrows(), inverse.ncols());
+    let enclosures: Vec<Result<IntervalMatrix, String>> = enclosures
+        .iter()
+        .map(|enclosure| {
+            let enclosure = enclosure.as_ref().map_err(Clone::clone)?;
+            if !exact_coordinates {
+                return Err("the difference coordinates are not exact in f64".into());
+            }
+            IntervalMatrix::from_points(coordinates)
+                .mul(enclosure)
+                .and_then(|m| m.mul(&IntervalMatrix::from_points(&inverse)))
+                .ok_or_else(|| "the loop enclosure has the wrong shape".to_string())
+        })
         .collect();
     let Some(nominal) = matrices.first() else {
         return failed("no loop to certify".into());
@@ -339,22 +360,95 @@ pub fn certify_loops(
             dominant_poles(nominal, ts, structural)
         )
     };
+    let mut certificate = Certificate {
+        name: name.into(),
+        holds,
+        margin,
+        // The verdict first, so that a failure's reason leads its line.
+        detail: format!("{verdict}{what}: {}", texts.join("; ")),
+        value: holds.then_some(rho),
+        theta0_deg: None,
+        solver_status: status,
+        rigorous: Rigorous::unproven("the f64 certificate did not hold: nothing to prove"),
+        relied_on: false,
+        proof: None,
+    };
+    if holds {
+        match prove_whole(name, what, state_names, &certified, &enclosures, rho) {
+            Ok(proven) => certificate.set_proof(proven),
+            Err(reason) => certificate.rigorous = Rigorous::unproven(reason),
+        }
+    }
     LoopCertificate {
-        certificate: Certificate {
-            name: name.into(),
-            holds,
-            margin,
-            detail: format!("{what}: {verdict}{}", texts.join("; ")),
-            value: holds.then_some(rho),
-            theta0_deg: None,
-            solver_status: status,
-            rigorous: Rigorous::unproven("not yet proven in interval arithmetic"),
-            relied_on: false,
-            proof: None,
-        },
+        certificate,
         blocks: certified,
         coordinates: coordinates.clone(),
     }
+}
+
+/// Proves the certified blocks together over the loops' enclosures: the whole `S·A·S⁻¹`,
+/// balanced by each block's powers of two (an exact similarity), with the block-diagonal P
+/// of the f64 blocks and their largest ρ. The proof covers the whole matrix, so an
+/// enclosure entry between blocks that is not exactly zero (a cancellation the intervals
+/// cannot see, e.g. the heading in the mean of the two wheel angles) is covered too.
+fn prove_whole(
+    name: &str,
+    what: &str,
+    state_names: &[String],
+    blocks: &[CertifiedBlock],
+    enclosures: &[Result<IntervalMatrix, String>],
+    rho: f64,
+) -> Result<Proven, String> {
+    let n = state_names.len();
+    let mut scale = vec![1.0; n];
+    let mut p = DMatrix::<f64>::zeros(n, n);
+    for block in blocks {
+        if block.transverse.is_some() {
+            return Err(format!(
+                "not proven: block [{}] has a line of equilibria whose direction is not a coordinate axis, and the interval reduction (rigorous::reduction) needs exactly-zero columns of [A - I, B]; only the f64 re-check stands",
+                block.states.join(", ")
+            ));
+        }
+        let block_p = block.p.as_ref().ok_or("not proven: a block has no P")?;
+        for (r, &i) in block.indices.iter().enumerate() {
+            scale[i] = block.scale[r];
+            for (c, &j) in block.indices.iter().enumerate() {
+                p[(i, j)] = block_p[(r, c)];
+            }
+        }
+    }
+    let mut loops = Vec::with_capacity(enclosures.len());
+    for (index, enclosure) in enclosures.iter().enumerate() {
+        let enclosure = enclosure
+            .as_ref()
+            .map_err(|e| format!("not proven: no enclosure of the loop: {e}"))?;
+        // D⁻¹·A·D with D = diag(scale), powers of two: exact.
+        let balanced = IntervalMatrix::from_fn(n, n, |i, j| {
+            mul_exact_aware(enclosure.get(i, j), Interval::point(scale[j] / scale[i]))
+        });
+        loops.push(PreparedLoop::new(
+            LoopEnclosure {
+                label: if index == 0 {
+                    "nominal".into()
+                } else {
+                    format!("vertex {index}")
+                },
+                a: balanced,
+                b: IntervalMatrix::zeros(n, 1),
+                gain: DMatrix::zeros(1, n),
+                discretization: None,
+            },
+            None,
+        )?);
+    }
+    let claim = Claim {
+        name,
+        text: format!(
+            "V(y) = y'Py with P > 0 decreases by at least the factor rho^2 at every step of every loop y+ = A y whose matrix lies in the enclosures: {what}, in the difference coordinates balanced by powers of two (the exact linearization lies in the enclosures: the signals' derivatives and the plant's ZOH in outward-rounded intervals)"
+        ),
+        states: state_names.to_vec(),
+    };
+    Ok(prove_decay(claim, &p, rho, &loops))
 }
 
 /// What the linearized implemented loop is, in words, for the certificates' details.
@@ -375,6 +469,7 @@ pub fn decay_certificate(
     certify_loops(
         &format!("{}.implemented.decay", implemented.law.name()),
         std::slice::from_ref(&implemented.closed_loop),
+        std::slice::from_ref(&implemented.closed_loop_enclosure),
         &implemented.program.difference_coordinates(),
         &implemented.program.coordinate_names(),
         ts,
@@ -406,11 +501,15 @@ pub fn robust_certificate(
         Err(error) => return failed(format!("cannot build the implemented loop: {error}")),
     };
     let mut matrices = vec![nominal.closed_loop.clone()];
+    let mut enclosures = vec![nominal.closed_loop_enclosure.clone()];
     for vertex in &vertices {
         match ImplementedLoop::build_with(spec, gains, law, Scope::Full, &|name| {
             parameter_at(spec, vertex, name)
         }) {
-            Ok(built) => matrices.push(built.closed_loop),
+            Ok(built) => {
+                matrices.push(built.closed_loop);
+                enclosures.push(built.closed_loop_enclosure);
+            }
             Err(error) => {
                 return failed(format!(
                     "cannot build the loop at a vertex of the box: {error}"
@@ -422,6 +521,7 @@ pub fn robust_certificate(
     let mut result = certify_loops(
         &name,
         &matrices,
+        &enclosures,
         &nominal.program.difference_coordinates(),
         &nominal.program.coordinate_names(),
         ts,

@@ -23,6 +23,8 @@ use model_spec::Spec;
 use nalgebra::DMatrix;
 use serde::Serialize;
 
+use crate::rigorous::interval_matrix::IntervalMatrix;
+
 pub use build::{FirmwareLimits, LoopGains};
 pub use program::{LinearStep, LoopProgram, ProgramError};
 
@@ -115,6 +117,9 @@ pub struct ImplementedLoop {
     pub linear: LinearStep,
     /// The linear closed loop with every clamp idle, ξ⁺ = A_cl·ξ.
     pub closed_loop: DMatrix<f64>,
+    /// A sound enclosure of the exact `closed_loop` (for the rigorous proofs), or why
+    /// there is none.
+    pub closed_loop_enclosure: Result<IntervalMatrix, String>,
 }
 
 impl ImplementedLoop {
@@ -140,11 +145,13 @@ impl ImplementedLoop {
         let program = build::program(spec, gains, law, scope, plant_parameter)?;
         let linear = program.linearize()?;
         let closed_loop = linear.closed_loop();
+        let closed_loop_enclosure = program.closed_loop_enclosure();
         Ok(ImplementedLoop {
             law,
             program,
             linear,
             closed_loop,
+            closed_loop_enclosure,
         })
     }
 

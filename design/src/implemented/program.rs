@@ -25,6 +25,10 @@ use model_spec::expr::Expr;
 use nalgebra::DMatrix;
 
 use super::compiled::Compiled;
+use crate::rigorous::interval_matrix::{
+    IntervalMatrix, add_exact_aware, is_exact_zero, mul_exact_aware,
+};
+use model_spec::interval::Interval;
 
 /// What a clamp does in the certified region.
 #[derive(Clone, Debug, PartialEq)]
@@ -100,6 +104,9 @@ pub struct SampledPlant {
     pub ad: DMatrix<f64>,
     /// Its input matrix.
     pub bd: DMatrix<f64>,
+    /// Interval enclosures of the exact ZOH `(Ad, Bd)` (the spec's Jacobian in interval
+    /// arithmetic, the exponential with a rigorous remainder), or why there are none.
+    pub enclosure: Result<(IntervalMatrix, IntervalMatrix), String>,
     /// The sample time, s.
     pub ts: f64,
     /// The dynamics compiled, over the states then the inputs.
@@ -113,6 +120,7 @@ impl SampledPlant {
         state_names: Vec<String>,
         input_names: Vec<String>,
         (ad, bd): (DMatrix<f64>, DMatrix<f64>),
+        enclosure: Result<(IntervalMatrix, IntervalMatrix), String>,
         ts: f64,
     ) -> Result<SampledPlant, String> {
         let variables: Vec<&str> = state_names
@@ -128,6 +136,7 @@ impl SampledPlant {
             input_names,
             ad,
             bd,
+            enclosure,
             ts,
             tape,
         })
@@ -438,6 +447,100 @@ impl LoopProgram {
                 }),
             })
             .collect()
+    }
+
+    /// A sound enclosure of the linear closed loop with every clamp idle (the exact
+    /// [`LinearStep::closed_loop`]): each signal's partial derivatives at upright in
+    /// outward-rounded interval arithmetic, chained with exact-aware interval products (so
+    /// that an entry that is structurally zero stays exactly zero), and the plant by the
+    /// enclosure of its exact ZOH. Fails when the plant has no enclosure, a derivative cannot
+    /// be enclosed, or a clamp is not provably idle at upright.
+    pub fn closed_loop_enclosure(&self) -> Result<IntervalMatrix, String> {
+        let (ad, bd) = self.plant.enclosure.as_ref().map_err(Clone::clone)?;
+        let n = self.n();
+        let zero = Interval::point(0.0);
+        let mut rows: HashMap<&str, Vec<Interval>> = HashMap::new();
+        let mut values: HashMap<&str, Interval> = HashMap::new();
+        for (index, state) in self.states.iter().enumerate() {
+            let mut row = vec![zero; n];
+            row[index] = Interval::point(1.0);
+            rows.insert(state.name.as_str(), row);
+            values.insert(state.name.as_str(), zero);
+        }
+        let accumulate = |row: &mut [Interval], source: &[Interval], weight: Interval| {
+            for (entry, s) in row.iter_mut().zip(source) {
+                *entry = add_exact_aware(*entry, mul_exact_aware(*s, weight));
+            }
+        };
+        for signal in &self.signals {
+            let env = |name: &str| values.get(name).copied();
+            let value = signal
+                .expr
+                .eval_interval(&env)
+                .map_err(|e| format!("signal `{}` at upright: {e}", signal.name))?;
+            if let Some(clamp) = &signal.clamp
+                && !(clamp.lo < value.lo && value.hi < clamp.hi)
+            {
+                return Err(format!(
+                    "the clamp on `{}` is not provably idle at upright",
+                    signal.name
+                ));
+            }
+            let mut row = vec![zero; n];
+            for name in signal.expr.free_variables() {
+                let source = rows
+                    .get(name.as_str())
+                    .ok_or_else(|| format!("signal `{}` uses the unknown `{name}`", signal.name))?;
+                let slope = signal
+                    .expr
+                    .derivative(&name)
+                    .map_err(|e| format!("signal `{}`: d/d{name}: {e}", signal.name))?
+                    .eval_interval(&env)
+                    .map_err(|e| format!("signal `{}`: d/d{name} at upright: {e}", signal.name))?;
+                if !slope.is_finite() {
+                    return Err(format!("signal `{}`: d/d{name} is unbounded", signal.name));
+                }
+                if !is_exact_zero(slope) {
+                    accumulate(&mut row, source, slope);
+                }
+            }
+            rows.insert(signal.name.as_str(), row);
+            values.insert(signal.name.as_str(), value);
+        }
+        let mut input_rows = Vec::with_capacity(self.plant_inputs.len());
+        for source in &self.plant_inputs {
+            input_rows.push(match source {
+                Some(name) => rows
+                    .get(name.as_str())
+                    .cloned()
+                    .ok_or_else(|| format!("the plant input `{name}` is no signal"))?,
+                None => vec![zero; n],
+            });
+        }
+        let n_plant = self.plant.state_names.len();
+        let mut closed = IntervalMatrix::zeros(n, n);
+        for (index, state) in self.states.iter().enumerate() {
+            let row = match &state.update {
+                Update::Plant => {
+                    let mut row = vec![zero; n];
+                    for (j, entry) in row.iter_mut().enumerate().take(n_plant) {
+                        *entry = ad.get(index, j);
+                    }
+                    for (j, input_row) in input_rows.iter().enumerate() {
+                        accumulate(&mut row, input_row, bd.get(index, j));
+                    }
+                    row
+                }
+                Update::Signal(name) => rows
+                    .get(name.as_str())
+                    .cloned()
+                    .ok_or_else(|| format!("the update of `{}` is no signal", state.name))?,
+            };
+            for (j, entry) in row.into_iter().enumerate() {
+                closed.set(index, j, entry);
+            }
+        }
+        Ok(closed)
     }
 
     /// The step linearized at upright (ξ = 0), symbolically.
