@@ -17,6 +17,14 @@ pub mod build;
 pub mod certify;
 mod compiled;
 pub mod program;
+// Unfinished (not in the report): the region of attraction; its lints are relaxed until
+// it is finished.
+#[allow(
+    dead_code,
+    clippy::too_many_arguments,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::needless_range_loop
+)]
 pub mod region;
 
 use model_spec::Spec;

@@ -626,42 +626,39 @@ impl LoopProgram {
             if let Some(column) = error_column(&signal.name) {
                 row[(0, column)] += 1.0;
             }
-            match &signal.clamp {
-                Some(clamp) => {
-                    let reason = match &clamp.kind {
-                        ClampKind::Saturation(name) | ClampKind::Idle(name) => name.clone(),
-                    };
-                    if !(clamp.lo < *value && *value < clamp.hi) {
-                        return Err(ProgramError::ActiveAtUpright {
+            if let Some(clamp) = &signal.clamp {
+                let reason = match &clamp.kind {
+                    ClampKind::Saturation(name) | ClampKind::Idle(name) => name.clone(),
+                };
+                if !(clamp.lo < *value && *value < clamp.hi) {
+                    return Err(ProgramError::ActiveAtUpright {
+                        signal: signal.name.clone(),
+                        reason,
+                        value: *value,
+                    });
+                }
+                match &clamp.kind {
+                    ClampKind::Saturation(name) => {
+                        let output = n + channels.len();
+                        channels.push(Channel {
                             signal: signal.name.clone(),
-                            reason,
-                            value: *value,
-                        });
-                    }
-                    match &clamp.kind {
-                        ClampKind::Saturation(name) => {
-                            let output = n + channels.len();
-                            channels.push(Channel {
-                                signal: signal.name.clone(),
-                                name: name.clone(),
-                                lo: clamp.lo,
-                                hi: clamp.hi,
-                                input: row,
-                            });
-                            row = DMatrix::zeros(1, width);
-                            row[(0, output)] = 1.0;
-                        }
-                        ClampKind::Idle(reason) => idle.push(IdleLimit {
-                            signal: signal.name.clone(),
-                            reason: reason.clone(),
-                            row: row.clone(),
-                            value_at_upright: *value,
+                            name: name.clone(),
                             lo: clamp.lo,
                             hi: clamp.hi,
-                        }),
+                            input: row,
+                        });
+                        row = DMatrix::zeros(1, width);
+                        row[(0, output)] = 1.0;
                     }
+                    ClampKind::Idle(reason) => idle.push(IdleLimit {
+                        signal: signal.name.clone(),
+                        reason: reason.clone(),
+                        row: row.clone(),
+                        value_at_upright: *value,
+                        lo: clamp.lo,
+                        hi: clamp.hi,
+                    }),
                 }
-                None => {}
             }
             signal_rows.push((signal.name.clone(), row.clone()));
             rows.insert(signal.name.clone(), row);
