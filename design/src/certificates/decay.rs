@@ -182,6 +182,7 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
                 matrices.len()
             ),
             value: Some(rho),
+            theta0_deg: None,
             solver_status: "solved".into(),
             rigorous: Rigorous::unproven("no interval enclosure was given to prove it"),
             relied_on: false,
@@ -234,7 +235,8 @@ pub struct Reduction {
     pub reduced: DMatrix<f64>,
     /// The conserved directions w (wᵀA_cl = wᵀ, wᵀB = 0), normalized.
     pub conserved: Vec<DVector<f64>>,
-    /// The orthonormal basis Q of the subspace (x = Q·z), column by column.
+    /// An orthonormal basis of the invariant subspace (its columns), so that
+    /// `A_cl·basis = basis·reduced`.
     pub basis: DMatrix<f64>,
 }
 

@@ -48,6 +48,38 @@ fn grid(spec: &Spec, levels: &[f64]) -> Vec<Vec<ParameterPoint>> {
     points
 }
 
+/// The value of a parameter at a point of the box (the nominal value for the others).
+pub fn parameter_at(spec: &Spec, point: &[(String, f64)], name: &str) -> Option<f64> {
+    point
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, v)| *v)
+        .or_else(|| spec.parameter(name))
+}
+
+/// The vertices of the spec's parameter box (each uncertain parameter at its f64 extremes),
+/// or why there is nothing to enumerate: no uncertain parameter, or more than
+/// [`MAX_UNCERTAIN_PARAMETERS`].
+pub fn box_vertices(spec: &Spec) -> Result<Vec<Vec<(String, f64)>>, String> {
+    let uncertain = spec
+        .parameters
+        .values()
+        .filter(|p| p.uncertainty.is_some())
+        .count();
+    if uncertain == 0 {
+        return Err("the spec declares no parameter uncertainty: nothing to certify".into());
+    }
+    if uncertain > MAX_UNCERTAIN_PARAMETERS {
+        return Err(format!(
+            "{uncertain} uncertain parameters exceed the {MAX_UNCERTAIN_PARAMETERS} the vertex enumeration accepts"
+        ));
+    }
+    Ok(grid(spec, &[-1.0, 1.0])
+        .into_iter()
+        .map(|point| point.into_iter().map(|(name, value, _)| (name, value)).collect())
+        .collect())
+}
+
 /// The sampled closed loop A_d − B_d·K of the balance subsystem at one parameter point, and
 /// (when `enclosed`) the loop's rigorous enclosure there.
 fn closed_loop_at(
@@ -95,26 +127,11 @@ pub fn robust_certificate(
     k: &DMatrix<f64>,
     options: &DecayOptions,
 ) -> Certificate {
-    let uncertain = spec
-        .parameters
-        .values()
-        .filter(|p| p.uncertainty.is_some())
-        .count();
-    if uncertain == 0 {
-        return Certificate::failed(
-            name,
-            "the spec declares no parameter uncertainty: nothing to certify",
-        );
-    }
-    if uncertain > MAX_UNCERTAIN_PARAMETERS {
-        return Certificate::failed(
-            name,
-            format!(
-                "{uncertain} uncertain parameters exceed the {MAX_UNCERTAIN_PARAMETERS} the vertex enumeration accepts"
-            ),
-        );
+    if let Err(reason) = box_vertices(spec) {
+        return Certificate::failed(name, reason);
     }
     let vertices = grid(spec, &[-1.0, 1.0]);
+    let uncertain = vertices.first().map_or(0, Vec::len);
     let loops: Result<Vec<_>, String> = vertices
         .iter()
         .map(|v| closed_loop_at(spec, v, k, true))

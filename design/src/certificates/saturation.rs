@@ -169,6 +169,7 @@ pub fn saturation_certificate(
             max_eigenvalue(&p) / min_eigenvalue(&p)
         ),
         value: Some(degrees),
+        theta0_deg: None,
         solver_status: solution.status.to_string(),
         rigorous: Rigorous::unproven("the f64 certificate did not hold: nothing to prove"),
         relied_on: false,
