@@ -15,6 +15,7 @@ use quote::quote;
 use sha2::{Digest, Sha256};
 
 use crate::balancer::{WiringError, balancer_module};
+pub use crate::emit::rust::{Harness, STANDALONE_HARNESS};
 use crate::firmware::{FirmwareError, firmware};
 use crate::fixed::{CompileError, CompileOptions, CompiledModule, compile, runtime_module};
 
@@ -69,8 +70,8 @@ pub struct GeneratedFirmware {
     /// The pole-placement decay certificate re-checked with the gains the firmware holds
     /// (design's quantized-gain API); `None` only when the spec has no pole placement.
     pub quantized_certificate: Option<design::certificates::Certificate>,
-    /// The firmware's items: the runtime, the modules and the `Balancer`.
-    pub items: TokenStream,
+    /// The `Balancer` module wired from the compiled modules.
+    balancer: TokenStream,
 }
 
 /// Hex SHA-256 of a text.
@@ -120,16 +121,7 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
             ),
         });
     }
-    let runtime = runtime_module();
-    let module_items: Vec<TokenStream> = modules.iter().map(CompiledModule::tokens).collect();
     let balancer = balancer_module(spec, &modules)?;
-    let harness = harness_list(&modules);
-    let items = quote! {
-        #runtime
-        #(#module_items)*
-        #balancer
-        #harness
-    };
     Ok(GeneratedFirmware {
         spec_path: spec.source.path.clone(),
         spec_sha256: sha256_hex(&spec.source.text),
@@ -137,20 +129,25 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
         design,
         modules,
         quantized_certificate,
-        items,
+        balancer,
     })
 }
 
-/// The crate-level list of every module's `step_words` (feature `harness`).
-fn harness_list(modules: &[CompiledModule]) -> TokenStream {
+/// The crate-level list of every module's `step_words`, behind the harness's feature;
+/// nothing with [`Harness::Omitted`].
+fn harness_list(modules: &[CompiledModule], harness: Harness) -> TokenStream {
+    let Harness::Feature(feature) = harness else {
+        return TokenStream::new();
+    };
+    let doc = format!(" Every module's `step_words` by name (feature `{feature}`), for test benches.");
     let entries = modules.iter().map(|module| {
         let name = &module.program().name;
         let path = syn::Ident::new(name, proc_macro2::Span::call_site());
         quote! { (#name, #path::step_words) }
     });
     quote! {
-        /// Every module's `step_words` by name (feature `harness`), for test benches.
-        #[cfg(feature = "harness")]
+        #[doc = #doc]
+        #[cfg(feature = #feature)]
         pub const HARNESS: &[(&str, fn(&mut [i32], &[i32], &mut [i32]))] = &[#(#entries),*];
     }
 }
@@ -256,9 +253,25 @@ fn certify_quantized_gains(
 }
 
 impl GeneratedFirmware {
-    /// The standalone crate's `src/lib.rs`, pretty-printed.
+    /// The firmware's items: the runtime, the modules and the `Balancer`, and the harness
+    /// entry points as asked (the proc-macro's option; the standalone crate's feature).
+    pub fn items(&self, harness: Harness) -> TokenStream {
+        let runtime = runtime_module();
+        let modules = self.modules.iter().map(|module| module.tokens_with(harness));
+        let balancer = &self.balancer;
+        let list = harness_list(&self.modules, harness);
+        quote! {
+            #runtime
+            #(#modules)*
+            #balancer
+            #list
+        }
+    }
+
+    /// The standalone crate's `src/lib.rs`, pretty-printed (its harness behind the feature
+    /// `harness` that its manifest declares).
     pub fn library_source(&self) -> Result<String, GenerateError> {
-        let items = &self.items;
+        let items = self.items(STANDALONE_HARNESS);
         let file: syn::File = syn::parse2(quote! { #items })
             .map_err(|error| GenerateError::Emit(error.to_string()))?;
         let body = prettyplease::unparse(&file);

@@ -13,6 +13,21 @@ use quote::quote;
 use super::{Dialect, Owner, Plan, Term, doc, limit_names, table_constant_names, upper};
 use crate::fixed::{CompiledModule, Format, Table, TableFunction, atan_constants};
 
+/// Whether emitted Rust carries the `step_words` entry points test benches drive every
+/// module by (and the crate-level `HARNESS` list of them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Harness<'a> {
+    /// No harness items: what a user's firmware crate gets from `firmware!("spec.toml")`,
+    /// which declares no feature for them.
+    Omitted,
+    /// The harness items behind `#[cfg(feature = "<name>")]`; the crate declares the
+    /// feature (the standalone crate and the bundled `generated` crate call it `harness`).
+    Feature(&'a str),
+}
+
+/// The feature the standalone crate of `twsbr generate` declares for its harness items.
+pub const STANDALONE_HARNESS: Harness<'static> = Harness::Feature("harness");
+
 /// Local names the Rust step reserves for itself.
 const RESERVED: &[&str] = &["fx", "state", "inputs", "outputs"];
 
@@ -400,8 +415,8 @@ fn step_function(plan: &Plan) -> TokenStream {
     }
 }
 
-/// The whole `pub mod <name> { ... }`.
-pub(crate) fn module(module: &CompiledModule) -> TokenStream {
+/// The whole `pub mod <name> { ... }`, with the harness entry point when asked for.
+pub(crate) fn module(module: &CompiledModule, harness: Harness) -> TokenStream {
     let plan = Plan::new(module, RESERVED);
     let module_doc = docs(&doc::module(&RustDialect, module));
     let name = ident(&module.program().name);
@@ -416,7 +431,7 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
     let atan2 = atan2_constants(&plan);
     let structs = structs(module);
     let step = step_function(&plan);
-    let harness = harness_function(module);
+    let harness = harness_function(module, harness);
     quote! {
         #module_doc
         pub mod #name {
@@ -432,11 +447,15 @@ pub(crate) fn module(module: &CompiledModule) -> TokenStream {
     }
 }
 
-/// `step_words`, behind the `harness` feature: [`step`] on raw words, for test benches
+/// `step_words`, behind the harness's feature: [`step`] on raw words, for test benches
 /// that drive every module the same way (the host's bit-exactness check against the
 /// compiler's interpreter). Words are the raw fields as `i32`, in struct order; a missing
-/// input word reads 0 and a missing state word keeps the state's initial value.
-fn harness_function(module: &CompiledModule) -> TokenStream {
+/// input word reads 0 and a missing state word keeps the state's initial value. Nothing
+/// with [`Harness::Omitted`].
+fn harness_function(module: &CompiledModule, harness: Harness) -> TokenStream {
+    let Harness::Feature(feature) = harness else {
+        return TokenStream::new();
+    };
     let word = |format: Format, value: TokenStream| -> TokenStream {
         let t = ident(format.rust_type());
         quote! { #value as #t }
@@ -480,11 +499,11 @@ fn harness_function(module: &CompiledModule) -> TokenStream {
         quote! { let mut held = State { #(#state_fields),* }; }
     };
     let doc = docs(&[
-        "`step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.".to_string(),
+        format!("`step` on raw words (feature `{feature}`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place."),
     ]);
     quote! {
         #doc
-        #[cfg(feature = "harness")]
+        #[cfg(feature = #feature)]
         pub fn step_words(state: &mut [i32], inputs: &[i32], outputs: &mut [i32]) {
             #state_binding
             let out = step(&mut held, &Inputs { #(#input_fields),* });

@@ -1150,9 +1150,15 @@ impl CompiledModule {
         interp::run(&self.program, &self.lowered, states, inputs)
     }
 
-    /// The emitted module as tokens: `pub mod <name> { ... }`.
+    /// The emitted module as tokens: `pub mod <name> { ... }`, with its harness entry point
+    /// as the standalone crate has it (behind the feature `harness`).
     pub fn tokens(&self) -> TokenStream {
-        crate::emit::rust::module(self)
+        self.tokens_with(crate::emit::rust::STANDALONE_HARNESS)
+    }
+
+    /// The emitted module as tokens, with the harness entry point as asked.
+    pub fn tokens_with(&self, harness: crate::emit::rust::Harness) -> TokenStream {
+        crate::emit::rust::module(self, harness)
     }
 
     /// The emitted module as formatted source text (prettyplease).
