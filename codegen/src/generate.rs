@@ -139,7 +139,8 @@ fn harness_list(modules: &[CompiledModule], harness: Harness) -> TokenStream {
     let Harness::Feature(feature) = harness else {
         return TokenStream::new();
     };
-    let doc = format!(" Every module's `step_words` by name (feature `{feature}`), for test benches.");
+    let doc =
+        format!(" Every module's `step_words` by name (feature `{feature}`), for test benches.");
     let entries = modules.iter().map(|module| {
         let name = &module.program().name;
         let path = syn::Ident::new(name, proc_macro2::Span::call_site());
@@ -257,7 +258,10 @@ impl GeneratedFirmware {
     /// entry points as asked (the proc-macro's option; the standalone crate's feature).
     pub fn items(&self, harness: Harness) -> TokenStream {
         let runtime = runtime_module();
-        let modules = self.modules.iter().map(|module| module.tokens_with(harness));
+        let modules = self
+            .modules
+            .iter()
+            .map(|module| module.tokens_with(harness));
         let balancer = &self.balancer;
         let list = harness_list(&self.modules, harness);
         quote! {

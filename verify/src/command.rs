@@ -166,8 +166,18 @@ pub fn run(firmware: &dyn Firmware, path: &Path, options: &Options) -> Exit {
     if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs ({eta})") {
         bar.set_style(style);
     }
-    bar.set_message("verify");
-    let result = run_suite(firmware, &spec, &design, &suite_options, &|| bar.inc(1));
+    // The scenarios, the claims and erratum 1 run first, then Monte Carlo: the message
+    // names the phase the bar is in.
+    let scenario_runs =
+        run_count(&spec, &suite_options) - crate::monte_carlo::run_count(suite_options.monte_carlo);
+    bar.set_message("verify: scenarios");
+    let monte_carlo_message = format!("verify: Monte Carlo ({} draws)", options.monte_carlo);
+    let result = run_suite(firmware, &spec, &design, &suite_options, &|| {
+        bar.inc(1);
+        if bar.position() == scenario_runs {
+            bar.set_message(monte_carlo_message.clone());
+        }
+    });
     bar.finish_and_clear();
     let result = match result {
         Ok(result) => result,
@@ -176,7 +186,7 @@ pub fn run(firmware: &dyn Firmware, path: &Path, options: &Options) -> Exit {
             return Exit::Failed;
         }
     };
-    let written = crate::output::write_report(&result, &directory);
+    let written = crate::output::write_report(&result, &design.certificates, &directory);
     if options.json {
         match serde_json::to_string_pretty(&result) {
             Ok(text) => println!("{text}"),

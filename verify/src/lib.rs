@@ -38,6 +38,7 @@ pub mod estimation;
 pub mod figures;
 pub mod fixed;
 pub mod float;
+pub mod html;
 pub mod metrics;
 pub mod monte_carlo;
 pub mod output;

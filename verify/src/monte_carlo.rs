@@ -205,6 +205,10 @@ pub struct SideStats {
     pub settled_fraction: f64,
     /// The worst runs.
     pub worst: Vec<WorstCase>,
+    /// Every draw's pitch settling time in draw order (`None`: it did not settle), for
+    /// the report's histogram (not serialized: the JSON keeps the summary).
+    #[serde(skip)]
+    pub settle_times: Vec<Option<f64>>,
 }
 
 /// One controller's statistics.
@@ -248,6 +252,7 @@ fn stats(draws: &[Draw], outcomes: Vec<Outcome>) -> SideStats {
     let n = outcomes.len().max(1) as f64;
     let upright = outcomes.iter().filter(|o| o.upright).count() as f64 / n;
     let settled = outcomes.iter().filter(|o| o.settled).count() as f64 / n;
+    let settle_times = outcomes.iter().map(|o| o.pitch_settling_time).collect();
     let mut worst: Vec<WorstCase> = draws
         .iter()
         .cloned()
@@ -272,6 +277,7 @@ fn stats(draws: &[Draw], outcomes: Vec<Outcome>) -> SideStats {
         upright_fraction: upright,
         settled_fraction: settled,
         worst,
+        settle_times,
     }
 }
 

@@ -1,5 +1,6 @@
-//! The report directory: `report.md`, `report.json` and `figures/` (SVG and PNG of every
-//! scenario).
+//! The report directory: `report.md`, `report.json`, `report.html` (the one-page report,
+//! [`crate::html`]) and `figures/` (SVG and PNG of every scenario and of the Monte Carlo
+//! histogram of settling times).
 //!
 //! The report is written in full into a staging directory beside `DIR` and only then
 //! committed into it by [`crate::directory`]: a failed run leaves `DIR` as it was, a
@@ -9,8 +10,13 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use design::certificates::Certificate;
+
 use crate::directory::{DirectoryError, OutputDirectory};
-use crate::figures::{Trace, write_figure, write_scenario_figure};
+use crate::figures::{
+    SettleTimes, Trace, write_figure, write_scenario_figure, write_settle_histogram,
+};
+use crate::html::Figure;
 use crate::suite::{BackToBack, SuiteResult};
 
 /// The markdown report.
@@ -137,14 +143,19 @@ fn by_scenario(runs: &[BackToBack]) -> Vec<(String, Vec<&BackToBack>)> {
     out
 }
 
+/// The Monte Carlo histogram's file stem in `figures/`.
+pub const HISTOGRAM_FIGURE: &str = "monte_carlo_settle_times";
+
 /// Writes the report into `directory`, which [`OutputDirectory::claim`] allowed: whole
 /// into a staging directory, then committed (see [`crate::directory`]); returns the files.
+/// `certificates` are those of the design the suite ran on, for the HTML page.
 pub fn write_report(
     result: &SuiteResult,
+    certificates: &[Certificate],
     directory: &OutputDirectory,
 ) -> Result<Vec<PathBuf>, DirectoryError> {
     let staging = directory.staging()?;
-    if let Err(message) = write_into(result, &staging) {
+    if let Err(message) = write_into(result, certificates, &staging) {
         directory.discard(&staging);
         return Err(DirectoryError::Io {
             path: directory.path().to_path_buf(),
@@ -154,12 +165,21 @@ pub fn write_report(
     directory.commit(&staging)
 }
 
-fn write_into(result: &SuiteResult, staging: &Path) -> Result<(), String> {
+fn write_into(
+    result: &SuiteResult,
+    certificates: &[Certificate],
+    staging: &Path,
+) -> Result<(), String> {
     let figures_dir = staging.join("figures");
     std::fs::create_dir_all(&figures_dir).map_err(|e| format!("{}: {e}", figures_dir.display()))?;
     let mut names = Vec::new();
+    let mut scenario_figures = Vec::new();
     for (scenario, pairs) in by_scenario(&result.runs) {
-        write_scenario_figure(&figures_dir, &scenario, &pairs)?;
+        let title = write_scenario_figure(&figures_dir, &scenario, &pairs)?;
+        scenario_figures.push(Figure {
+            name: scenario.clone(),
+            caption: title,
+        });
         names.push(scenario);
     }
     if !result.erratum_runs.is_empty() {
@@ -185,17 +205,45 @@ fn write_into(result: &SuiteResult, staging: &Path) -> Result<(), String> {
             })
             .collect();
         let name = "erratum1_goto_3m";
-        write_figure(
-            &figures_dir,
-            name,
-            "erratum 1 on goto_3m (ideal sensors): additive position loop (solid) vs printed (dashed)",
-            &traces,
-        )?;
+        let title = "erratum 1 on goto_3m (ideal sensors): additive position loop (solid) vs printed (dashed)";
+        write_figure(&figures_dir, name, title, &traces)?;
         names.push(name.to_string());
+        scenario_figures.push(Figure {
+            name: name.to_string(),
+            caption: title.to_string(),
+        });
     }
+    let mc = &result.monte_carlo;
+    let settle_times: Vec<SettleTimes> = mc
+        .per_controller
+        .iter()
+        .map(|c| SettleTimes {
+            controller: &c.controller,
+            float: &c.float.settle_times,
+            fixed: &c.fixed.settle_times,
+        })
+        .collect();
+    let histogram = Figure {
+        name: HISTOGRAM_FIGURE.to_string(),
+        caption: format!(
+            "Monte Carlo on {}, {} draws: pitch settling time per controller, float reference (filled) and fixed-point firmware (outlined)",
+            mc.scenario, mc.runs
+        ),
+    };
+    write_settle_histogram(
+        &figures_dir,
+        HISTOGRAM_FIGURE,
+        &histogram.caption,
+        &settle_times,
+    )?;
     let json = serde_json::to_string_pretty(result).map_err(|e| e.to_string())?;
     let md = markdown(result, &names);
-    for (file, text) in [("report.json", json), ("report.md", md)] {
+    let page = crate::html::html(result, certificates, &histogram, &scenario_figures);
+    for (file, text) in [
+        ("report.json", json),
+        ("report.md", md),
+        ("report.html", page),
+    ] {
         let path = staging.join(file);
         std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     }

@@ -155,7 +155,8 @@ fn the_report_is_written_whole_or_not_at_all() {
     let _ = std::fs::remove_dir_all(&base);
     let directory = base.join("report");
     let claimed = OutputDirectory::claim(&directory, "verify", false).expect("a new directory");
-    let files = verify::output::write_report(&result, &claimed).expect("written");
+    let files =
+        verify::output::write_report(&result, &design.certificates, &claimed).expect("written");
     assert!(files.iter().all(|f| f.exists()), "{files:?}");
     for scenario in &spec.scenarios {
         for ext in ["svg", "png"] {
@@ -200,7 +201,11 @@ fn the_report_is_written_whole_or_not_at_all() {
     std::fs::write(&blocker, "a file").expect("writable");
     assert!(
         OutputDirectory::claim(&blocker.join("report"), "verify", false)
-            .and_then(|claimed| verify::output::write_report(&result, &claimed))
+            .and_then(|claimed| verify::output::write_report(
+                &result,
+                &design.certificates,
+                &claimed
+            ))
             .is_err()
     );
     let leftovers: Vec<_> = std::fs::read_dir(&base)

@@ -81,7 +81,9 @@ pub fn firmware(input: TokenStream) -> TokenStream {
         Err(error) => return fail(error.to_string()),
     };
     let feature = arguments.harness_feature.as_ref().map(LitStr::value);
-    let harness = feature.as_deref().map_or(Harness::Omitted, Harness::Feature);
+    let harness = feature
+        .as_deref()
+        .map_or(Harness::Omitted, Harness::Feature);
     let items = generated.items(harness);
     let tracked = path.display().to_string();
     let hash = generated.spec_sha256;

@@ -498,9 +498,9 @@ fn harness_function(module: &CompiledModule, harness: Harness) -> TokenStream {
     } else {
         quote! { let mut held = State { #(#state_fields),* }; }
     };
-    let doc = docs(&[
-        format!("`step` on raw words (feature `{feature}`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place."),
-    ]);
+    let doc = docs(&[format!(
+        "`step` on raw words (feature `{feature}`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place."
+    )]);
     quote! {
         #doc
         #[cfg(feature = #feature)]
