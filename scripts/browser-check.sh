@@ -8,4 +8,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 chromium=$(bash scripts/install-chromium.sh) || { echo "browser-check.sh: ERROR: Chromium could not be installed (above)" >&2; exit 1; }
-TWSBR_CHROMIUM="$chromium" cargo test -p verify --test html_report -- --include-ignored --nocapture
+TWSBR_CHROMIUM="$chromium" cargo test --release -p verify --test html_report -- --include-ignored --nocapture

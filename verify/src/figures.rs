@@ -321,7 +321,7 @@ impl Drawing for SettleHistogram<'_> {
                 counts
                     .iter()
                     .enumerate()
-                    .filter(|(_, &count)| count > 0)
+                    .filter(|(_, count)| **count > 0)
                     .map(move |(bin, &count)| {
                         let left = bin as f64 * width;
                         Rectangle::new([(left, 0.0), (left + width, count as f64)], style)
