@@ -279,7 +279,7 @@ fn base64_decode(text: &str) -> Vec<u8> {
         let bits = chunk
             .iter()
             .enumerate()
-            .fold(0u32, |acc, (i, &c)| acc | value(c) << (18 - 6 * i));
+            .fold(0u32, |acc, (i, &c)| acc | (value(c) << (18 - 6 * i)));
         let bytes = bits.to_be_bytes();
         out.extend_from_slice(&bytes[1..chunk.len()]);
     }
