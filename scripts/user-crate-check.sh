@@ -2,6 +2,10 @@
 # The example user crate (examples/my-robot-firmware: its own workspace, the firmware from
 # its own spec through `firmware!`): builds in dev and release with no warning at all, and
 # regenerates on the next `cargo build` after its spec changes. Fails on any warning.
+#
+# Usage: user-crate-check.sh [dev] [release]   (default: both). Each profile compiles the
+# whole pipeline once for the host (the proc-macro's dependencies, at opt-level 3), several
+# minutes on a 2-core machine; `.ci/run` checks release only to stay in its time budget.
 set -euo pipefail
 cd "$(dirname "$0")/../examples/my-robot-firmware"
 
@@ -13,7 +17,14 @@ build() { # profile flag ("" or --release), log file
     echo "cargo build $1: $((SECONDS - started)) s"
 }
 
-for flag in "" --release; do
+profiles=("$@")
+[ ${#profiles[@]} -gt 0 ] || profiles=(dev release)
+for profile in "${profiles[@]}"; do
+    case "$profile" in
+        dev) flag="" ;;
+        release) flag="--release" ;;
+        *) die "unknown profile '$profile' (dev or release)" ;;
+    esac
     log=$(mktemp)
     build "$flag" "$log"
     # cargo replays the warnings of cached crates, so a warm build still shows them.
@@ -29,4 +40,4 @@ for flag in "" --release; do
     fi
     rm -f "$log"
 done
-echo "user-crate-check.sh: the example crate builds warning-free in dev and release and regenerates on a spec edit"
+echo "user-crate-check.sh: the example crate builds warning-free (${profiles[*]}) and regenerates on a spec edit"
