@@ -55,7 +55,21 @@ fn design_writes_certificates_that_the_independent_checker_accepts() {
     let check = twsbr(&["check-certificates", &shown]);
     assert_eq!(check.status.code(), Some(0), "{}", text(&check));
     let stdout = String::from_utf8_lossy(&check.stdout);
-    assert!(stdout.contains("5 accepted, 0 rejected"), "{stdout}");
+    // Every file design wrote is accepted: the balance loop's five and the implemented
+    // loops' proven decays.
+    let written = std::fs::read_dir(&directory)
+        .map(|entries| {
+            entries
+                .filter_map(Result::ok)
+                .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
+                .count()
+        })
+        .unwrap_or(0);
+    assert!(written >= 7, "{written} certificate files");
+    assert!(
+        stdout.contains(&format!("{written} accepted, 0 rejected")),
+        "{stdout}"
+    );
     // A directory twsbr wrote may be written again.
     let again = twsbr(&["design", "--certificates", &shown]);
     assert_eq!(again.status.code(), Some(0), "{}", text(&again));

@@ -76,7 +76,12 @@ pub fn box_vertices(spec: &Spec) -> Result<Vec<Vec<(String, f64)>>, String> {
     }
     Ok(grid(spec, &[-1.0, 1.0])
         .into_iter()
-        .map(|point| point.into_iter().map(|(name, value, _)| (name, value)).collect())
+        .map(|point| {
+            point
+                .into_iter()
+                .map(|(name, value, _)| (name, value))
+                .collect()
+        })
         .collect())
 }
 
