@@ -338,41 +338,12 @@ impl Writer<'_> {
 
     /// f(θ, θ̇) = θ̈|_{C=0} and g(θ) = ∂θ̈/∂C from the spec's dynamics, nominal parameters.
     fn affine_pitch_dynamics(&self, part: &str) -> Result<(Expr, Expr), FirmwareError> {
-        let dynamics_error = |reason: String| FirmwareError::Dynamics {
-            part: part.into(),
-            reason,
-        };
-        let numeric = self.numeric_dynamics("theta_dot", part)?;
-        let g = numeric
-            .derivative("C")
-            .map_err(|error| dynamics_error(format!("d(theta_ddot)/dC: {error}")))?
-            .simplify();
-        let curvature = g
-            .derivative("C")
-            .map_err(|error| dynamics_error(error.to_string()))?
-            .simplify();
-        if curvature != Expr::Num(0.0) {
-            return Err(dynamics_error(format!(
-                "theta_ddot is not affine in C (d2/dC2 = {curvature}); the laws divide by g = d(theta_ddot)/dC"
-            )));
-        }
-        let f = numeric
-            .substitute(&|name: &str| (name == "C").then_some(Expr::Num(0.0)))
-            .simplify();
-        for (name, term) in [("f", &f), ("g", &g)] {
-            let stray: Vec<String> = term
-                .free_variables()
-                .into_iter()
-                .filter(|v| v != "theta" && v != "theta_dot")
-                .collect();
-            if !stray.is_empty() {
-                return Err(dynamics_error(format!(
-                    "{name} depends on {} besides theta and theta_dot; the pitch laws cannot evaluate it",
-                    stray.join(", ")
-                )));
-            }
-        }
-        Ok((f, g))
+        self.spec
+            .affine_pitch_dynamics()
+            .map_err(|reason| FirmwareError::Dynamics {
+                part: part.into(),
+                reason,
+            })
     }
 
     /// The spec's `x_dot` equation with θ, θ̇ and C replaced by the given expressions,

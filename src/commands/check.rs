@@ -118,11 +118,12 @@ pub fn summary_text(spec: &Spec, linearization: &Linearization) -> String {
     );
     let _ = writeln!(
         out,
-        "target: {} ({}-bit), Ts = {} s, bus {} MHz",
+        "target: {} ({}-bit), Ts = {} s, bus {} MHz, CPU load budget {} %",
         spec.target.mcu,
         spec.target.word_bits,
         spec.target.sample_time,
-        spec.target.bus_clock_hz / 1e6
+        spec.target.bus_clock_hz / 1e6,
+        100.0 * spec.target.cpu_load_budget
     );
     let _ = writeln!(
         out,

@@ -19,15 +19,10 @@ use indicatif::ProgressStyle;
 
 use codegen::cost;
 use codegen::fixed::CompiledModule;
+use model_spec::spec::CostModel;
 use serde_json::{Value, json};
 
 use super::{Outcome, load_spec, print_json};
-
-/// The HCS12X target: the full `Balancer` step (filter, backstepping, position, yaw,
-/// split) under this fraction of the CPU at the spec's sample time.
-const MAX_HCS12X_LOAD: f64 = 0.05;
-/// The `Balancer` configuration the HCS12X target is about.
-const LOAD_TARGET_CONTROLLER: &str = "balancer_backstepping";
 
 /// The repository root (this crate's directory).
 fn repo_root() -> PathBuf {
@@ -58,6 +53,94 @@ fn balancer_law(name: &str) -> Option<&str> {
     match name {
         "balancer_replay" => Some("backstepping"),
         _ => name.strip_prefix("balancer_"),
+    }
+}
+
+/// The load target: the costliest full `Balancer` step (filter, pitch law, position,
+/// yaw, split) over the declared pitch laws, as a fraction of the declared part's CPU at
+/// the spec's sample time, against `target.cpu_load_budget`.
+struct CpuLoad {
+    /// The `balancer_<law>` row with the largest load, if any has a cost.
+    controller: Option<String>,
+    /// Its load, or `None` when the part has no cost model.
+    load: Option<f64>,
+    /// `target.cpu_load_budget`.
+    budget: f64,
+}
+
+impl CpuLoad {
+    /// A part with no cost model passes (nothing to check, and said so); one with a model
+    /// passes iff every law's step fits the budget.
+    fn holds(&self) -> bool {
+        self.load.is_none_or(|l| l <= self.budget)
+    }
+
+    /// The report's sentence on the target.
+    fn sentence(&self, target: &model_spec::spec::Target) -> String {
+        let (Some(controller), Some(load)) = (&self.controller, self.load) else {
+            return format!(
+                "CPU load: not estimated, twsbr has no cost model for the part `{}` (MC9S12… and MSP430… have one).",
+                target.mcu
+            );
+        };
+        let source = match target.cost_model() {
+            Some(CostModel::Hcs12x) => "codegen::cost's CPU12 estimate",
+            _ => "the simulator's cycles, no hardware multiplier",
+        };
+        format!(
+            "CPU load target ({}, {source}): {controller} under {:.1} % at {:.0} Hz on a {:.0} MHz bus (target.cpu_load_budget): {} ({:.2} %).",
+            target.mcu,
+            100.0 * target.cpu_load_budget,
+            1.0 / target.sample_time,
+            target.bus_clock_hz / 1e6,
+            if load <= target.cpu_load_budget {
+                "holds"
+            } else {
+                "FAILS"
+            },
+            100.0 * load
+        )
+    }
+}
+
+/// The load target over the report's rows: for an HCS12X the static estimate, for an
+/// MSP430 the measured cycles without the hardware multiplier (the slower variant).
+fn cpu_load(target: &model_spec::spec::Target, controllers: &[Value]) -> CpuLoad {
+    let Some(model) = target.cost_model() else {
+        return CpuLoad {
+            controller: None,
+            load: None,
+            budget: target.cpu_load_budget,
+        };
+    };
+    let cycles = |c: &Value| match model {
+        CostModel::Hcs12x => c["hcs12x_cycles_estimate"].as_u64(),
+        CostModel::Msp430 => c["cycles_per_step"].as_f64().map(|x| x.ceil() as u64),
+    };
+    let worst = controllers
+        .iter()
+        .filter(|c| {
+            let name = c["name"].as_str().unwrap_or_default();
+            name.starts_with("balancer_") && name != "balancer_replay"
+        })
+        .filter_map(|c| Some((c["name"].as_str()?.to_string(), cycles(c)?)))
+        .max_by_key(|(_, cycles)| *cycles);
+    match worst {
+        Some((name, cycles)) => CpuLoad {
+            controller: Some(name),
+            load: Some(cost::cpu_load(
+                cycles,
+                target.sample_time,
+                target.bus_clock_hz,
+            )),
+            budget: target.cpu_load_budget,
+        },
+        // A part with a model but no Balancer row: the target cannot be checked, and fails.
+        None => CpuLoad {
+            controller: Some("no balancer_<law> row".into()),
+            load: Some(f64::INFINITY),
+            budget: target.cpu_load_budget,
+        },
     }
 }
 
@@ -323,9 +406,8 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
             baselines.push(row);
         }
     }
-    let load = hcs12x_estimate(LOAD_TARGET_CONTROLLER, &generated.modules)
-        .map(|e| cost::cpu_load(e, target.sample_time, target.bus_clock_hz));
-    let load_holds = load.is_some_and(|l| l < MAX_HCS12X_LOAD);
+    let load = cpu_load(target, &controllers);
+    let load_holds = load.holds();
     let passed = runner_ok && load_holds;
 
     if as_json {
@@ -335,12 +417,14 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
             "passed": passed,
             "controllers": controllers,
             "baselines": baselines,
-            "hcs12x": {
-                "controller": LOAD_TARGET_CONTROLLER,
+            "cpu_load": {
+                "mcu": target.mcu,
+                "cost_model": target.cost_model(),
+                "controller": load.controller,
                 "sample_time": target.sample_time,
                 "bus_clock_hz": target.bus_clock_hz,
-                "cpu_load": load,
-                "target": MAX_HCS12X_LOAD,
+                "cpu_load": load.load,
+                "budget": target.cpu_load_budget,
                 "holds": load_holds,
             },
             "runner": runner,
@@ -373,12 +457,7 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
                 c["rodata_bytes"]
             );
         }
-        println!(
-            "\nHCS12X target: {LOAD_TARGET_CONTROLLER} under {:.0} % CPU: {} ({}).",
-            100.0 * MAX_HCS12X_LOAD,
-            if load_holds { "holds" } else { "FAILS" },
-            load.map_or("no estimate".into(), |l| format!("{:.2} %", 100.0 * l))
-        );
+        println!("\n{}", load.sentence(target));
         println!(
             "twsbr pil: {}",
             if passed {
@@ -397,7 +476,49 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
 
 #[cfg(test)]
 mod tests {
-    use super::progress_line;
+    use super::{cpu_load, progress_line};
+    use model_spec::spec::Target;
+    use serde_json::json;
+
+    /// A part at 16 MHz and 250 Hz (64 000 cycles per sample) with a 10 % budget.
+    fn part(mcu: &str) -> Target {
+        Target {
+            mcu: mcu.into(),
+            word_bits: 16,
+            bus_clock_hz: 16e6,
+            sample_time: 0.004,
+            cpu_load_budget: 0.1,
+        }
+    }
+
+    /// Two laws' `Balancer` rows, a module and the replay (which is not a law of its own).
+    fn rows() -> Vec<serde_json::Value> {
+        vec![
+            json!({"name": "kalman", "cycles_per_step": 60_000.0, "hcs12x_cycles_estimate": 60_000}),
+            json!({"name": "balancer_pid", "cycles_per_step": 5_000.0, "hcs12x_cycles_estimate": 7_000}),
+            json!({"name": "balancer_backstepping", "cycles_per_step": 6_400.0, "hcs12x_cycles_estimate": 3_200}),
+            json!({"name": "balancer_replay", "cycles_per_step": 9_000.0, "hcs12x_cycles_estimate": 9_000}),
+        ]
+    }
+
+    #[test]
+    fn the_load_target_is_the_costliest_law_of_the_declared_parts_family_within_its_budget() {
+        // An MSP430 is costed by the measured cycles: backstepping's 6400 is exactly 10 %.
+        let msp = cpu_load(&part("MSP430FR5994"), &rows());
+        assert_eq!(msp.controller.as_deref(), Some("balancer_backstepping"));
+        assert!((msp.load.expect("costed") - 0.1).abs() < 1e-12);
+        assert!(msp.holds());
+        // An HCS12X by the static estimate: PID's 7000 is 10.9 %, over the budget.
+        let hcs = cpu_load(&part("mc9s12xdp512"), &rows());
+        assert_eq!(hcs.controller.as_deref(), Some("balancer_pid"));
+        assert!(!hcs.holds());
+        // A part with no cost model is not estimated, and does not fail.
+        let other = cpu_load(&part("STM32F103"), &rows());
+        assert_eq!(other.load, None);
+        assert!(other.holds());
+        // A part with a model and no Balancer row cannot meet the target.
+        assert!(!cpu_load(&part("MSP430G2553"), &rows()[..1]).holds());
+    }
 
     #[test]
     fn progress_lines_are_read_and_other_lines_are_not() {

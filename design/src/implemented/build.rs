@@ -183,6 +183,26 @@ impl Writer {
     }
 }
 
+impl Writer {
+    /// The pitch-error integral `@z` of the integrating laws (PID, backstepping's z1):
+    /// `@z_next = @z + Ts·e1`, held within ±`limit` (the law's anti-windup), remembered
+    /// for the next sample.
+    fn pitch_integral(&mut self, e1: Expr, ts: f64, limit: f64, law: &str) {
+        self.signal(
+            "@z_next",
+            add(var("@z"), scaled(ts, e1)),
+            symmetric_idle(limit, &format!("{law} anti-windup")),
+            "the integral after this sample",
+        );
+        self.memory(
+            "@z",
+            "@z_next",
+            None,
+            &format!("{law}'s integral of the pitch error"),
+        );
+    }
+}
+
 fn idle(lo: f64, hi: f64, reason: &str) -> Option<Clamp> {
     Some(Clamp {
         lo,
@@ -205,40 +225,11 @@ fn symmetric_idle(limit: f64, reason: &str) -> Option<Clamp> {
 
 /// The pitch dynamics split as the nonlinear laws use it: `f(θ, θ̇) = θ̈|_{C=0}` and
 /// `g(θ) = ∂θ̈/∂C`, nominal parameters, with `theta` and `theta_dot` replaced by the given
-/// expressions (the firmware's `affine_pitch_dynamics`).
+/// expressions ([`Spec::affine_pitch_dynamics`], as the firmware's).
 fn law_dynamics(spec: &Spec, theta: &Expr, rate: &Expr) -> Result<(Expr, Expr), ImplementedError> {
-    let law = |reason: String| ImplementedError::Dynamics(reason);
-    let index = spec
-        .state_index("theta_dot")
-        .ok_or_else(|| law("the spec has no `theta_dot` state".into()))?;
-    let numeric = spec
-        .expand(&spec.states[index].derivative)
-        .substitute(&|name: &str| spec.parameter(name).map(Expr::Num));
-    let g = numeric
-        .derivative("C")
-        .map_err(|error| law(format!("d(theta_ddot)/dC: {error}")))?
-        .simplify();
-    if g.depends_on("C") {
-        return Err(law(
-            "theta_ddot is not affine in C; the laws divide by g = d(theta_ddot)/dC".into(),
-        ));
-    }
-    let f = numeric
-        .substitute(&|name: &str| (name == "C").then_some(Expr::Num(0.0)))
-        .simplify();
-    for (name, term) in [("f", &f), ("g", &g)] {
-        let stray: Vec<String> = term
-            .free_variables()
-            .into_iter()
-            .filter(|v| v != "theta" && v != "theta_dot")
-            .collect();
-        if !stray.is_empty() {
-            return Err(law(format!(
-                "{name} depends on {} besides theta and theta_dot; the pitch laws cannot evaluate it",
-                stray.join(", ")
-            )));
-        }
-    }
+    let (f, g) = spec
+        .affine_pitch_dynamics()
+        .map_err(ImplementedError::Dynamics)?;
     let at = |e: &Expr| {
         e.substitute(&|name: &str| match name {
             "theta" => Some(theta.clone()),
@@ -683,18 +674,7 @@ pub fn program(
                 scaled(pid.kd, rate_est.clone()),
             );
             let out = pitch_limit(&mut w, torque);
-            w.signal(
-                "@z_next",
-                add(var("@z"), scaled(ts, e1)),
-                symmetric_idle(limits.pid_integral, "PID anti-windup"),
-                "the integral after this sample",
-            );
-            w.memory(
-                "@z",
-                "@z_next",
-                None,
-                "the PID's integral of the pitch error",
-            );
+            w.pitch_integral(e1, ts, limits.pid_integral, "PID");
             out
         }
         PitchLaw::Backstepping => {
@@ -712,18 +692,7 @@ pub fn program(
                 add(scaled(k1 * c1, var("@z")), f),
             );
             let out = pitch_limit(&mut w, Expr::div(numerator, g));
-            w.signal(
-                "@z_next",
-                add(var("@z"), scaled(ts, e1)),
-                symmetric_idle(limits.backstepping_integral, "backstepping anti-windup"),
-                "the integral after this sample",
-            );
-            w.memory(
-                "@z",
-                "@z_next",
-                None,
-                "backstepping's integral z1 of the pitch error",
-            );
+            w.pitch_integral(e1, ts, limits.backstepping_integral, "backstepping");
             out
         }
         PitchLaw::SlidingMode => {

@@ -262,9 +262,39 @@ pub fn certify_loops(
         let states: Vec<String> = indices.iter().map(|&i| state_names[i].clone()).collect();
         let block: Vec<DMatrix<f64>> = matrices.iter().map(|m| sub_block(m, &indices)).collect();
         let zero_input = DMatrix::zeros(indices.len(), 1);
-        let (reduced, transverse, line) = match reduce_conserved_modes(&block[0], &zero_input) {
-            None => (block.clone(), None, String::new()),
-            Some(Err(reason)) => {
+        // The block itself, or its transverse part when it conserves a quantity.
+        let reduction = match reduce_conserved_modes(&block[0], &zero_input) {
+            None => Ok((block.clone(), None, String::new())),
+            Some(Err(reason)) => Err(reason),
+            Some(Ok(reduction)) => {
+                let modes = reduction.conserved.len();
+                transverse_matrices(&block, &reduction.basis, modes).map(|reduced| {
+                    let described: Vec<String> = reduction
+                        .conserved
+                        .iter()
+                        .map(|w| {
+                            w.iter()
+                                .zip(&states)
+                                .filter(|(c, _)| c.abs() > 1e-6)
+                                .map(|(c, s)| format!("{c:+.4}*{s}"))
+                                .collect::<Vec<_>>()
+                                .join(" ")
+                        })
+                        .collect();
+                    (
+                        reduced,
+                        Some(reduction.basis.clone()),
+                        format!(
+                            " has a line of equilibria (an eigenvalue at exactly 1 that no gain moves: at rest the integral's torque and the position torque cancel at any position), so it converges to that line, not to the origin; it conserves {} and is certified on the subspace where that quantity is 0:",
+                            described.join(" and ")
+                        ),
+                    )
+                })
+            }
+        };
+        let (reduced, transverse, line) = match reduction {
+            Ok(reduction) => reduction,
+            Err(reason) => {
                 holds = false;
                 margin = f64::NEG_INFINITY;
                 texts.push(format!("block [{}]: {reason}", states.join(", ")));
@@ -278,48 +308,6 @@ pub fn certify_loops(
                     rho: None,
                 });
                 continue;
-            }
-            Some(Ok(reduction)) => {
-                let modes = reduction.conserved.len();
-                match transverse_matrices(&block, &reduction.basis, modes) {
-                    Ok(reduced) => {
-                        let described: Vec<String> = reduction
-                            .conserved
-                            .iter()
-                            .map(|w| {
-                                w.iter()
-                                    .zip(&states)
-                                    .filter(|(c, _)| c.abs() > 1e-6)
-                                    .map(|(c, s)| format!("{c:+.4}*{s}"))
-                                    .collect::<Vec<_>>()
-                                    .join(" ")
-                            })
-                            .collect();
-                        (
-                            reduced,
-                            Some(reduction.basis.clone()),
-                            format!(
-                                " has a line of equilibria (an eigenvalue at exactly 1 that no gain moves: at rest the integral's torque and the position torque cancel at any position), so it converges to that line, not to the origin; it conserves {} and is certified on the subspace where that quantity is 0:",
-                                described.join(" and ")
-                            ),
-                        )
-                    }
-                    Err(reason) => {
-                        holds = false;
-                        margin = f64::NEG_INFINITY;
-                        texts.push(format!("block [{}]: {reason}", states.join(", ")));
-                        certified.push(CertifiedBlock {
-                            states,
-                            indices,
-                            transverse: None,
-                            scale: DVector::from_element(block[0].nrows(), 1.0),
-                            matrices: block,
-                            p: None,
-                            rho: None,
-                        });
-                        continue;
-                    }
-                }
             }
         };
         // Balancing (an exact similarity by powers of two) conditions the LMI: the loop

@@ -257,6 +257,54 @@ fn backed_off_rho(
     Ok((passing, proofs))
 }
 
+/// A rigorous check's outcome before it is filed.
+struct Outcome {
+    holds: bool,
+    /// The decay rate the check is about, where ρ is the figure.
+    rho_proven: Option<f64>,
+    /// The figure of merit (ρ, or the certified pitch angle in degrees).
+    value: f64,
+    margin: f64,
+    detail: String,
+}
+
+/// The verdict and the certificate file of a check: the figures count as proven only
+/// when it holds.
+fn proven(
+    claim: Claim<'_>,
+    outcome: Outcome,
+    p: &DMatrix<f64>,
+    rho: f64,
+    level: Option<f64>,
+    loops: &[PreparedLoop],
+    conditions: Vec<ConditionRecord>,
+) -> Proven {
+    let holds = outcome.holds;
+    let (discretizations, loop_records) = loop_records(loops);
+    Proven {
+        rigorous: Rigorous {
+            holds,
+            rho_proven: outcome.rho_proven.filter(|_| holds),
+            value_proven: holds.then_some(outcome.value),
+            margin_proven: holds.then_some(outcome.margin),
+            method: if holds { METHOD } else { F64_ONLY }.into(),
+            detail: outcome.detail,
+        },
+        file: Some(CertificateFile {
+            format: FORMAT.into(),
+            certificate: claim.name.into(),
+            claim: claim.text,
+            states: claim.states,
+            p: exact_rows(p.nrows(), p.ncols(), |i, j| p[(i, j)]),
+            rho: Some(exact(rho)),
+            level: level.map(exact),
+            discretizations,
+            loops: loop_records,
+            conditions,
+        }),
+    }
+}
+
 /// The file records of the loops and their discretizations.
 fn loop_records(loops: &[PreparedLoop]) -> (Vec<DiscretizationRecord>, Vec<LoopRecord>) {
     let mut discretizations = Vec::new();
@@ -407,35 +455,23 @@ pub fn prove_decay(
             failure.unwrap_or_else(|| "rho reached 1".into())
         )
     };
-    let (discretizations, loop_records) = loop_records(loops);
     let mut conditions = vec![condition_record(&positive)];
     conditions.extend(decay_records(&decay, rho));
-    Proven {
-        rigorous: Rigorous {
+    proven(
+        claim,
+        Outcome {
             holds,
-            rho_proven: holds.then_some(rho),
-            value_proven: holds.then_some(rho),
-            margin_proven: holds.then_some(margin),
-            method: if holds {
-                METHOD.into()
-            } else {
-                F64_ONLY.into()
-            },
+            rho_proven: Some(rho),
+            value: rho,
+            margin,
             detail,
         },
-        file: Some(CertificateFile {
-            format: FORMAT.into(),
-            certificate: claim.name.into(),
-            claim: claim.text,
-            states: claim.states,
-            p: exact_rows(p.nrows(), p.ncols(), |i, j| p[(i, j)]),
-            rho: Some(exact(rho)),
-            level: None,
-            discretizations,
-            loops: loop_records,
-            conditions,
-        }),
-    }
+        &p,
+        rho,
+        None,
+        loops,
+        conditions,
+    )
 }
 
 /// A bound |g·x| ≤ bound that a region certificate's ellipsoid must satisfy.
@@ -547,7 +583,6 @@ pub fn prove_region(
             })
         )
     };
-    let (discretizations, loop_records) = loop_records(loops);
     let mut conditions = vec![condition_record(&positive)];
     conditions.extend(decay_records(&decay, rho));
     conditions.extend(
@@ -573,32 +608,21 @@ pub fn prove_region(
         pivots: Vec::new(),
     });
     ProvenRegion {
-        proven: Proven {
-            rigorous: Rigorous {
+        proven: proven(
+            claim,
+            Outcome {
                 holds,
                 rho_proven: None,
-                value_proven: holds.then_some(theta0.to_degrees()),
-                margin_proven: holds.then_some(margin),
-                method: if holds {
-                    METHOD.into()
-                } else {
-                    F64_ONLY.into()
-                },
+                value: theta0.to_degrees(),
+                margin,
                 detail,
             },
-            file: Some(CertificateFile {
-                format: FORMAT.into(),
-                certificate: claim.name.into(),
-                claim: claim.text,
-                states: claim.states,
-                p: exact_rows(p.nrows(), p.ncols(), |i, j| p[(i, j)]),
-                rho: Some(exact(rho)),
-                level: Some(exact(level_f64)),
-                discretizations,
-                loops: loop_records,
-                conditions,
-            }),
-        },
+            &p,
+            rho,
+            Some(level_f64),
+            loops,
+            conditions,
+        ),
         theta0: holds.then_some(theta0),
     }
 }

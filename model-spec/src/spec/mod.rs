@@ -429,6 +429,40 @@ pub struct Target {
     pub bus_clock_hz: f64,
     /// Controller sample time, s.
     pub sample_time: f64,
+    /// The fraction of the CPU the full `Balancer` step may take at `sample_time`, for
+    /// every declared pitch law (`target.cpu_load_budget`; default
+    /// [`Target::DEFAULT_CPU_LOAD_BUDGET`]). `twsbr pil` checks it against the cost of
+    /// the declared part ([`Target::cost_model`]).
+    pub cpu_load_budget: f64,
+}
+
+/// Where `twsbr pil` takes a part's cycles per step from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CostModel {
+    /// An HCS12/HCS12X (`MC9S12…`): codegen's static CPU12 estimate.
+    Hcs12x,
+    /// An MSP430 (`MSP430…`): the cycles measured in the PIL's simulator.
+    Msp430,
+}
+
+impl Target {
+    /// The budget when the spec gives none: 5 % of the CPU, the paper robot's target
+    /// (its HCS12X runs much besides the controller).
+    pub const DEFAULT_CPU_LOAD_BUDGET: f64 = 0.05;
+
+    /// The cost model for the declared part, by its name's family prefix, or `None` for a
+    /// part with no cost model (the load is then reported as not estimated).
+    pub fn cost_model(&self) -> Option<CostModel> {
+        let mcu = self.mcu.to_ascii_uppercase();
+        if mcu.starts_with("MC9S12") {
+            Some(CostModel::Hcs12x)
+        } else if mcu.starts_with("MSP430") {
+            Some(CostModel::Msp430)
+        } else {
+            None
+        }
+    }
 }
 
 /// One of the robot's operations, as a scenario commands it.
@@ -654,6 +688,46 @@ impl Spec {
                     (variable == name).then(|| definition.expr.clone())
                 })
             })
+    }
+
+    /// The pitch dynamics split as the nonlinear pitch laws use it, nominal parameters:
+    /// `f(θ, θ̇) = θ̈|_{C=0}` and `g(θ, θ̇) = ∂θ̈/∂C`. One split for the firmware the
+    /// laws compile to and for design's linearization of that firmware. `Err` says why the
+    /// split does not exist: no `theta_dot` state, θ̈ not affine in `C`, or `f` or `g`
+    /// depending on more than θ and θ̇.
+    pub fn affine_pitch_dynamics(&self) -> Result<(Expr, Expr), String> {
+        let index = self
+            .state_index("theta_dot")
+            .ok_or("the spec has no `theta_dot` state")?;
+        let numeric = self
+            .expand(&self.states[index].derivative)
+            .substitute(&|name: &str| self.parameter(name).map(Expr::Num));
+        let g = numeric
+            .derivative("C")
+            .map_err(|error| format!("d(theta_ddot)/dC: {error}"))?
+            .simplify();
+        if g.depends_on("C") {
+            return Err(format!(
+                "theta_ddot is not affine in C (d/dC = {g}); the laws divide by g = d(theta_ddot)/dC"
+            ));
+        }
+        let f = numeric
+            .substitute(&|name: &str| (name == "C").then_some(Expr::Num(0.0)))
+            .simplify();
+        for (name, term) in [("f", &f), ("g", &g)] {
+            let stray: Vec<String> = term
+                .free_variables()
+                .into_iter()
+                .filter(|v| v != "theta" && v != "theta_dot")
+                .collect();
+            if !stray.is_empty() {
+                return Err(format!(
+                    "{name} depends on {} besides theta and theta_dot; the pitch laws cannot evaluate it",
+                    stray.join(", ")
+                ));
+            }
+        }
+        Ok((f, g))
     }
 
     /// Each state's time derivative with every definition inlined.

@@ -230,6 +230,7 @@ pub(crate) struct RawTarget {
     pub word_bits: Spanned<i64>,
     pub bus_clock_hz: Spanned<f64>,
     pub sample_time: Spanned<f64>,
+    pub cpu_load_budget: Option<Spanned<f64>>,
 }
 
 /// A number, or an expression string over the constants `pi` and `deg`.

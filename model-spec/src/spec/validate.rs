@@ -1633,6 +1633,22 @@ impl Checker<'_, '_, '_> {
             );
             return None;
         }
+        let budget = match &target.cpu_load_budget {
+            None => Some(Target::DEFAULT_CPU_LOAD_BUDGET),
+            Some(b) if self.require_positive(b, "target.cpu_load_budget") => {
+                if *b.get_ref() > 1.0 {
+                    self.c.error(
+                        b.span(),
+                        "target.cpu_load_budget",
+                        format!("is a fraction of the CPU, at most 1, got {}", b.get_ref()),
+                    );
+                    None
+                } else {
+                    Some(*b.get_ref())
+                }
+            }
+            Some(_) => None,
+        };
         if !(clock_ok && sample_ok) {
             return None;
         }
@@ -1641,6 +1657,7 @@ impl Checker<'_, '_, '_> {
             word_bits: 16,
             bus_clock_hz: *target.bus_clock_hz.get_ref(),
             sample_time: *target.sample_time.get_ref(),
+            cpu_load_budget: budget?,
         })
     }
 
