@@ -8,4 +8,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 chromium=$(bash scripts/install-chromium.sh) || { echo "browser-check.sh: ERROR: Chromium could not be installed (above)" >&2; exit 1; }
-TWSBR_CHROMIUM="$chromium" cargo test --release -p verify --test html_report -- --include-ignored --nocapture
+# `--workspace`: the build of `cargo test --workspace` (the README's test command), so after
+# it nothing recompiles (`-p verify` alone resolves other features and rebuilds the tree).
+TWSBR_CHROMIUM="$chromium" cargo test --workspace --test html_report -- --include-ignored --nocapture

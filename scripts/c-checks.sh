@@ -8,4 +8,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-c-tools.sh
-TWSBR_C_TOOLS=1 cargo test -p codegen --test c_targets -- --ignored --nocapture --test-threads=1
+# `--workspace`: the build of `cargo test --workspace`, reused as it is (see browser-check.sh).
+TWSBR_C_TOOLS=1 cargo test --workspace --test c_targets -- --ignored --nocapture --test-threads=1
