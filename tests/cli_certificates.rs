@@ -152,7 +152,7 @@ fn wrong_certificates(
         .discretize(ts)
         .unwrap_or_else(|error| panic!("{error}"));
     let enclosure = discrete.enclosure.unwrap_or_else(|error| panic!("{error}"));
-    let gain: Vec<f64> = decay.loops[0].gain[0]
+    let gain: Vec<f64> = decay.loops[0].gain.lo[0]
         .iter()
         .map(|g| approximate(g))
         .collect();

@@ -69,14 +69,11 @@ fn every_bundled_robot_checks_and_designs_completely_and_exits_0() {
             "{path}"
         );
         assert!(!stdout.contains("FAILS"), "{path}");
-        // Every certificate is proven, none only f64-checked, but the implemented-loop decay
-        // certificates, whose interval proof does not always go through yet (their rigorous
-        // detail says why): they are named here so that any other unproven certificate
-        // still fails.
+        // Every certificate is proven, none only f64-checked: the implemented loops too, the
+        // laws with an integrator by the reduction to their line of equilibria.
         let unproven: Vec<&str> = stdout
             .lines()
             .filter(|line| line.contains("f64-checked"))
-            .filter(|line| !line.contains(".implemented.decay"))
             .collect();
         assert!(unproven.is_empty(), "{path}: {unproven:?}\n{stdout}");
         for law in ["pole_placement", "pid", "backstepping", "sliding_mode"] {

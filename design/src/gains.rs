@@ -166,7 +166,7 @@ impl DiscreteLoop {
             label: label.into(),
             a: open.a.clone(),
             b: open.b.clone(),
-            gain: self.k.clone(),
+            gain: crate::rigorous::interval_matrix::IntervalMatrix::from_points(&self.k),
             discretization: open.discretization.clone(),
         })
     }

@@ -59,47 +59,82 @@ fn balancer_law(name: &str) -> Option<&str> {
 /// The load target: the costliest full `Balancer` step (filter, pitch law, position,
 /// yaw, split) over the declared pitch laws, as a fraction of the declared part's CPU at
 /// the spec's sample time, against `target.cpu_load_budget`.
-struct CpuLoad {
-    /// The `balancer_<law>` row with the largest load, if any has a cost.
-    controller: Option<String>,
-    /// Its load, or `None` when the part has no cost model.
-    load: Option<f64>,
-    /// `target.cpu_load_budget`.
-    budget: f64,
+enum CpuLoad {
+    /// twsbr has no cost model for the declared part: nothing to check, and said so.
+    NotEstimated,
+    /// The part has a model but the report has no `balancer_<law>` row: the target
+    /// cannot be checked, and fails.
+    NoBalancerRow,
+    /// The costliest law's step.
+    Costed {
+        model: CostModel,
+        /// Its `balancer_<law>` row.
+        controller: String,
+        /// Its fraction of the CPU.
+        load: f64,
+    },
 }
 
 impl CpuLoad {
-    /// A part with no cost model passes (nothing to check, and said so); one with a model
-    /// passes iff every law's step fits the budget.
-    fn holds(&self) -> bool {
-        self.load.is_none_or(|l| l <= self.budget)
+    /// The one verdict: an unestimated part passes, a costed one iff its costliest law
+    /// fits `budget`.
+    fn holds(&self, budget: f64) -> bool {
+        match self {
+            CpuLoad::NotEstimated => true,
+            CpuLoad::NoBalancerRow => false,
+            CpuLoad::Costed { load, .. } => *load <= budget,
+        }
+    }
+
+    /// The costed row's name, for the JSON report.
+    fn controller(&self) -> Option<&str> {
+        match self {
+            CpuLoad::Costed { controller, .. } => Some(controller),
+            _ => None,
+        }
+    }
+
+    /// The costed load, for the JSON report.
+    fn load(&self) -> Option<f64> {
+        match self {
+            CpuLoad::Costed { load, .. } => Some(*load),
+            _ => None,
+        }
     }
 
     /// The report's sentence on the target.
     fn sentence(&self, target: &model_spec::spec::Target) -> String {
-        let (Some(controller), Some(load)) = (&self.controller, self.load) else {
-            return format!(
+        let verdict = if self.holds(target.cpu_load_budget) {
+            "holds"
+        } else {
+            "FAILS"
+        };
+        match self {
+            CpuLoad::NotEstimated => format!(
                 "CPU load: not estimated, twsbr has no cost model for the part `{}` (MC9S12… and MSP430… have one).",
                 target.mcu
-            );
-        };
-        let source = match target.cost_model() {
-            Some(CostModel::Hcs12x) => "codegen::cost's CPU12 estimate",
-            _ => "the simulator's cycles, no hardware multiplier",
-        };
-        format!(
-            "CPU load target ({}, {source}): {controller} under {:.1} % at {:.0} Hz on a {:.0} MHz bus (target.cpu_load_budget): {} ({:.2} %).",
-            target.mcu,
-            100.0 * target.cpu_load_budget,
-            1.0 / target.sample_time,
-            target.bus_clock_hz / 1e6,
-            if load <= target.cpu_load_budget {
-                "holds"
-            } else {
-                "FAILS"
-            },
-            100.0 * load
-        )
+            ),
+            CpuLoad::NoBalancerRow => format!(
+                "CPU load target ({}): {verdict}, the report has no balancer_<law> row to cost.",
+                target.mcu
+            ),
+            CpuLoad::Costed {
+                model,
+                controller,
+                load,
+            } => format!(
+                "CPU load target ({}, {}): {controller} under {:.1} % at {:.0} Hz on a {:.0} MHz bus (target.cpu_load_budget): {verdict} ({:.2} %).",
+                target.mcu,
+                match model {
+                    CostModel::Hcs12x => "codegen::cost's CPU12 estimate",
+                    CostModel::Msp430 => "the simulator's cycles, no hardware multiplier",
+                },
+                100.0 * target.cpu_load_budget,
+                1.0 / target.sample_time,
+                target.bus_clock_hz / 1e6,
+                100.0 * load
+            ),
+        }
     }
 }
 
@@ -107,11 +142,7 @@ impl CpuLoad {
 /// MSP430 the measured cycles without the hardware multiplier (the slower variant).
 fn cpu_load(target: &model_spec::spec::Target, controllers: &[Value]) -> CpuLoad {
     let Some(model) = target.cost_model() else {
-        return CpuLoad {
-            controller: None,
-            load: None,
-            budget: target.cpu_load_budget,
-        };
+        return CpuLoad::NotEstimated;
     };
     let cycles = |c: &Value| match model {
         CostModel::Hcs12x => c["hcs12x_cycles_estimate"].as_u64(),
@@ -126,21 +157,12 @@ fn cpu_load(target: &model_spec::spec::Target, controllers: &[Value]) -> CpuLoad
         .filter_map(|c| Some((c["name"].as_str()?.to_string(), cycles(c)?)))
         .max_by_key(|(_, cycles)| *cycles);
     match worst {
-        Some((name, cycles)) => CpuLoad {
-            controller: Some(name),
-            load: Some(cost::cpu_load(
-                cycles,
-                target.sample_time,
-                target.bus_clock_hz,
-            )),
-            budget: target.cpu_load_budget,
+        Some((controller, cycles)) => CpuLoad::Costed {
+            model,
+            controller,
+            load: cost::cpu_load(cycles, target.sample_time, target.bus_clock_hz),
         },
-        // A part with a model but no Balancer row: the target cannot be checked, and fails.
-        None => CpuLoad {
-            controller: Some("no balancer_<law> row".into()),
-            load: Some(f64::INFINITY),
-            budget: target.cpu_load_budget,
-        },
+        None => CpuLoad::NoBalancerRow,
     }
 }
 
@@ -407,7 +429,7 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
         }
     }
     let load = cpu_load(target, &controllers);
-    let load_holds = load.holds();
+    let load_holds = load.holds(target.cpu_load_budget);
     let passed = runner_ok && load_holds;
 
     if as_json {
@@ -420,10 +442,10 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
             "cpu_load": {
                 "mcu": target.mcu,
                 "cost_model": target.cost_model(),
-                "controller": load.controller,
+                "controller": load.controller(),
                 "sample_time": target.sample_time,
                 "bus_clock_hz": target.bus_clock_hz,
-                "cpu_load": load.load,
+                "cpu_load": load.load(),
                 "budget": target.cpu_load_budget,
                 "holds": load_holds,
             },
@@ -504,20 +526,23 @@ mod tests {
     #[test]
     fn the_load_target_is_the_costliest_law_of_the_declared_parts_family_within_its_budget() {
         // An MSP430 is costed by the measured cycles: backstepping's 6400 is exactly 10 %.
+        let budget = part("").cpu_load_budget;
         let msp = cpu_load(&part("MSP430FR5994"), &rows());
-        assert_eq!(msp.controller.as_deref(), Some("balancer_backstepping"));
-        assert!((msp.load.expect("costed") - 0.1).abs() < 1e-12);
-        assert!(msp.holds());
+        assert_eq!(msp.controller(), Some("balancer_backstepping"));
+        assert!((msp.load().expect("costed") - 0.1).abs() < 1e-12);
+        assert!(msp.holds(budget));
         // An HCS12X by the static estimate: PID's 7000 is 10.9 %, over the budget.
         let hcs = cpu_load(&part("mc9s12xdp512"), &rows());
-        assert_eq!(hcs.controller.as_deref(), Some("balancer_pid"));
-        assert!(!hcs.holds());
+        assert_eq!(hcs.controller(), Some("balancer_pid"));
+        assert!(!hcs.holds(budget));
         // A part with no cost model is not estimated, and does not fail.
         let other = cpu_load(&part("STM32F103"), &rows());
-        assert_eq!(other.load, None);
-        assert!(other.holds());
+        assert_eq!(other.load(), None);
+        assert!(other.holds(budget));
         // A part with a model and no Balancer row cannot meet the target.
-        assert!(!cpu_load(&part("MSP430G2553"), &rows()[..1]).holds());
+        let rowless = cpu_load(&part("MSP430G2553"), &rows()[..1]);
+        assert!(!rowless.holds(budget));
+        assert!(rowless.sentence(&part("MSP430G2553")).contains("FAILS"));
     }
 
     #[test]

@@ -1,8 +1,8 @@
 //! What the checker verifies in a certificate file, all in exact rational arithmetic:
 //!
 //! - P is square and exactly symmetric;
-//! - every loop's `closed_loop` contains A − B·gain computed from its open-loop enclosures
-//!   and exact gain, and the open loop's top-left block (top rows of B) contains the `Ad`
+//! - every loop's `closed_loop` contains A − B·gain computed from its open-loop and gain
+//!   enclosures (the gain a point for a designed one), and the open loop's top-left block (top rows of B) contains the `Ad`
 //!   (`Bd`) of the discretization it names;
 //! - a reduced loop: W is the identity on its pivot states, W·[A − I] and W·B contain 0, and
 //!   the `reduced` enclosure contains A_cl[kept, :]·U(W) with U the basis x_pivots = −W·x_kept
@@ -126,21 +126,21 @@ fn check_loop(
     let field = format!("loops[{index}]");
     let a = parse_enclosure(&text.a, &format!("{field}.A"))?;
     let b = parse_enclosure(&text.b, &format!("{field}.B"))?;
-    let gain = parse_matrix(&text.gain, &format!("{field}.gain"), None)?;
+    let gain = parse_enclosure(&text.gain, &format!("{field}.gain"))?;
     let closed = parse_enclosure(&text.closed_loop, &format!("{field}.closed_loop"))?;
     let n = a.rows();
     let shape = |message: &str| CheckError::Shape {
         field: field.clone(),
         message: message.into(),
     };
-    if a.cols() != n || b.rows() != n || gain.len() != b.cols() || cols(&gain) != n {
+    if a.cols() != n || b.rows() != n || gain.rows() != b.cols() || gain.cols() != n {
         return Err(shape("A, B and gain do not fit together"));
     }
     if closed.rows() != n || closed.cols() != n {
         return Err(shape("closed_loop is not n x n"));
     }
     let label = &text.label;
-    let computed = a.sub(&b.mul(&Enclosure::point(&gain)));
+    let computed = a.sub(&b.mul(&gain));
     match closed.first_not_containing(&computed) {
         Some((i, j)) => verdict.failures.push(format!(
             "loop {label}: closed_loop does not contain A - B*gain at ({i}, {j})"

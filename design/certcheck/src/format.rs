@@ -1,4 +1,4 @@
-//! The certificate file format as the checker reads it (`twsbr-certificate/1`), written
+//! The certificate file format as the checker reads it (`twsbr-certificate/2`), written
 //! down again here so that the checker shares no code with the tool that writes the files.
 //!
 //! Every exact number is a string `"p"` or `"p/q"`. Matrices are row-major rows; an
@@ -7,7 +7,7 @@
 use serde::Deserialize;
 
 /// The only format this checker reads.
-pub const FORMAT: &str = "twsbr-certificate/1";
+pub const FORMAT: &str = "twsbr-certificate/2";
 
 /// An exact matrix, as text.
 pub type TextMatrix = Vec<Vec<String>>;
@@ -73,8 +73,8 @@ pub struct TextLoop {
     /// Open-loop B.
     #[serde(rename = "B")]
     pub b: TextEnclosure,
-    /// The gain, u = −gain·x.
-    pub gain: TextMatrix,
+    /// The gain, u = −gain·x (a point enclosure for a designed gain).
+    pub gain: TextEnclosure,
     /// The closed loop.
     pub closed_loop: TextEnclosure,
     /// The reduction.

@@ -129,43 +129,23 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
         .iter()
         .map(|a| crate::linalg::spectral_radius(a).unwrap_or(f64::INFINITY))
         .fold(0.0, f64::max);
-    // The LMI is solved even when the spectral radius already says no, so that the verdict
-    // is the certificate's own and the eigenvalues only explain it.
-    let mut best = match solve_at_rate(matrices, 1.0, options) {
-        Ok(p) if spectral_radius < 1.0 => (1.0, p),
-        Ok(_) => {
-            return failed(format!(
-                "the LMI solver returned a P at rho = 1, but a closed loop has spectral radius {spectral_radius:.6} >= 1; rejected"
-            ));
-        }
-        Err(reason) => {
-            let explanation = if spectral_radius >= 1.0 {
-                format!(
-                    "a closed loop is unstable (spectral radius {spectral_radius:.6} >= 1), so no Lyapunov matrix exists"
-                )
-            } else {
-                format!("largest spectral radius {spectral_radius:.6}")
-            };
-            let mut result = failed(format!(
-                "no common Lyapunov matrix at rho = 1 for {} closed loop(s): {reason}; {explanation}",
-                matrices.len()
-            ));
-            result.certificate.solver_status = reason;
-            return result;
-        }
+    // Bisection over [spectral radius, 1] ends, when every step is feasible, at `tightest`.
+    // One loop is feasible at every rate above its spectral radius, so that rate is tried
+    // first: when it holds it is the bisection's own answer, in one solve instead of 13.
+    let tightest = spectral_radius
+        + (1.0 - spectral_radius) * 0.5f64.powi(options.bisection_steps.min(64) as i32);
+    let galloped = if spectral_radius < 1.0 {
+        solve_at_rate(matrices, tightest, options).ok()
+    } else {
+        None
     };
-    let (mut low, mut high) = (spectral_radius, 1.0);
-    for _ in 0..options.bisection_steps {
-        let middle = 0.5 * (low + high);
-        match solve_at_rate(matrices, middle, options) {
-            Ok(p) => {
-                high = middle;
-                best = (middle, p);
-            }
-            Err(_) => low = middle,
-        }
-    }
-    let (rho, p) = best;
+    let (rho, p) = match galloped {
+        Some(p) => (tightest, p),
+        None => match bisect_rate(name, matrices, spectral_radius, tightest, options) {
+            Ok(best) => best,
+            Err(result) => return *result,
+        },
+    };
     let margin = matrices
         .iter()
         .map(|a| decay_margin(a, &p, rho))
@@ -190,6 +170,60 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
         },
         p: Some(p),
     }
+}
+
+/// The best rate by bisection between `infeasible` (a rate known to fail: the spectral radius,
+/// or a tighter one the solver refused) and 1, or the failed certificate when ρ = 1 fails.
+fn bisect_rate(
+    name: &str,
+    matrices: &[DMatrix<f64>],
+    spectral_radius: f64,
+    infeasible: f64,
+    options: &DecayOptions,
+) -> Result<(f64, DMatrix<f64>), Box<DecayResult>> {
+    let failed = |detail: String| {
+        Box::new(DecayResult {
+            certificate: Certificate::failed(name, detail),
+            p: None,
+        })
+    };
+    // The LMI is solved even when the spectral radius already says no, so that the verdict
+    // is the certificate's own and the eigenvalues only explain it.
+    let mut best = match solve_at_rate(matrices, 1.0, options) {
+        Ok(p) if spectral_radius < 1.0 => (1.0, p),
+        Ok(_) => {
+            return Err(failed(format!(
+                "the LMI solver returned a P at rho = 1, but a closed loop has spectral radius {spectral_radius:.6} >= 1; rejected"
+            )));
+        }
+        Err(reason) => {
+            let explanation = if spectral_radius >= 1.0 {
+                format!(
+                    "a closed loop is unstable (spectral radius {spectral_radius:.6} >= 1), so no Lyapunov matrix exists"
+                )
+            } else {
+                format!("largest spectral radius {spectral_radius:.6}")
+            };
+            let mut result = failed(format!(
+                "no common Lyapunov matrix at rho = 1 for {} closed loop(s): {reason}; {explanation}",
+                matrices.len()
+            ));
+            result.certificate.solver_status = reason;
+            return Err(result);
+        }
+    };
+    let (mut low, mut high) = (infeasible.max(spectral_radius), 1.0);
+    for _ in 0..options.bisection_steps {
+        let middle = 0.5 * (low + high);
+        match solve_at_rate(matrices, middle, options) {
+            Ok(p) => {
+                high = middle;
+                best = (middle, p);
+            }
+            Err(_) => low = middle,
+        }
+    }
+    Ok(best)
 }
 
 /// Proves a decay certificate that holds in f64 rigorously over the loops' enclosures

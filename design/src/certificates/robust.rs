@@ -14,6 +14,7 @@ use super::Certificate;
 use super::decay::{DecayOptions, common_decay, decay_margin, prove_decay_certificate};
 use crate::gains::OpenLoopEnclosure;
 use crate::plant::LinearPlant;
+use crate::rigorous::interval_matrix::IntervalMatrix;
 use crate::rigorous::{LoopEnclosure, PreparedLoop};
 
 /// How many uncertain parameters the vertex enumeration accepts (2^12 = 4096 vertices).
@@ -159,7 +160,7 @@ pub fn robust_certificate(
                     label: format!("vertex {index}"),
                     a: open.a,
                     b: open.b,
-                    gain: k.clone(),
+                    gain: IntervalMatrix::from_points(k),
                     discretization: open.discretization,
                 },
                 None,

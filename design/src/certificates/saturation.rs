@@ -27,6 +27,7 @@ use super::decay::decay_margin;
 use super::{Certificate, max_eigenvalue, min_eigenvalue};
 use crate::gains::DiscreteLoop;
 use crate::lmi::{AffineMatrix, AffineScalar, LmiError, LmiProblem, SolveOptions};
+use crate::rigorous::interval_matrix::IntervalMatrix;
 use crate::rigorous::{Claim, LoopEnclosure, PreparedLoop, RegionBound, Rigorous, prove_region};
 
 /// The contraction rate asked of the vertex loops: ρ² = 1 − this.
@@ -209,7 +210,7 @@ fn prove_saturation(
         let unsaturated = control_loop.loop_enclosure("unsaturated")?;
         let saturated = LoopEnclosure {
             label: "saturated".into(),
-            gain: -h,
+            gain: IntervalMatrix::from_points(&-h),
             ..unsaturated.clone()
         };
         Ok(vec![

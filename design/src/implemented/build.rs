@@ -124,6 +124,10 @@ pub struct LoopGains {
     pub pole_placement: Option<Vec<f64>>,
 }
 
+/// The signal of the total torque command, where the rigorous reduction opens the loop: the
+/// integral and the position only reach the rest of the step through it.
+pub const TOTAL_TORQUE: &str = "@total";
+
 fn var(name: &str) -> Expr {
     Expr::var(name)
 }
@@ -736,10 +740,10 @@ pub fn program(
             add(pitch_torque, position_torque)
         }
     };
-    let total = w.signal("@total", total, None, "total torque C = C_T + C_X");
+    let total = w.signal(TOTAL_TORQUE, total, None, "total torque C = C_T + C_X");
     w.memory(
         "@torque_prev",
-        "@total",
+        TOTAL_TORQUE,
         None,
         "the total torque commanded last sample (compensation)",
     );

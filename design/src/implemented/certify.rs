@@ -21,6 +21,7 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
+use super::program::OpenLoopEnclosure;
 use super::{ImplementedLoop, LoopGains, PitchLaw, Scope};
 use crate::certificates::Certificate;
 use crate::certificates::decay::{
@@ -210,6 +211,7 @@ pub fn certify_loops(
     name: &str,
     matrices: &[DMatrix<f64>],
     enclosures: &[Result<IntervalMatrix, String>],
+    opened: &[Result<OpenLoopEnclosure, String>],
     coordinates: &DMatrix<f64>,
     state_names: &[String],
     ts: f64,
@@ -229,20 +231,36 @@ pub fn certify_loops(
         .map(|a| coordinates * a * &inverse)
         .collect();
     // The same change of coordinates on the enclosures: S and S⁻¹ are integer matrices, so
-    // exact in f64 (checked), and the products are outward rounded.
+    // exact in f64 (checked), and the products are outward rounded. `left`/`right` say
+    // which sides get S and S⁻¹ (A: both, B: S only, K: S⁻¹ only).
     let exact_coordinates =
         (coordinates * &inverse) == DMatrix::<f64>::identity(inverse.nrows(), inverse.ncols());
+    let (s, s_inverse) = (
+        IntervalMatrix::from_points(coordinates),
+        IntervalMatrix::from_points(&inverse),
+    );
+    let transform = |m: &IntervalMatrix, left: bool, right: bool| {
+        if !exact_coordinates {
+            return Err("the difference coordinates are not exact in f64".to_string());
+        }
+        let m = if left { s.mul(m) } else { Some(m.clone()) };
+        m.and_then(|m| if right { m.mul(&s_inverse) } else { Some(m) })
+            .ok_or_else(|| "the loop enclosure has the wrong shape".to_string())
+    };
     let enclosures: Vec<Result<IntervalMatrix, String>> = enclosures
         .iter()
-        .map(|enclosure| {
-            let enclosure = enclosure.as_ref().map_err(Clone::clone)?;
-            if !exact_coordinates {
-                return Err("the difference coordinates are not exact in f64".into());
-            }
-            IntervalMatrix::from_points(coordinates)
-                .mul(enclosure)
-                .and_then(|m| m.mul(&IntervalMatrix::from_points(&inverse)))
-                .ok_or_else(|| "the loop enclosure has the wrong shape".to_string())
+        .map(|enclosure| transform(enclosure.as_ref().map_err(Clone::clone)?, true, true))
+        .collect();
+    // The opened loops in the same coordinates: S·A_ol·S⁻¹, S·B_ol and K·S⁻¹.
+    let opened: Vec<Result<OpenLoopEnclosure, String>> = opened
+        .iter()
+        .map(|open| {
+            let open = open.as_ref().map_err(Clone::clone)?;
+            Ok(OpenLoopEnclosure {
+                a: transform(&open.a, true, true)?,
+                b: transform(&open.b, true, false)?,
+                gain: transform(&open.gain, false, true)?,
+            })
         })
         .collect();
     let Some(nominal) = matrices.first() else {
@@ -362,7 +380,12 @@ pub fn certify_loops(
         proof: None,
     };
     if holds {
-        match prove_whole(name, what, state_names, &certified, &enclosures, rho) {
+        let proof = if structural {
+            prove_reduced(name, what, state_names, &opened, options)
+        } else {
+            prove_whole(name, what, state_names, &certified, &enclosures, rho)
+        };
+        match proof {
             Ok(proven) => certificate.set_proof(proven),
             Err(reason) => certificate.rigorous = Rigorous::unproven(reason),
         }
@@ -391,12 +414,6 @@ fn prove_whole(
     let mut scale = vec![1.0; n];
     let mut p = DMatrix::<f64>::zeros(n, n);
     for block in blocks {
-        if block.transverse.is_some() {
-            return Err(format!(
-                "not proven: block [{}] has a line of equilibria whose direction is not a coordinate axis, and the interval reduction (rigorous::reduction) needs exactly-zero columns of [A - I, B]; only the f64 re-check stands",
-                block.states.join(", ")
-            ));
-        }
         let block_p = block.p.as_ref().ok_or("not proven: a block has no P")?;
         for (r, &i) in block.indices.iter().enumerate() {
             scale[i] = block.scale[r];
@@ -423,7 +440,7 @@ fn prove_whole(
                 },
                 a: balanced,
                 b: IntervalMatrix::zeros(n, 1),
-                gain: DMatrix::zeros(1, n),
+                gain: IntervalMatrix::zeros(1, n),
                 discretization: None,
             },
             None,
@@ -435,6 +452,104 @@ fn prove_whole(
             "V(y) = y'Py with P > 0 decreases by at least the factor rho^2 at every step of every loop y+ = A y whose matrix lies in the enclosures: {what}, in the difference coordinates balanced by powers of two (the exact linearization lies in the enclosures: the signals' derivatives and the plant's ZOH in outward-rounded intervals)"
         ),
         states: state_names.to_vec(),
+    };
+    Ok(prove_decay(claim, &p, rho, &loops))
+}
+
+/// Proves a loop with a line of equilibria. The closed loop's enclosure hides the structure
+/// that makes the eigenvalue at 1 exact, so the proof works on the loop opened at the total
+/// torque (A_cl = A_ol + B_ol·K): there the position and the integral are read by the torque
+/// alone, so their columns of [A_ol − I, B_ol] are exactly zero, which proves the conserved
+/// quantity W (W·A_ol = W, W·B_ol = 0, enclosed by a verified solve) for every matrix of the
+/// enclosures. [`crate::rigorous::reduction`] restricts the whole loop (every block, in the
+/// difference coordinates balanced by powers of two) to the invariant subspace W·ξ = 0, and
+/// a P solved anew on the restricted loop's centre is proven over its enclosure.
+fn prove_reduced(
+    name: &str,
+    what: &str,
+    state_names: &[String],
+    opened: &[Result<OpenLoopEnclosure, String>],
+    options: &DecayOptions,
+) -> Result<Proven, String> {
+    let unproven = |reason: String| format!("not proven: {reason}");
+    let opened_loop = |open: &Result<OpenLoopEnclosure, String>| {
+        open.clone()
+            .map_err(|e| unproven(format!("the loop opened at the total torque: {e}")))
+    };
+    let first = opened_loop(opened.first().ok_or_else(|| unproven("no loop".into()))?)?;
+    let n = first.a.nrows();
+    let centre_of = |enclosure: &LoopEnclosure| {
+        enclosure
+            .closed()
+            .map(|closed| closed.mid())
+            .ok_or_else(|| unproven("the opened loop's enclosures do not fit together".into()))
+    };
+    // u = K·x, and the file's convention is u = −gain·x.
+    let as_loop = |label: String, open: &OpenLoopEnclosure, scale: &[f64]| LoopEnclosure {
+        label,
+        // D⁻¹·A·D, D⁻¹·B and −K·D with D = diag(scale), powers of two: exact.
+        a: IntervalMatrix::from_fn(n, n, |i, j| {
+            mul_exact_aware(open.a.get(i, j), Interval::point(scale[j] / scale[i]))
+        }),
+        b: IntervalMatrix::from_fn(n, 1, |i, _| {
+            mul_exact_aware(open.b.get(i, 0), Interval::point(1.0 / scale[i]))
+        }),
+        gain: IntervalMatrix::from_fn(1, n, |_, j| {
+            mul_exact_aware(open.gain.get(0, j), Interval::point(-scale[j]))
+        }),
+        discretization: None,
+    };
+    let unit = vec![1.0; n];
+    let (_, scale) = crate::linalg::balanced(&centre_of(&as_loop(String::new(), &first, &unit))?);
+    let scale: Vec<f64> = scale.iter().copied().collect();
+    let mut loops = Vec::with_capacity(opened.len());
+    for (index, open) in opened.iter().enumerate() {
+        let label = if index == 0 {
+            "nominal".to_string()
+        } else {
+            format!("vertex {index}")
+        };
+        let enclosure = as_loop(label, &opened_loop(open)?, &scale);
+        let conserved: Vec<Vec<f64>> =
+            match reduce_conserved_modes(&centre_of(&enclosure)?, &DMatrix::zeros(n, 1)) {
+                Some(Ok(reduction)) => reduction
+                    .conserved
+                    .iter()
+                    .map(|w| w.iter().copied().collect())
+                    .collect(),
+                Some(Err(reason)) => return Err(unproven(reason)),
+                None => {
+                    return Err(unproven(format!(
+                        "the {} loop's centre has no conserved quantity",
+                        enclosure.label
+                    )));
+                }
+            };
+        loops.push(PreparedLoop::new(enclosure, Some(&conserved)).map_err(unproven)?);
+    }
+    let reductions: Vec<_> = loops.iter().filter_map(|l| l.reduction.as_ref()).collect();
+    let Some(kept) = reductions.first().map(|r| r.kept.clone()) else {
+        return Err(unproven("no reduced loop".into()));
+    };
+    if reductions.iter().any(|r| r.kept != kept) {
+        return Err(unproven(
+            "the loops keep different coordinates on their invariant subspaces".into(),
+        ));
+    }
+    let centres: Vec<DMatrix<f64>> = reductions.iter().map(|r| r.reduced.mid()).collect();
+    let solved = common_decay(name, &centres, options);
+    let (Some(p), Some(rho)) = (solved.p, solved.certificate.value) else {
+        return Err(unproven(format!(
+            "no P on the restricted loop's centre: {}",
+            solved.certificate.detail
+        )));
+    };
+    let claim = Claim {
+        name,
+        text: format!(
+            "V(y) = y'Py with P > 0 decreases by at least the factor rho^2 at every step of every loop y+ = R y whose matrix lies in the reduced enclosures: {what}, in the difference coordinates balanced by powers of two, opened at the total torque (A_cl = A - B*gain); R is the loop on the invariant subspace W x = 0 of its conserved quantity W (W [A - I, B] = 0, proven by the exactly-zero columns of [A - I, B] and a verified solve) in the coordinates y = x[kept], so the loop converges to its line of equilibria"
+        ),
+        states: kept.iter().map(|&i| state_names[i].clone()).collect(),
     };
     Ok(prove_decay(claim, &p, rho, &loops))
 }
@@ -458,6 +573,7 @@ pub fn decay_certificate(
         &format!("{}.implemented.decay", implemented.law.name()),
         std::slice::from_ref(&implemented.closed_loop),
         std::slice::from_ref(&implemented.closed_loop_enclosure),
+        std::slice::from_ref(&implemented.open_loop_enclosure),
         &implemented.program.difference_coordinates(),
         &implemented.program.coordinate_names(),
         ts,
@@ -490,6 +606,7 @@ pub fn robust_certificate(
     };
     let mut matrices = vec![nominal.closed_loop.clone()];
     let mut enclosures = vec![nominal.closed_loop_enclosure.clone()];
+    let mut opened = vec![nominal.open_loop_enclosure.clone()];
     for vertex in &vertices {
         match ImplementedLoop::build_with(spec, gains, law, Scope::Full, &|name| {
             parameter_at(spec, vertex, name)
@@ -497,6 +614,7 @@ pub fn robust_certificate(
             Ok(built) => {
                 matrices.push(built.closed_loop);
                 enclosures.push(built.closed_loop_enclosure);
+                opened.push(built.open_loop_enclosure);
             }
             Err(error) => {
                 return failed(format!(
@@ -510,6 +628,7 @@ pub fn robust_certificate(
         &name,
         &matrices,
         &enclosures,
+        &opened,
         &nominal.program.difference_coordinates(),
         &nominal.program.coordinate_names(),
         ts,

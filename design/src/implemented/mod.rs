@@ -128,6 +128,9 @@ pub struct ImplementedLoop {
     /// A sound enclosure of the exact `closed_loop` (for the rigorous proofs), or why
     /// there is none.
     pub closed_loop_enclosure: Result<IntervalMatrix, String>,
+    /// The same loop opened at the total torque ([`build::TOTAL_TORQUE`]), whose structural
+    /// zeros prove a line of equilibria (for the rigorous reduction), or why there is none.
+    pub open_loop_enclosure: Result<program::OpenLoopEnclosure, String>,
 }
 
 impl ImplementedLoop {
@@ -154,12 +157,14 @@ impl ImplementedLoop {
         let linear = program.linearize()?;
         let closed_loop = linear.closed_loop();
         let closed_loop_enclosure = program.closed_loop_enclosure();
+        let open_loop_enclosure = program.open_loop_enclosure(build::TOTAL_TORQUE);
         Ok(ImplementedLoop {
             law,
             program,
             linear,
             closed_loop,
             closed_loop_enclosure,
+            open_loop_enclosure,
         })
     }
 

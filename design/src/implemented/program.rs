@@ -30,6 +30,17 @@ use crate::rigorous::interval_matrix::{
 };
 use model_spec::interval::Interval;
 
+/// A loop opened at one signal: A_cl = A_ol + B_ol·K, each enclosed.
+#[derive(Clone, Debug)]
+pub struct OpenLoopEnclosure {
+    /// A_ol (n × n): the step with the opened signal held at 0.
+    pub a: IntervalMatrix,
+    /// B_ol (n × 1): the step's response to the opened signal.
+    pub b: IntervalMatrix,
+    /// K (1 × n): the opened signal's partial derivatives in the loop states.
+    pub gain: IntervalMatrix,
+}
+
 /// What a clamp does in the certified region.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ClampKind {
@@ -456,13 +467,41 @@ impl LoopProgram {
     /// enclosure of its exact ZOH. Fails when the plant has no enclosure, a derivative cannot
     /// be enclosed, or a clamp is not provably idle at upright.
     pub fn closed_loop_enclosure(&self) -> Result<IntervalMatrix, String> {
+        self.loop_enclosure(None).map(|(closed, _)| closed)
+    }
+
+    /// The loop opened at the signal `cut`: sound enclosures of A_ol, B_ol (one column) and
+    /// K with A_cl = A_ol + B_ol·K exactly, where K is `cut`'s row (its partial derivatives
+    /// in the loop states) and B_ol how the rest of the step reads `cut`. A structure the
+    /// closed loop's entries hide stays visible here: a state that only `cut` reads has an
+    /// exactly-zero column in A_ol − I (for a conserved-quantity reduction).
+    pub fn open_loop_enclosure(&self, cut: &str) -> Result<OpenLoopEnclosure, String> {
+        let n = self.n();
+        let (opened, gain) = self.loop_enclosure(Some(cut))?;
+        let gain = gain.ok_or_else(|| format!("the step has no signal `{cut}` to open"))?;
+        let all: Vec<usize> = (0..n).collect();
+        Ok(OpenLoopEnclosure {
+            a: opened.select(&all, &all),
+            b: opened.select(&all, &[n]),
+            gain: IntervalMatrix::from_fn(1, n, |_, j| gain[j]),
+        })
+    }
+
+    /// The enclosure of the loop, n × n, or opened at `cut`: n × (n + 1), the last column
+    /// the input that replaces `cut`, and `cut`'s own row.
+    fn loop_enclosure(
+        &self,
+        cut: Option<&str>,
+    ) -> Result<(IntervalMatrix, Option<Vec<Interval>>), String> {
         let (ad, bd) = self.plant.enclosure.as_ref().map_err(Clone::clone)?;
         let n = self.n();
+        let width = n + usize::from(cut.is_some());
+        let mut cut_row = None;
         let zero = Interval::point(0.0);
         let mut rows: HashMap<&str, Vec<Interval>> = HashMap::new();
         let mut values: HashMap<&str, Interval> = HashMap::new();
         for (index, state) in self.states.iter().enumerate() {
-            let mut row = vec![zero; n];
+            let mut row = vec![zero; width];
             row[index] = Interval::point(1.0);
             rows.insert(state.name.as_str(), row);
             values.insert(state.name.as_str(), zero);
@@ -486,7 +525,7 @@ impl LoopProgram {
                     signal.name
                 ));
             }
-            let mut row = vec![zero; n];
+            let mut row = vec![zero; width];
             for name in signal.expr.free_variables() {
                 let source = rows
                     .get(name.as_str())
@@ -504,6 +543,12 @@ impl LoopProgram {
                     accumulate(&mut row, source, slope);
                 }
             }
+            if cut == Some(signal.name.as_str()) {
+                // The rest of the step reads the input in its place.
+                let mut input = vec![zero; width];
+                input[n] = Interval::point(1.0);
+                cut_row = Some(std::mem::replace(&mut row, input)[..n].to_vec());
+            }
             rows.insert(signal.name.as_str(), row);
             values.insert(signal.name.as_str(), value);
         }
@@ -514,15 +559,15 @@ impl LoopProgram {
                     .get(name.as_str())
                     .cloned()
                     .ok_or_else(|| format!("the plant input `{name}` is no signal"))?,
-                None => vec![zero; n],
+                None => vec![zero; width],
             });
         }
         let n_plant = self.plant.state_names.len();
-        let mut closed = IntervalMatrix::zeros(n, n);
+        let mut closed = IntervalMatrix::zeros(n, width);
         for (index, state) in self.states.iter().enumerate() {
             let row = match &state.update {
                 Update::Plant => {
-                    let mut row = vec![zero; n];
+                    let mut row = vec![zero; width];
                     for (j, entry) in row.iter_mut().enumerate().take(n_plant) {
                         *entry = ad.get(index, j);
                     }
@@ -540,7 +585,7 @@ impl LoopProgram {
                 closed.set(index, j, entry);
             }
         }
-        Ok(closed)
+        Ok((closed, cut_row))
     }
 
     /// The step linearized at upright (ξ = 0), symbolically.

@@ -104,7 +104,7 @@ pub struct DiscretizationEnclosure {
     pub bd: IntervalMatrix,
 }
 
-/// An open loop's enclosures and the exact gain that closes it.
+/// An open loop's enclosures and the gain that closes it.
 #[derive(Clone, Debug)]
 pub struct LoopEnclosure {
     /// Which loop, for reports.
@@ -113,8 +113,9 @@ pub struct LoopEnclosure {
     pub a: IntervalMatrix,
     /// Open-loop B.
     pub b: IntervalMatrix,
-    /// The gain, u = −gain·x (every f64 is exact).
-    pub gain: DMatrix<f64>,
+    /// The gain, u = −gain·x: exact (a point enclosure) for a designed gain, an enclosure
+    /// for a loop opened at one of its own signals (`implemented::program`).
+    pub gain: IntervalMatrix,
     /// The discretization whose Ad, Bd are the top-left block of `a` and the top rows of
     /// `b`, when the loop is built on one.
     pub discretization: Option<DiscretizationEnclosure>,
@@ -123,8 +124,7 @@ pub struct LoopEnclosure {
 impl LoopEnclosure {
     /// The enclosure of A − B·gain.
     pub fn closed(&self) -> Option<IntervalMatrix> {
-        let gain = IntervalMatrix::from_points(&self.gain);
-        self.a.sub(&self.b.mul(&gain)?)
+        self.a.sub(&self.b.mul(&self.gain)?)
     }
 }
 
@@ -328,9 +328,7 @@ fn loop_records(loops: &[PreparedLoop]) -> (Vec<DiscretizationRecord>, Vec<LoopR
                 discretization,
                 a: EnclosureRecord::of(&enclosure.a),
                 b: EnclosureRecord::of(&enclosure.b),
-                gain: exact_rows(enclosure.gain.nrows(), enclosure.gain.ncols(), |i, j| {
-                    enclosure.gain[(i, j)]
-                }),
+                gain: EnclosureRecord::of(&enclosure.gain),
                 closed_loop: EnclosureRecord::of(&prepared.closed),
                 reduction: prepared.reduction.as_ref().map(|r| ReductionRecord {
                     kept: r.kept.clone(),

@@ -3,7 +3,7 @@
 //!
 //! Every exact number is a string `"p"` or `"p/q"` (an integer or a fraction; here q is
 //! always a power of two). Matrices are row-major rows. Enclosures are `{lo, hi}` pairs of
-//! such matrices. The schema (format `twsbr-certificate/1`):
+//! such matrices. The schema (format `twsbr-certificate/2`):
 //!
 //! - `certificate`, `claim`: the certificate's name and what the file proves, in words;
 //! - `states`: the coordinates of `P`; `P`: the Lyapunov matrix (exact, symmetric);
@@ -12,7 +12,8 @@
 //! - `discretizations`: continuous enclosures `A`, `B`, the sample time `Ts`, and the
 //!   enclosures `Ad`, `Bd` of e^{A·Ts} and ∫₀^Ts e^{A·s}ds·B;
 //! - `loops`: each an open loop (`A`, `B` enclosures, the top-left block of which is the
-//!   `discretization` it names, when it names one), the exact `gain` (u = −gain·x), the
+//!   `discretization` it names, when it names one), the `gain` enclosure (u = −gain·x; a point
+//!   for a designed gain), the
 //!   `closed_loop` enclosure of A − B·gain, and, for a loop restricted to the complement of
 //!   its conserved quantities, the `reduction` (kept states, pivot states, the conserved rows
 //!   W with W·[A − I, B] = 0, and the `reduced` loop on {W·x = 0} in the coordinates x_kept);
@@ -29,7 +30,7 @@ use super::exact::Dyadic;
 use super::interval_matrix::IntervalMatrix;
 
 /// The format tag of every certificate file.
-pub const FORMAT: &str = "twsbr-certificate/1";
+pub const FORMAT: &str = "twsbr-certificate/2";
 
 /// An exact number as text, from an f64 (which is a dyadic rational).
 pub fn exact(value: f64) -> String {
@@ -114,8 +115,8 @@ pub struct LoopRecord {
     /// Open-loop B.
     #[serde(rename = "B")]
     pub b: EnclosureRecord,
-    /// The exact feedback gain, u = −gain·x.
-    pub gain: Vec<Vec<String>>,
+    /// The feedback gain, u = −gain·x (a point enclosure for a designed gain).
+    pub gain: EnclosureRecord,
     /// A − B·gain.
     pub closed_loop: EnclosureRecord,
     /// The restriction to the complement of the conserved quantities, if any.

@@ -292,20 +292,11 @@ impl Checker<'_, '_, '_> {
                     self.check_uncertainty(absolute, 1.0, value, &format!("{path}.uncertainty"))
                 }
                 (None, Some(pct)) => {
-                    if *pct.get_ref() > 100.0 {
-                        self.c.error(
-                            pct.span(),
-                            format!("{path}.uncertainty_pct"),
-                            format!("must be at most 100 %, got {}", pct.get_ref()),
-                        );
-                        None
+                    let pct_path = format!("{path}.uncertainty_pct");
+                    if self.require_at_most(pct, 100.0, " %", &pct_path) {
+                        self.check_uncertainty(pct, value.abs() / 100.0, value, &pct_path)
                     } else {
-                        self.check_uncertainty(
-                            pct,
-                            value.abs() / 100.0,
-                            value,
-                            &format!("{path}.uncertainty_pct"),
-                        )
+                        None
                     }
                 }
                 (None, None) => None,
@@ -1224,17 +1215,12 @@ impl Checker<'_, '_, '_> {
             let mut fine = self.require_non_negative(&position.kp, &format!("{path}.kp"));
             fine &= self.require_non_negative(&position.kd, &format!("{path}.kd"));
             fine &= self.require_positive(&position.clamp_pct, &format!("{path}.clamp_pct"));
-            if *position.clamp_pct.get_ref() > 100.0 {
-                self.c.error(
-                    position.clamp_pct.span(),
-                    format!("{path}.clamp_pct"),
-                    format!(
-                        "must be at most 100 (% of the rated torque), got {}",
-                        position.clamp_pct.get_ref()
-                    ),
-                );
-                fine = false;
-            }
+            fine &= self.require_at_most(
+                &position.clamp_pct,
+                100.0,
+                " (% of the rated torque)",
+                &format!("{path}.clamp_pct"),
+            );
             let combine = match position.combine.get_ref().as_str() {
                 "additive" => Some(PositionCombine::Additive),
                 "printed" => Some(PositionCombine::Printed),
@@ -1635,18 +1621,9 @@ impl Checker<'_, '_, '_> {
         }
         let budget = match &target.cpu_load_budget {
             None => Some(Target::DEFAULT_CPU_LOAD_BUDGET),
-            Some(b) if self.require_positive(b, "target.cpu_load_budget") => {
-                if *b.get_ref() > 1.0 {
-                    self.c.error(
-                        b.span(),
-                        "target.cpu_load_budget",
-                        format!("is a fraction of the CPU, at most 1, got {}", b.get_ref()),
-                    );
-                    None
-                } else {
-                    Some(*b.get_ref())
-                }
-            }
+            Some(b) if self.require_positive(b, "target.cpu_load_budget") => self
+                .require_at_most(b, 1.0, " (a fraction of the CPU)", "target.cpu_load_budget")
+                .then_some(*b.get_ref()),
             Some(_) => None,
         };
         if !(clock_ok && sample_ok) {
@@ -2163,6 +2140,20 @@ impl Checker<'_, '_, '_> {
                 value.span(),
                 path,
                 format!("must be >= 0, got {}", value.get_ref()),
+            );
+        }
+        ok
+    }
+
+    /// A value with an upper bound (`unit` follows the bound in the message). NaN passes
+    /// here: the finiteness checks beside every call report it once.
+    fn require_at_most(&mut self, value: &Spanned<f64>, max: f64, unit: &str, path: &str) -> bool {
+        let ok = value.get_ref().is_nan() || *value.get_ref() <= max;
+        if !ok {
+            self.c.error(
+                value.span(),
+                path,
+                format!("must be at most {max}{unit}, got {}", value.get_ref()),
             );
         }
         ok

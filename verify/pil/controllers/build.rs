@@ -18,10 +18,12 @@
 //! baselines of `m` require.
 //!
 //! For the perturbation check, `PIL_PERTURB=module::CONSTANT` changes that integer
-//! constant in the copy under `OUT_DIR` (never in the committed file) by one unit of its
-//! upper 16 bits: +1 for a 16-bit constant, +2^16 for a 32-bit one (whose low bits are
-//! often below the outputs' resolution). The crate exports the name in `PERTURBED` so
-//! that a perturbed build cannot pass as a clean one.
+//! constant in the copy under `OUT_DIR` (never in the committed file) by 1/64 of its
+//! magnitude, toward zero, and by at least one unit of its upper 16 bits (1 for a 16-bit
+//! constant, 2^16 for a 32-bit one). A fixed step is not enough: a gain held with 31
+//! fractional bits moves by 2^-15 under a 2^16 step, below one output LSB (a 7.5 kg copy
+//! of the bundled robot showed 0 of 1000 outputs changed). The crate exports the name in
+//! `PERTURBED` so that a perturbed build cannot pass as a clean one.
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -378,7 +380,8 @@ fn spec_sha256(manifest: &str) -> Option<String> {
 }
 
 /// Changes the integer constant `module::NAME` (the first `pub const NAME: T = V;` after
-/// `pub mod module {`) by one unit of its upper 16 bits.
+/// `pub mod module {`) by 1/64 of its magnitude toward zero, at least one unit of its
+/// upper 16 bits (moving toward zero cannot overflow the constant's type).
 fn perturb(items: &str, target: &str) -> String {
     let (module, name) = target
         .split_once("::")
@@ -393,7 +396,7 @@ fn perturb(items: &str, target: &str) -> String {
             .unwrap_or_else(|| panic!("PIL_PERTURB: no constant {name} in {module}"));
     let eq = at + items[at..].find(" = ").unwrap() + 3;
     let ty = items[at + key.len()..eq - 3].trim();
-    let step: i64 = match ty {
+    let unit: i64 = match ty {
         "i16" | "u16" => 1,
         "i32" | "u32" => 1 << 16,
         _ => panic!("PIL_PERTURB: {target} has type {ty}, not a 16- or 32-bit integer"),
@@ -405,5 +408,13 @@ fn perturb(items: &str, target: &str) -> String {
             &items[eq..end]
         )
     });
-    format!("{}{}{}", &items[..eq], value + step, &items[end..])
+    let step = unit.max(value.abs() >> 6);
+    let perturbed = if value > 0 {
+        value - step.min(value)
+    } else if value < 0 {
+        value + step.min(-value)
+    } else {
+        unit
+    };
+    format!("{}{}{}", &items[..eq], perturbed, &items[end..])
 }

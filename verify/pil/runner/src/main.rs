@@ -983,7 +983,7 @@ fn report(r: &Report) -> String {
             .collect();
         let _ = writeln!(
             s,
-            "\nPerturbation check: `{}` changed by one unit of its upper 16 bits in a copy of the generated \
+            "\nPerturbation check: `{}` changed by 1/64 of its magnitude (at least one unit of its upper 16 bits) in a copy of the generated \
              code, modules image, soft, {} vectors: \
              outputs differing from the clean host run: {}. {}",
             p.constant,
