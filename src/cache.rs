@@ -15,6 +15,8 @@
 //! of twsbr can reuse a stale entry. An entry with its binary and stamp is used as is,
 //! without starting cargo. Each directory of an entry is written as a temporary sibling
 //! (`.firmware.partial-<pid>`, `.runner.partial-<pid>`) and renamed into place once whole.
+//! Each is made under the entry's lock file (`.firmware.lock`, `.runner.lock`), so that two
+//! runs on one spec at once make it once: the second waits, then finds it made.
 //!
 //! Every runner is built in release into the shared `build/` directory with the workspace's
 //! `Cargo.lock` and `[profile.release]`, offline, so that `verify` and its dependencies are
@@ -157,6 +159,24 @@ impl Entry {
         format!("{RUNNER_BINARY}-{}", self.key)
     }
 
+    /// Holds the entry's lock `name` exclusively until the file is dropped. Two runs on one
+    /// spec (two test threads, two terminals) would otherwise both make the entry: build the
+    /// same runner package into the shared target directory at once, and each take the
+    /// other's published directory for an incomplete one. The second run waits here, then
+    /// finds the entry made.
+    fn lock(&self, name: &str) -> Result<std::fs::File, CacheError> {
+        std::fs::create_dir_all(&self.directory).map_err(io(&self.directory))?;
+        let path = self.directory.join(format!(".{name}.lock"));
+        let file = std::fs::File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(io(&path))?;
+        file.lock().map_err(io(&path))?;
+        Ok(file)
+    }
+
     /// A fresh temporary sibling for the entry's directory `name`.
     fn partial(&self, name: &str) -> Result<PathBuf, CacheError> {
         std::fs::create_dir_all(&self.directory).map_err(io(&self.directory))?;
@@ -205,6 +225,10 @@ pub fn cached_firmware(spec: &Spec) -> Result<PathBuf, CacheError> {
     if entry.has_firmware() {
         return Ok(directory);
     }
+    let _lock = entry.lock("firmware")?;
+    if entry.has_firmware() {
+        return Ok(directory);
+    }
     let generated = codegen::generate::generate(spec)?;
     let partial = entry.partial("firmware")?;
     let written = generated.write_crate(&partial).and_then(|_| {
@@ -245,13 +269,22 @@ pub struct Runner {
 /// cargo's JSON messages when `show_progress`.
 pub fn cached_runner(spec: &Spec, show_progress: bool) -> Result<Runner, CacheError> {
     let entry = Entry::of(spec);
-    if entry.binary().is_file() && entry.stamp().is_file() {
-        touch(&entry.stamp());
-        return Ok(Runner {
-            binary: entry.binary(),
-            directory: entry.runner(),
-            timings: Timings::default(),
-        });
+    let cached = |entry: &Entry| {
+        (entry.binary().is_file() && entry.stamp().is_file()).then(|| {
+            touch(&entry.stamp());
+            Runner {
+                binary: entry.binary(),
+                directory: entry.runner(),
+                timings: Timings::default(),
+            }
+        })
+    };
+    if let Some(runner) = cached(&entry) {
+        return Ok(runner);
+    }
+    let _lock = entry.lock("runner")?;
+    if let Some(runner) = cached(&entry) {
+        return Ok(runner);
     }
     eprintln!(
         "twsbr verify: building the runner of {} (its firmware and a thin runner crate, in {})",
@@ -523,6 +556,16 @@ fn touch(path: &Path) {
 
 /// Removes all but the [`KEPT_ENTRIES`] most recently used entries (never `current`), and
 /// their executables in the shared target directory. Everything removed is the cache's.
+/// Whether another run holds one of the entry's locks (it is making the entry now).
+fn in_use(entry: &Path) -> bool {
+    ["firmware", "runner"].iter().any(|name| {
+        std::fs::File::options()
+            .write(true)
+            .open(entry.join(format!(".{name}.lock")))
+            .is_ok_and(|file| file.try_lock().is_err())
+    })
+}
+
 fn evict(current: &str) {
     let root = cache_root();
     let Ok(read) = std::fs::read_dir(&root) else {
@@ -535,10 +578,18 @@ fn evict(current: &str) {
             let is_key = name.len() == 32 && name.chars().all(|c| c.is_ascii_hexdigit());
             (is_key && name != current).then_some(name)
         })
+        // An entry another run is making holds its lock: never evicted under it.
+        .filter(|name| !in_use(&root.join(name)))
         .map(|name| {
-            let used = std::fs::metadata(root.join(&name).join("runner/stamp"))
-                .and_then(|m| m.modified())
-                .unwrap_or(SystemTime::UNIX_EPOCH);
+            // Last used: the runner's stamp, else when the entry was made (a firmware-only
+            // entry of `twsbr pil`), so that a fresh entry is not the first to go.
+            let modified = |path: PathBuf| {
+                std::fs::metadata(path)
+                    .and_then(|m| m.modified())
+                    .unwrap_or(SystemTime::UNIX_EPOCH)
+            };
+            let entry = root.join(&name);
+            let used = modified(entry.join("runner/stamp")).max(modified(entry.clone()));
             (used, name)
         })
         .collect();

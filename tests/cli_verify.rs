@@ -263,3 +263,36 @@ fn an_invalid_spec_exits_2_with_diagnostics() {
     assert!(stderr.contains(": error: "), "{stderr}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// Two runs on one new spec at once (two terminals, two test threads) make its cache entry
+/// once: the second waits on the entry's lock and finds the runner built, and both verify.
+#[test]
+fn two_runs_on_one_new_spec_at_once_share_one_runner() {
+    let root = scratch("concurrent");
+    // A spec no other test uses, so that its entry is new (the key hashes the text).
+    let text = format!(
+        "{}\n# concurrent runs {}\n",
+        bundled_text(),
+        std::process::id()
+    );
+    let spec = root.join("concurrent.toml");
+    std::fs::write(&spec, &text).expect("writable");
+    let run = |name: &str| {
+        let report = root.join(name);
+        let spec = spec.to_str().expect("utf-8 path").to_string();
+        let report = report.to_str().expect("utf-8 path").to_string();
+        std::thread::spawn(move || {
+            twsbr(&["verify", &spec, "--report", &report, "--monte-carlo", "0"])
+        })
+    };
+    let (first, second) = (run("first"), run("second"));
+    let outputs = [first, second].map(|t| t.join().expect("a run thread"));
+    let mut runners = Vec::new();
+    for output in &outputs {
+        let (code, stderr) = code_and_stderr(output);
+        assert!(matches!(code, Some(0 | 1)), "exit {code:?}:\n{stderr}");
+        runners.push(runner_directory(&stderr));
+    }
+    assert_eq!(runners[0], runners[1], "one entry for one spec");
+    let _ = std::fs::remove_dir_all(&root);
+}

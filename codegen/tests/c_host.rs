@@ -68,7 +68,7 @@ fn a_c_build_with_one_constant_changed_is_caught() {
     let firmware = firmware();
     let (_, _, source) = c_files(firmware);
     // The first coefficient of pole placement (the pitch gain), 1 % off.
-    let marker = "static const int32_t POLE_PLACEMENT_TORQUE_K0 = ";
+    let marker = "static const int32_t POLE_PLACEMENT_K_THETA = ";
     let Some(start) = source.find(marker).map(|i| i + marker.len()) else {
         panic!("{marker} not in the generated C")
     };

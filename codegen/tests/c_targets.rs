@@ -227,7 +227,7 @@ fn a_c_build_with_one_constant_changed_is_caught_on_avr() {
     require_tools();
     let firmware = firmware();
     let (_, _, source) = c_files(firmware);
-    let marker = "static const int32_t POLE_PLACEMENT_TORQUE_K0 = ";
+    let marker = "static const int32_t POLE_PLACEMENT_K_THETA = ";
     let Some(start) = source.find(marker).map(|i| i + marker.len()) else {
         panic!("{marker} not in the generated C")
     };

@@ -253,3 +253,65 @@ fn no_c_function_calls_itself() {
         assert!(definitions.len() > 10);
     }
 }
+
+/// Constants are named by role: every coefficient that holds one of the program's named
+/// constants carries that constant's name (`NEG_` before it for its negation, a counter
+/// after it in a second format), in both languages; only folded coefficients fall back to
+/// their item and a counter. Pole placement reads `K_THETA`…`K_X_DOT` and `TORQUE_LIMIT`.
+#[test]
+fn coefficients_holding_a_named_constant_are_named_after_it() {
+    use codegen::emit::{Name, Plan, upper};
+    use codegen::fixed::Op;
+    let firmware = firmware();
+    let mut by_role = 0;
+    for module in &firmware.modules {
+        let plan = Plan::new(module, &[]);
+        for (id, value) in module.lowered().values.iter().enumerate() {
+            let (Op::Const { .. }, Some(held)) = (&value.op, &value.constant) else {
+                continue;
+            };
+            let Some(Name::Constant(name)) = &plan.names[id] else {
+                continue;
+            };
+            let role = if held.negated {
+                format!("NEG_{}", upper(&held.name))
+            } else {
+                upper(&held.name)
+            };
+            let counted = name
+                .strip_prefix(&format!("{role}_"))
+                .is_some_and(|n| n.parse::<u32>().is_ok());
+            // A state's clamp bound reuses the state's own limit constant.
+            let limit = name.ends_with("_MIN") || name.ends_with("_MAX");
+            assert!(
+                *name == role || counted || limit,
+                "{}: the coefficient holding `{}` is named `{name}`",
+                module.program().name,
+                held.name
+            );
+            by_role += 1;
+        }
+    }
+    assert!(by_role > 0, "no coefficient holds a named constant");
+    let pole_placement = firmware
+        .modules
+        .iter()
+        .find(|m| m.program().name == "pole_placement")
+        .unwrap_or_else(|| panic!("the bundled firmware has no pole_placement"));
+    let names: Vec<String> = Plan::new(pole_placement, &[])
+        .coefficients
+        .iter()
+        .map(|c| c.name.clone())
+        .collect();
+    for expected in ["K_THETA", "K_THETA_DOT", "K_X", "K_X_DOT", "TORQUE_LIMIT"] {
+        assert!(
+            names.iter().any(|n| n == expected),
+            "{expected} not in {names:?}"
+        );
+    }
+    let (_, _, source) = c_files(firmware);
+    assert!(
+        source.contains("POLE_PLACEMENT_K_THETA_DOT"),
+        "the C names it too"
+    );
+}

@@ -123,9 +123,11 @@ pub fn upper(name: &str) -> String {
     text
 }
 
-/// Names for coefficient constants: a role's name when the lowering gives one
-/// (`K_THETA`, `TORQUE_LIMIT`), otherwise the program item the constant first appeared in
-/// with a counter (`TORQUE_K0`, `TORQUE_K1`, …). Never repeats a name.
+/// Names for coefficient constants: a role's name when the lowering gives one (the
+/// program's named constant it holds: `K_THETA`, `TORQUE_LIMIT`, or `NEG_TORQUE_LIMIT` for
+/// its negation), otherwise the program item the constant first appeared in with a counter
+/// (`X_DDOT_K0`, `X_DDOT_K1`, …). Never repeats a name: a role held in a second format
+/// takes a counter (`K_THETA_2`).
 #[derive(Clone, Debug, Default)]
 pub struct ConstantNamer {
     taken: Vec<String>,
@@ -144,7 +146,16 @@ impl ConstantNamer {
     /// A fresh name for a constant of program item `item` with the optional `role`.
     pub fn name(&mut self, item: &str, role: Option<&str>) -> String {
         let mut name = match role {
-            Some(role) => upper(role),
+            Some(role) => {
+                let base = upper(role);
+                let mut name = base.clone();
+                let mut counter = 1;
+                while self.taken.contains(&name) {
+                    counter += 1;
+                    name = format!("{base}_{counter}");
+                }
+                name
+            }
             None => {
                 let base = upper(item);
                 let counter = match self.counters.iter_mut().find(|(b, _)| *b == base) {
@@ -252,7 +263,14 @@ impl<'a> Plan<'a> {
                 continue;
             }
             let origin = &module.graph.origins[value.node];
-            let name = namer.name(&origin.item, None);
+            let role = value.constant.as_ref().map(|named| {
+                if named.negated {
+                    format!("NEG_{}", named.name)
+                } else {
+                    named.name.clone()
+                }
+            });
+            let name = namer.name(&origin.item, role.as_deref());
             let (real, radius) = module.graph.as_const(value.node).unwrap_or((0.0, 0.0));
             coefficients.push(Coefficient {
                 name: name.clone(),

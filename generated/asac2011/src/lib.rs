@@ -396,15 +396,15 @@ pub mod accel_angle {
     /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
-    pub const ACCEL_X_K0: i32 = 512;
+    pub const ACCEL_MID: i32 = 512;
     /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
     ///
     /// Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
-    pub const ACCEL_X_K1: i16 = 20070;
+    pub const ACCEL_SCALE: i16 = 20070;
     /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_raw`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
     ///
     /// Q7.24 (i32): [-128, 128) in steps of 2^-24.
-    pub const THETA_RAW_K0: i32 = 32883343;
+    pub const ACCEL_Z_FLOOR: i32 = 32883343;
     /// `atan` over `[0, 1]` by linear interpolation: 129 entries spaced 2^8 raw argument steps (0.0078125), argument UQ1.15 (u16), entries Q0.15 (i16).
     ///
     /// Worst lookup error at an exact argument: 3.541e-5 (interpolation 5.023e-6, entry rounding 1.513e-5, interpolation rounding ½ LSB = 1.526e-5).
@@ -471,18 +471,18 @@ pub mod accel_angle {
             fx::clamp_u16(inputs.accel_z_code, ACCEL_Z_CODE_MIN, ACCEL_Z_CODE_MAX),
         );
         let accel_x: i32 = fx::mul16(
-            fx::narrow16(fx::shl32(fx::sub32_exact(accel_x_code, ACCEL_X_K0), 5)),
-            ACCEL_X_K1,
+            fx::narrow16(fx::shl32(fx::sub32_exact(accel_x_code, ACCEL_MID), 5)),
+            ACCEL_SCALE,
         );
         let accel_z: i32 = fx::mul16(
-            fx::narrow16(fx::shl32(fx::sub32_exact(accel_z_code, ACCEL_X_K0), 5)),
-            ACCEL_X_K1,
+            fx::narrow16(fx::shl32(fx::sub32_exact(accel_z_code, ACCEL_MID), 5)),
+            ACCEL_SCALE,
         );
         Outputs {
             theta_raw: fx::shr_round16(
                 fx::atan2(
                     fx::shr_round16(accel_x, 14),
-                    fx::shr_round16(fx::max32(accel_z, THETA_RAW_K0), 14),
+                    fx::shr_round16(fx::max32(accel_z, ACCEL_Z_FLOOR), 14),
                     &ATAN_TABLE,
                     ATAN_TABLE_SHIFT,
                     ATAN2_HALF_PI,
@@ -564,15 +564,15 @@ pub mod kalman_init {
     /// The constant 0.3328125 (from `CHORD_GAIN` in `theta_1`) as Q-1.16 (i16): raw 21811 ≈ 0.332809, error ≤ 3.052e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
-    pub const THETA_1_K0: i16 = 21811;
+    pub const CHORD_GAIN: i16 = 21811;
     /// The constant -0.6 (from `-0.6` in `theta_1`) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
-    pub const THETA_1_K1: i32 = -644245094;
+    pub const THETA_1_K0: i32 = -644245094;
     /// The constant 0.6 (from `0.6` in `theta_1`) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
-    pub const THETA_1_K2: i32 = 644245094;
+    pub const THETA_1_K1: i32 = 644245094;
     /// The constant 1.60125 (from `1.60125` in `x_ddot_0`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
@@ -596,15 +596,15 @@ pub mod kalman_init {
     /// The constant 9.8 (from `G` in `theta_acc_0`) as Q4.11 (i16): raw 20070 ≈ 9.799805, error ≤ 1.954e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
-    pub const THETA_ACC_0_K1: i16 = 20070;
+    pub const G: i16 = 20070;
     /// The constant -0.6 (from `-0.6` in `theta_1`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const THETA_1_K3: i32 = -1288490189;
+    pub const THETA_1_K2: i32 = -1288490189;
     /// The constant 0.6 (from `0.6` in `theta_1`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const THETA_1_K4: i32 = 1288490189;
+    pub const THETA_1_K3: i32 = 1288490189;
     /// `cos` over `[-0.979889, 0.979889]` by linear interpolation: 252 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q1.14 (i16).
     ///
     /// Worst lookup error at an exact argument: 6.853e-5 (interpolation 7.630e-6, entry rounding 3.039e-5, interpolation rounding ½ LSB = 3.052e-5).
@@ -1326,9 +1326,9 @@ pub mod kalman_init {
         let t1: i32 = i32::from(theta_raw);
         let theta_acc_0: i32 = fx::add32_exact(t1, THETA_ACC_0_K0);
         let theta_1: i32 = fx::clamp32(
-            fx::mul16(fx::narrow16(theta_acc_0), THETA_1_K0),
+            fx::mul16(fx::narrow16(theta_acc_0), CHORD_GAIN),
+            THETA_1_K0,
             THETA_1_K1,
-            THETA_1_K2,
         );
         let t2: i16 = fx::shr_round16(theta_1, 14);
         let t3: i16 = fx::shr_round16(
@@ -1358,7 +1358,7 @@ pub mod kalman_init {
             t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_1), 1),
-                THETA_ACC_0_K1,
+                G,
                 &ATAN_TABLE,
                 ATAN_TABLE_SHIFT,
                 ATAN2_HALF_PI,
@@ -1367,12 +1367,12 @@ pub mod kalman_init {
         );
         let t7: i32 = fx::mul16(
             fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_1, 15), theta_1), 14),
-            THETA_1_K0,
+            CHORD_GAIN,
         );
         let theta_2: i32 = fx::clamp32(
             fx::add32_exact(fx::shl32(theta_1, 1), fx::shr_round32(t7, 1)),
+            THETA_1_K2,
             THETA_1_K3,
-            THETA_1_K4,
         );
         let t8: i16 = fx::shr_round16(theta_2, 16);
         let t9: i16 = fx::shr_round16(
@@ -1405,7 +1405,7 @@ pub mod kalman_init {
             t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_2), 1),
-                THETA_ACC_0_K1,
+                G,
                 &ATAN_TABLE,
                 ATAN_TABLE_SHIFT,
                 ATAN2_HALF_PI,
@@ -1414,12 +1414,12 @@ pub mod kalman_init {
         );
         let t12: i32 = fx::mul16(
             fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_2, 16), theta_2), 15),
-            THETA_1_K0,
+            CHORD_GAIN,
         );
         let theta_3: i32 = fx::clamp32(
             fx::add32_exact(theta_2, fx::shr_round32(t12, 1)),
+            THETA_1_K2,
             THETA_1_K3,
-            THETA_1_K4,
         );
         let t13: i16 = fx::shr_round16(theta_3, 16);
         let t14: i16 = fx::shr_round16(
@@ -1452,7 +1452,7 @@ pub mod kalman_init {
             t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_3), 1),
-                THETA_ACC_0_K1,
+                G,
                 &ATAN_TABLE,
                 ATAN_TABLE_SHIFT,
                 ATAN2_HALF_PI,
@@ -1461,12 +1461,12 @@ pub mod kalman_init {
         );
         let t17: i32 = fx::mul16(
             fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_3, 16), theta_3), 15),
-            THETA_1_K0,
+            CHORD_GAIN,
         );
         let theta_4: i32 = fx::clamp32(
             fx::add32_exact(theta_3, fx::shr_round32(t17, 1)),
+            THETA_1_K2,
             THETA_1_K3,
-            THETA_1_K4,
         );
         let t18: i16 = fx::shr_round16(theta_4, 16);
         let t19: i16 = fx::shr_round16(
@@ -1499,7 +1499,7 @@ pub mod kalman_init {
             t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_4), 1),
-                THETA_ACC_0_K1,
+                G,
                 &ATAN_TABLE,
                 ATAN_TABLE_SHIFT,
                 ATAN2_HALF_PI,
@@ -1508,12 +1508,12 @@ pub mod kalman_init {
         );
         let t22: i32 = fx::mul16(
             fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_4, 16), theta_4), 15),
-            THETA_1_K0,
+            CHORD_GAIN,
         );
         let theta_5: i32 = fx::clamp32(
             fx::add32_exact(theta_4, fx::shr_round32(t22, 1)),
+            THETA_1_K2,
             THETA_1_K3,
-            THETA_1_K4,
         );
         let t23: i16 = fx::shr_round16(theta_5, 16);
         let t24: i16 = fx::shr_round16(
@@ -1546,7 +1546,7 @@ pub mod kalman_init {
             t6,
             fx::atan2(
                 fx::shr_round16(i32::from(x_ddot_5), 1),
-                THETA_ACC_0_K1,
+                G,
                 &ATAN_TABLE,
                 ATAN_TABLE_SHIFT,
                 ATAN2_HALF_PI,
@@ -1555,12 +1555,12 @@ pub mod kalman_init {
         );
         let t27: i32 = fx::mul16(
             fx::shr_round16(fx::sub32_exact(fx::shl32(theta_acc_5, 16), theta_5), 15),
-            THETA_1_K0,
+            CHORD_GAIN,
         );
         let theta_6: i32 = fx::clamp32(
             fx::add32_exact(theta_5, fx::shr_round32(t27, 1)),
+            THETA_1_K2,
             THETA_1_K3,
-            THETA_1_K4,
         );
         Outputs {
             theta: fx::shr_round16(theta_6, 16),
@@ -1663,23 +1663,23 @@ pub mod kalman {
     /// The constant 512 (from `GYRO_MID` in `omega`) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
-    pub const OMEGA_K0: i32 = 512;
+    pub const GYRO_MID: i32 = 512;
     /// The constant 0.0102265625 (from `GYRO_SCALE` in `omega`) as Q-6.21 (i16): raw 21447 ≈ 0.010227, error ≤ 1.641e-7.
     ///
     /// Q-6.21 (i16): [-0.015625, 0.015625) in steps of 2^-21.
-    pub const OMEGA_K1: i16 = 21447;
+    pub const GYRO_SCALE: i16 = 21447;
     /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
-    pub const ACCEL_X_K0: i32 = 512;
+    pub const ACCEL_MID: i32 = 512;
     /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
     ///
     /// Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
-    pub const ACCEL_X_K1: i16 = 20070;
+    pub const ACCEL_SCALE: i16 = 20070;
     /// The constant 0.005 (from `TS` in `theta_pred`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
-    pub const THETA_PRED_K0: i16 = 20972;
+    pub const TS: i16 = 20972;
     /// The constant 1.60125 (from `1.60125` in `x_ddot`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
@@ -1715,15 +1715,15 @@ pub mod kalman {
     /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_acc`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
     ///
     /// Q7.24 (i32): [-128, 128) in steps of 2^-24.
-    pub const THETA_ACC_K0: i32 = 32883343;
+    pub const ACCEL_Z_FLOOR: i32 = 32883343;
     /// The constant 0.01956143781624 (from `L_THETA` in `theta_new`) as Q-5.20 (i16): raw 20512 ≈ 0.019562, error ≤ 3.298e-7.
     ///
     /// Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
-    pub const THETA_NEW_K0: i16 = 20512;
+    pub const L_THETA: i16 = 20512;
     /// The constant -0.02214089612215 (from `L_BIAS` in `bias_new`) as Q-5.20 (i16): raw -23216 ≈ -0.022141, error ≤ 3.932e-7.
     ///
     /// Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
-    pub const BIAS_NEW_K0: i16 = -23216;
+    pub const L_BIAS: i16 = -23216;
     /// The constant -0.6 (from `-0.6` in `theta`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
@@ -2410,23 +2410,23 @@ pub mod kalman {
         let theta: i32 = fx::clamp32(state.theta, THETA_MIN, THETA_MAX);
         let bias: i32 = fx::clamp32(state.bias, BIAS_MIN, BIAS_MAX);
         let omega: i32 = fx::mul16(
-            fx::narrow16(fx::shl32(fx::sub32_exact(gyro_code, OMEGA_K0), 5)),
-            OMEGA_K1,
+            fx::narrow16(fx::shl32(fx::sub32_exact(gyro_code, GYRO_MID), 5)),
+            GYRO_SCALE,
         );
         let accel_x: i32 = fx::mul16(
-            fx::narrow16(fx::shl32(fx::sub32_exact(accel_x_code, ACCEL_X_K0), 5)),
-            ACCEL_X_K1,
+            fx::narrow16(fx::shl32(fx::sub32_exact(accel_x_code, ACCEL_MID), 5)),
+            ACCEL_SCALE,
         );
         let accel_z: i32 = fx::mul16(
-            fx::narrow16(fx::shl32(fx::sub32_exact(accel_z_code, ACCEL_X_K0), 5)),
-            ACCEL_X_K1,
+            fx::narrow16(fx::shl32(fx::sub32_exact(accel_z_code, ACCEL_MID), 5)),
+            ACCEL_SCALE,
         );
         let t1: i32 = fx::shl32(omega, 2);
         let rate: i32 = fx::sub32_exact(t1, fx::shr_round32(bias, 6));
         let t2: i16 = fx::shr_round16(rate, 16);
         let theta_pred: i32 = fx::add32_exact(
             theta,
-            fx::shr_round32(fx::mul16(THETA_PRED_K0, t2), 3),
+            fx::shr_round32(fx::mul16(TS, t2), 3),
         );
         let t3: i16 = fx::shr_round16(theta_pred, 16);
         let t4: i16 = fx::shr_round16(
@@ -2481,7 +2481,7 @@ pub mod kalman {
             15,
         );
         let t18: i16 = fx::shr_round16(
-            fx::max32(fx::sub32_exact(accel_z, fx::mul16(t16, t8)), THETA_ACC_K0),
+            fx::max32(fx::sub32_exact(accel_z, fx::mul16(t16, t8)), ACCEL_Z_FLOOR),
             15,
         );
         let theta_acc: i32 = fx::atan2(
@@ -2499,11 +2499,11 @@ pub mod kalman {
         let t19: i16 = fx::shr_round16(innovation, 16);
         let theta_new: i32 = fx::add32_exact(
             theta_pred,
-            fx::shr_round32(fx::mul16(THETA_NEW_K0, t19), 2),
+            fx::shr_round32(fx::mul16(L_THETA, t19), 2),
         );
         let bias_new: i32 = fx::add32_exact(
             fx::shr_round32(bias, 1),
-            fx::mul16(BIAS_NEW_K0, t19),
+            fx::mul16(L_BIAS, t19),
         );
         state.theta = fx::clamp32(theta_new, THETA_MIN, THETA_MAX);
         state.bias = fx::clamp32(fx::shl_sat32(bias_new, 1), BIAS_MIN, BIAS_MAX);
@@ -2634,31 +2634,31 @@ pub mod odometry {
     /// The constant 0.0001099557428756 (from `M_PER_COUNT` in `x_now`) as Q-13.44 (i32): raw 1934361885 ≈ 1.0996e-4, error ≤ 1.821e-14.
     ///
     /// Q-13.44 (i32): [-1.2207e-4, 1.2207e-4) in steps of 2^-44.
-    pub const X_NOW_K0: i32 = 1934361885;
+    pub const M_PER_COUNT: i32 = 1934361885;
     /// The constant 0.07 (from `R` in `x_now`) as Q-3.34 (i32): raw 1202590843 ≈ 0.07, error ≤ 6.985e-12.
     ///
     /// Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34.
-    pub const X_NOW_K1: i32 = 1202590843;
+    pub const R: i32 = 1202590843;
     /// The constant -5 (from `-5` in `x_now`) as Q3.28 (i32): raw -1342177280 = -5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const X_NOW_K2: i32 = -1342177280;
+    pub const X_NOW_K0: i32 = -1342177280;
     /// The constant 5 (from `5` in `x_now`) as Q3.28 (i32): raw 1342177280 = 5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const X_NOW_K3: i32 = 1342177280;
+    pub const X_NOW_K1: i32 = 1342177280;
     /// The constant 0.000536369477442 (from `RAD_PER_COUNT` in `delta_now`) as Q-10.41 (i32): raw 1179488954 ≈ 5.3637e-4, error ≤ 2.109e-13.
     ///
     /// Q-10.41 (i32): [-9.7656e-4, 9.7656e-4) in steps of 2^-41.
-    pub const DELTA_NOW_K0: i32 = 1179488954;
+    pub const RAD_PER_COUNT: i32 = 1179488954;
     /// The constant -6.3 (from `-6.3` in `delta_now`) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
-    pub const DELTA_NOW_K1: i32 = -211392922;
+    pub const DELTA_NOW_K0: i32 = -211392922;
     /// The constant 6.3 (from `6.3` in `delta_now`) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
-    pub const DELTA_NOW_K2: i32 = 211392922;
+    pub const DELTA_NOW_K1: i32 = 211392922;
     /// The constant -0.015 (from `-0.015` in `x_step`) as Q4.27 (i32): raw -2013266 ≈ -0.015, error ≤ 5.961e-10.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
@@ -2670,7 +2670,7 @@ pub mod odometry {
     /// The constant 200 (from `INV_TS` in `x_dot`) as Q8.7 (i16): raw 25600 = 200, exact.
     ///
     /// Q8.7 (i16): [-256, 256) in steps of 2^-7.
-    pub const X_DOT_K0: i16 = 25600;
+    pub const INV_TS: i16 = 25600;
     /// Inputs of `odometry::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
     pub struct Inputs {
@@ -2760,21 +2760,21 @@ pub mod odometry {
         let x_now: i32 = fx::clamp32(
             fx::add32_exact(
                 fx::add32_exact(
-                    fx::mul16x32(wheel_left, X_NOW_K0),
-                    fx::mul16x32(wheel_right, X_NOW_K0),
+                    fx::mul16x32(wheel_left, M_PER_COUNT),
+                    fx::mul16x32(wheel_right, M_PER_COUNT),
                 ),
-                fx::shr_round32(fx::mul16x32(theta, X_NOW_K1), 5),
+                fx::shr_round32(fx::mul16x32(theta, R), 5),
             ),
-            X_NOW_K2,
-            X_NOW_K3,
+            X_NOW_K0,
+            X_NOW_K1,
         );
         let delta_now: i32 = fx::clamp32(
             fx::sub32_exact(
-                fx::mul16x32(wheel_right, DELTA_NOW_K0),
-                fx::mul16x32(wheel_left, DELTA_NOW_K0),
+                fx::mul16x32(wheel_right, RAD_PER_COUNT),
+                fx::mul16x32(wheel_left, RAD_PER_COUNT),
             ),
+            DELTA_NOW_K0,
             DELTA_NOW_K1,
-            DELTA_NOW_K2,
         );
         let x_step: i32 = fx::clamp32(
             fx::sub32_exact(fx::shr_round32(x_now, 1), fx::shr_round32(x_prev, 1)),
@@ -2794,10 +2794,10 @@ pub mod odometry {
         );
         Outputs {
             x: fx::shr_round16(x_now, 16),
-            x_dot: fx::shr_round16(fx::mul16(fx::shr_round16(x_step, 6), X_DOT_K0), 15),
+            x_dot: fx::shr_round16(fx::mul16(fx::shr_round16(x_step, 6), INV_TS), 15),
             delta: fx::shr_round16(delta_now, 13),
             delta_dot: fx::shr_round16(
-                fx::mul16(fx::shr_round16(delta_step, 6), X_DOT_K0),
+                fx::mul16(fx::shr_round16(delta_step, 6), INV_TS),
                 15,
             ),
         }
@@ -2899,35 +2899,35 @@ pub mod pole_placement {
     /// The constant -6.68231785714 (from `K_THETA` in `torque`) as Q3.28 (i32): raw -1793771041 ≈ -6.682318, error ≤ 4.437e-10.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const TORQUE_K0: i32 = -1793771041;
+    pub const K_THETA: i32 = -1793771041;
     /// The constant -0.747013421053 (from `K_THETA_DOT` in `torque`) as Q0.31 (i32): raw -1604199107 ≈ -0.747013, error ≤ 2.110e-10.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const TORQUE_K1: i32 = -1604199107;
+    pub const K_THETA_DOT: i32 = -1604199107;
     /// The constant -0.304285714286 (from `K_X` in `torque`) as Q-1.32 (i32): raw -1306897191 ≈ -0.304286, error ≤ 1.158e-10.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
-    pub const TORQUE_K2: i32 = -1306897191;
+    pub const K_X: i32 = -1306897191;
     /// The constant -0.426 (from `K_X_DOT` in `torque`) as Q-1.16 (i16): raw -27918 ≈ -0.425995, error ≤ 5.127e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
-    pub const TORQUE_K3: i16 = -27918;
+    pub const K_X_DOT: i16 = -27918;
     /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const TORQUE_K4: i32 = -201326592;
+    pub const NEG_POSITION_CLAMP: i32 = -201326592;
     /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const TORQUE_K5: i32 = 201326592;
+    pub const POSITION_CLAMP: i32 = 201326592;
     /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw -671088640 = -5, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
-    pub const TORQUE_K6: i32 = -671088640;
+    pub const NEG_TORQUE_LIMIT: i32 = -671088640;
     /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw 671088640 = 5, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
-    pub const TORQUE_K7: i32 = 671088640;
+    pub const TORQUE_LIMIT: i32 = 671088640;
     /// Inputs of `pole_placement::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
     pub struct Inputs {
@@ -2982,21 +2982,21 @@ pub mod pole_placement {
         );
         let t2: i32 = fx::neg32_exact(
             fx::add32_exact(
-                fx::shl32(fx::mul16x32(x_error, TORQUE_K2), 1),
-                fx::shr_round32(fx::mul16(TORQUE_K3, x_dot), 1),
+                fx::shl32(fx::mul16x32(x_error, K_X), 1),
+                fx::shr_round32(fx::mul16(K_X_DOT, x_dot), 1),
             ),
         );
         let t3: i32 = fx::add32_exact(
             fx::neg32_exact(
                 fx::add32_exact(
-                    fx::mul16x32(t1, TORQUE_K0),
-                    fx::mul16x32(theta_dot, TORQUE_K1),
+                    fx::mul16x32(t1, K_THETA),
+                    fx::mul16x32(theta_dot, K_THETA_DOT),
                 ),
             ),
-            fx::shr_round32(fx::clamp32(t2, TORQUE_K4, TORQUE_K5), 1),
+            fx::shr_round32(fx::clamp32(t2, NEG_POSITION_CLAMP, POSITION_CLAMP), 1),
         );
         Outputs {
-            torque: fx::shr_round16(fx::clamp32(t3, TORQUE_K6, TORQUE_K7), 15),
+            torque: fx::shr_round16(fx::clamp32(t3, NEG_TORQUE_LIMIT, TORQUE_LIMIT), 15),
         }
     }
     /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
@@ -3057,19 +3057,19 @@ pub mod position {
     /// The constant 0.4371 (from `KP` in `torque`) as Q-1.32 (i32): raw 1877330205 ≈ 0.4371, error ≤ 1.900e-11.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
-    pub const TORQUE_K0: i32 = 1877330205;
+    pub const KP: i32 = 1877330205;
     /// The constant 0.6119 (from `KD` in `torque`) as Q0.31 (i32): raw 1314045244 ≈ 0.6119, error ≤ 9.835e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const TORQUE_K1: i32 = 1314045244;
+    pub const KD: i32 = 1314045244;
     /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const TORQUE_K2: i32 = -201326592;
+    pub const NEG_POSITION_CLAMP: i32 = -201326592;
     /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const TORQUE_K3: i32 = 201326592;
+    pub const POSITION_CLAMP: i32 = 201326592;
     /// Inputs of `position::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
     pub struct Inputs {
@@ -3105,11 +3105,11 @@ pub mod position {
         let x_dot: i16 = fx::clamp16(inputs.x_dot, X_DOT_MIN, X_DOT_MAX);
         let t1: i32 = fx::clamp32(
             fx::add32_exact(
-                fx::shl32(fx::mul16x32(x_error, TORQUE_K0), 1),
-                fx::mul16x32(x_dot, TORQUE_K1),
+                fx::shl32(fx::mul16x32(x_error, KP), 1),
+                fx::mul16x32(x_dot, KD),
             ),
-            TORQUE_K2,
-            TORQUE_K3,
+            NEG_POSITION_CLAMP,
+            POSITION_CLAMP,
         );
         Outputs {
             torque: fx::shr_round16(t1, 13),
@@ -3188,27 +3188,27 @@ pub mod pid {
     /// The constant 9.1 (from `KP` in `torque`) as Q4.11 (i16): raw 18637 ≈ 9.100098, error ≤ 9.766e-5.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
-    pub const TORQUE_K0: i16 = 18637;
+    pub const KP: i16 = 18637;
     /// The constant 0.8 (from `KI` in `torque`) as Q0.15 (i16): raw 26214 ≈ 0.799988, error ≤ 1.221e-5.
     ///
     /// Q0.15 (i16): [-1, 1) in steps of 2^-15.
-    pub const TORQUE_K1: i16 = 26214;
+    pub const KI: i16 = 26214;
     /// The constant 1.4 (from `KD` in `torque`) as Q1.14 (i16): raw 22938 ≈ 1.400024, error ≤ 2.442e-5.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
-    pub const TORQUE_K2: i16 = 22938;
+    pub const KD: i16 = 22938;
     /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw -335544320 = -5, exact.
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
-    pub const TORQUE_K3: i32 = -335544320;
+    pub const NEG_TORQUE_LIMIT: i32 = -335544320;
     /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw 335544320 = 5, exact.
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
-    pub const TORQUE_K4: i32 = 335544320;
+    pub const TORQUE_LIMIT: i32 = 335544320;
     /// The constant 0.005 (from `TS` in `integral'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
-    pub const INTEGRAL_NEXT_K0: i16 = 20972;
+    pub const TS: i16 = 20972;
     /// Inputs of `pid::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
     pub struct Inputs {
@@ -3264,21 +3264,18 @@ pub mod pid {
         let t1: i16 = fx::shr_round16(error, 3);
         let t2: i32 = fx::shr_round32(
             fx::add32_exact(
-                fx::shl32(fx::mul16(TORQUE_K0, t1), 2),
-                fx::mul16(TORQUE_K1, fx::shr_round16(integral, 16)),
+                fx::shl32(fx::mul16(KP, t1), 2),
+                fx::mul16(KI, fx::shr_round16(integral, 16)),
             ),
             2,
         );
         let t3: i32 = fx::clamp32(
-            fx::neg32_exact(fx::sub32_exact(t2, fx::mul16(TORQUE_K2, theta_dot))),
-            TORQUE_K3,
-            TORQUE_K4,
+            fx::neg32_exact(fx::sub32_exact(t2, fx::mul16(KD, theta_dot))),
+            NEG_TORQUE_LIMIT,
+            TORQUE_LIMIT,
         );
         state.integral = fx::clamp32(
-            fx::add32_exact(
-                integral,
-                fx::shr_round32(fx::mul16(INTEGRAL_NEXT_K0, t1), 8),
-            ),
+            fx::add32_exact(integral, fx::shr_round32(fx::mul16(TS, t1), 8)),
             INTEGRAL_MIN,
             INTEGRAL_MAX,
         );
@@ -3370,11 +3367,11 @@ pub mod backstepping {
     /// The constant 17 (from `K1` in `e2`) as Q5.10 (i16): raw 17408 = 17, exact.
     ///
     /// Q5.10 (i16): [-32, 32) in steps of 2^-10.
-    pub const E2_K0: i16 = 17408;
+    pub const K1: i16 = 17408;
     /// The constant 10.1 (from `C1` in `e2`) as Q4.11 (i16): raw 20685 ≈ 10.100098, error ≤ 9.766e-5.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
-    pub const E2_K1: i16 = 20685;
+    pub const C1: i16 = 20685;
     /// The constant 1.60125 (from `1.60125` in `f`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
@@ -3418,27 +3415,27 @@ pub mod backstepping {
     /// The constant -277.9 (from `K_E1` in `torque`) as Q9.6 (i16): raw -17786 = -277.90625, error ≤ 6.251e-3.
     ///
     /// Q9.6 (i16): [-512, 512) in steps of 2^-6.
-    pub const TORQUE_K0: i16 = -17786;
+    pub const K_E1: i16 = -17786;
     /// The constant 20.8 (from `K_E2` in `torque`) as Q5.10 (i16): raw 21299 ≈ 20.799805, error ≤ 1.954e-4.
     ///
     /// Q5.10 (i16): [-32, 32) in steps of 2^-10.
-    pub const TORQUE_K1: i16 = 21299;
+    pub const K_E2: i16 = 21299;
     /// The constant 171.7 (from `K_Z1` in `torque`) as Q8.7 (i16): raw 21978 = 171.703125, error ≤ 3.126e-3.
     ///
     /// Q8.7 (i16): [-256, 256) in steps of 2^-7.
-    pub const TORQUE_K2: i16 = 21978;
+    pub const K_Z1: i16 = 21978;
     /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
-    pub const TORQUE_K3: i16 = -20480;
+    pub const NEG_TORQUE_LIMIT: i16 = -20480;
     /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
-    pub const TORQUE_K4: i16 = 20480;
+    pub const TORQUE_LIMIT: i16 = 20480;
     /// The constant 0.005 (from `TS` in `z1'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
-    pub const Z1_NEXT_K0: i16 = 20972;
+    pub const TS: i16 = 20972;
     /// `cos` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q1.14 (i16).
     ///
     /// Worst lookup error at an exact argument: 6.863e-5 (interpolation 7.630e-6, entry rounding 3.048e-5, interpolation rounding ½ LSB = 3.052e-5).
@@ -4039,7 +4036,7 @@ pub mod backstepping {
         let t1: i16 = fx::shr_round16(e1, 3);
         let t2: i16 = fx::shr_round16(z1, 16);
         let e2: i32 = fx::sub32_exact(
-            fx::add32_exact(fx::shl32(fx::mul16(E2_K0, t1), 1), fx::mul16(E2_K1, t2)),
+            fx::add32_exact(fx::shl32(fx::mul16(K1, t1), 1), fx::mul16(C1, t2)),
             fx::shl32(i32::from(theta_dot), 14),
         );
         let t3: i16 = fx::shr_round16(
@@ -4091,25 +4088,25 @@ pub mod backstepping {
         );
         let g: i16 = fx::div32_16(fx::shr_round32(fx::add32_exact(G_K2, t9), 2), t5);
         let t10: i32 = fx::add32_exact(
-            fx::mul16(TORQUE_K0, t1),
-            fx::shl32(fx::mul16(TORQUE_K1, fx::shr_round16(e2, 16)), 1),
+            fx::mul16(K_E1, t1),
+            fx::shl32(fx::mul16(K_E2, fx::shr_round16(e2, 16)), 1),
         );
         let t11: i16 = fx::abs16(g);
         let t12: i32 = fx::clamp32(
             fx::sub32_exact(
-                fx::sub32_exact(fx::shl32(t10, 1), fx::mul16(TORQUE_K2, t2)),
+                fx::sub32_exact(fx::shl32(t10, 1), fx::mul16(K_Z1, t2)),
                 fx::shl32(f, 12),
             ),
-            fx::mul16(TORQUE_K3, t11),
-            fx::mul16(TORQUE_K4, t11),
+            fx::mul16(NEG_TORQUE_LIMIT, t11),
+            fx::mul16(TORQUE_LIMIT, t11),
         );
         state.z1 = fx::clamp32(
-            fx::add32_exact(z1, fx::shr_round32(fx::mul16(Z1_NEXT_K0, t1), 6)),
+            fx::add32_exact(z1, fx::shr_round32(fx::mul16(TS, t1), 6)),
             Z1_MIN,
             Z1_MAX,
         );
         Outputs {
-            torque: fx::clamp16(fx::div32_16(t12, g), TORQUE_K3, TORQUE_K4),
+            torque: fx::clamp16(fx::div32_16(t12, g), NEG_TORQUE_LIMIT, TORQUE_LIMIT),
         }
     }
     /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
@@ -4185,7 +4182,7 @@ pub mod sliding_mode {
     /// The constant 0.21 (from `TAU` in `surface`) as Q-2.17 (i16): raw 27525 ≈ 0.209999, error ≤ 9.156e-7.
     ///
     /// Q-2.17 (i16): [-0.25, 0.25) in steps of 2^-17.
-    pub const SURFACE_K0: i16 = 27525;
+    pub const TAU: i16 = 27525;
     /// The constant 1.60125 (from `1.60125` in `f`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
@@ -4229,27 +4226,27 @@ pub mod sliding_mode {
     /// The constant 9.7 (from `K` in `torque`) as Q4.11 (i16): raw 19866 ≈ 9.700195, error ≤ 1.954e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
-    pub const TORQUE_K0: i16 = 19866;
+    pub const K: i16 = 19866;
     /// The constant -0.4 (from `sat(surface, SAT_LIMIT)` in `torque`) as Q2.29 (i32): raw -214748365 ≈ -0.4, error ≤ 3.726e-10.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
-    pub const TORQUE_K1: i32 = -214748365;
+    pub const NEG_SAT_LIMIT: i32 = -214748365;
     /// The constant 0.4 (from `SAT_LIMIT` in `torque`) as Q2.29 (i32): raw 214748365 ≈ 0.4, error ≤ 3.726e-10.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
-    pub const TORQUE_K2: i32 = 214748365;
+    pub const SAT_LIMIT: i32 = 214748365;
     /// The constant 4.7619047619 (from `INV_TAU` in `torque`) as Q3.12 (i16): raw 19505 ≈ 4.761963, error ≤ 5.813e-5.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
-    pub const TORQUE_K3: i16 = 19505;
+    pub const INV_TAU: i16 = 19505;
     /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
-    pub const TORQUE_K4: i16 = -20480;
+    pub const NEG_TORQUE_LIMIT: i16 = -20480;
     /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
-    pub const TORQUE_K5: i16 = 20480;
+    pub const TORQUE_LIMIT: i16 = 20480;
     /// `cos` over `[-1.200074, 1.200074]` by linear interpolation: 309 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q1.14 (i16).
     ///
     /// Worst lookup error at an exact argument: 6.863e-5 (interpolation 7.630e-6, entry rounding 3.048e-5, interpolation rounding ½ LSB = 3.052e-5).
@@ -4842,7 +4839,7 @@ pub mod sliding_mode {
             fx::shl32(i32::from(theta), 3),
         );
         let surface: i32 = fx::add32_exact(
-            fx::mul16(SURFACE_K0, fx::neg16(theta_dot)),
+            fx::mul16(TAU, fx::neg16(theta_dot)),
             fx::shl32(error, 11),
         );
         let t1: i16 = fx::shr_round16(
@@ -4895,15 +4892,15 @@ pub mod sliding_mode {
         let g: i16 = fx::div32_16(fx::shr_round32(fx::add32_exact(G_K2, t7), 2), t3);
         let t8: i32 = fx::sub32_exact(
             fx::mul16(
-                TORQUE_K0,
-                fx::shr_round16(fx::clamp32(surface, TORQUE_K1, TORQUE_K2), 13),
+                K,
+                fx::shr_round16(fx::clamp32(surface, NEG_SAT_LIMIT, SAT_LIMIT), 13),
             ),
             fx::shl32(i32::from(theta_dot), 15),
         );
         let t9: i16 = fx::abs16(g);
         let t10: i32 = fx::shr_round32(
             fx::sub32_exact(
-                fx::mul16(fx::shr_round16(t8, 16), TORQUE_K3),
+                fx::mul16(fx::shr_round16(t8, 16), INV_TAU),
                 fx::shl32(f, 13),
             ),
             1,
@@ -4911,11 +4908,15 @@ pub mod sliding_mode {
         Outputs {
             torque: fx::clamp16(
                 fx::div32_16(
-                    fx::clamp32(t10, fx::mul16(TORQUE_K4, t9), fx::mul16(TORQUE_K5, t9)),
+                    fx::clamp32(
+                        t10,
+                        fx::mul16(NEG_TORQUE_LIMIT, t9),
+                        fx::mul16(TORQUE_LIMIT, t9),
+                    ),
                     g,
                 ),
-                TORQUE_K4,
-                TORQUE_K5,
+                NEG_TORQUE_LIMIT,
+                TORQUE_LIMIT,
             ),
         }
     }
@@ -4981,19 +4982,19 @@ pub mod yaw {
     /// The constant 0.8 (from `KP` in `torque`) as Q0.31 (i32): raw 1717986918 ≈ 0.8, error ≤ 1.863e-10.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const TORQUE_K0: i32 = 1717986918;
+    pub const KP: i32 = 1717986918;
     /// The constant 0.4 (from `KD` in `torque`) as Q-1.32 (i32): raw 1717986918 ≈ 0.4, error ≤ 9.314e-11.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
-    pub const TORQUE_K1: i32 = 1717986918;
+    pub const KD: i32 = 1717986918;
     /// The constant -5 (from `CD_MIN` in `torque`) as Q2.29 (i32): raw -2147483648 = -4, error ≤ 1.001e0.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
-    pub const TORQUE_K2: i32 = -2147483648;
+    pub const CD_MIN: i32 = -2147483648;
     /// The constant 5 (from `CD_MAX` in `torque`) as Q2.29 (i32): raw 2147483647 ≈ 4, error ≤ 1.001e0.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
-    pub const TORQUE_K3: i32 = 2147483647;
+    pub const CD_MAX: i32 = 2147483647;
     /// Inputs of `yaw::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
     pub struct Inputs {
@@ -5041,17 +5042,14 @@ pub mod yaw {
                 fx::sub32_exact(i32::from(rate_ref), i32::from(delta_dot)),
                 1,
             ),
-            TORQUE_K1,
+            KD,
         );
         Outputs {
             torque: fx::shr_round16(
                 fx::clamp32(
-                    fx::add32_exact(
-                        fx::mul16x32(delta_error, TORQUE_K0),
-                        fx::shl32(t1, 1),
-                    ),
-                    TORQUE_K2,
-                    TORQUE_K3,
+                    fx::add32_exact(fx::mul16x32(delta_error, KP), fx::shl32(t1, 1)),
+                    CD_MIN,
+                    CD_MAX,
                 ),
                 16,
             ),
@@ -5117,11 +5115,11 @@ pub mod torque_split {
     /// The constant -2.5 (from `-WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw -20480 = -2.5, exact.
     ///
     /// Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
-    pub const LEFT_K0: i32 = -20480;
+    pub const NEG_WHEEL_TORQUE_LIMIT: i32 = -20480;
     /// The constant 2.5 (from `WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw 20480 = 2.5, exact.
     ///
     /// Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
-    pub const LEFT_K1: i32 = 20480;
+    pub const WHEEL_TORQUE_LIMIT: i32 = 20480;
     /// Inputs of `torque_split::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
     pub struct Inputs {
@@ -5168,8 +5166,20 @@ pub mod torque_split {
         let t1: i32 = i32::from(total);
         let t2: i32 = i32::from(difference);
         Outputs {
-            left: fx::narrow16(fx::clamp32(fx::sub32_exact(t1, t2), LEFT_K0, LEFT_K1)),
-            right: fx::narrow16(fx::clamp32(fx::add32_exact(t1, t2), LEFT_K0, LEFT_K1)),
+            left: fx::narrow16(
+                fx::clamp32(
+                    fx::sub32_exact(t1, t2),
+                    NEG_WHEEL_TORQUE_LIMIT,
+                    WHEEL_TORQUE_LIMIT,
+                ),
+            ),
+            right: fx::narrow16(
+                fx::clamp32(
+                    fx::add32_exact(t1, t2),
+                    NEG_WHEEL_TORQUE_LIMIT,
+                    WHEEL_TORQUE_LIMIT,
+                ),
+            ),
         }
     }
     /// `step` on raw words (feature `harness`): inputs, states and outputs as `i32` in struct order. A missing input word reads 0, a missing state word keeps its initial value; the state words are updated in place.
