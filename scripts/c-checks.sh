@@ -10,3 +10,17 @@ cd "$(dirname "$0")/.."
 bash scripts/install-c-tools.sh
 # `--workspace`: the build of `cargo test --workspace`, reused as it is (see browser-check.sh).
 TWSBR_C_TOOLS=1 cargo test --workspace --test c_targets -- --ignored --nocapture --test-threads=1
+
+# Every bundled robot's C (modules and Balancer) builds warning-free with the host flags
+# and with clang for MSP430 (16-bit int). The checks above run the bundled spec's.
+host_flags=(-std=c99 -Wall -Wextra -Wconversion -Wsign-conversion -pedantic -Werror)
+for spec in model-spec/robots/*.toml; do
+    out=$(mktemp -d)
+    cargo run --release -q -- generate "$spec" --lang c --out "$out" > /dev/null
+    for source in "$out"/*.c; do
+        cc "${host_flags[@]}" -O2 -c "$source" -o "$out/host.o"
+        clang --target=msp430 -O2 -ffreestanding "${host_flags[@]}" -c "$source" -o "$out/msp430.o"
+        echo "$spec: $(basename "$source") builds warning-free on the host and for MSP430 (clang)"
+    done
+    rm -rf "$out"
+done

@@ -53,7 +53,7 @@ pub fn cpu_load(cycles: u64, sample_time: f64, bus_clock_hz: f64) -> f64 {
     cycles as f64 / (sample_time * bus_clock_hz)
 }
 
-/// The `Balancer`'s own work around the modules (`balancer.rs`): the encoder differences
+/// The `Balancer`'s own work around the modules (`balancer/`): the encoder differences
 /// and the saturated wheel-count sums (2 adds, 8 compares), the position error and its
 /// halving (1 add, 1 shift of 1 bit, 2 compares), the position PD's rescaling (1 shift of
 /// 3 bits), the total torque (1 add, 2 compares), the heading error and its scaling (1 add,

@@ -14,7 +14,7 @@ use proc_macro2::TokenStream;
 use quote::quote;
 use sha2::{Digest, Sha256};
 
-use crate::balancer::{WiringError, balancer_module};
+use crate::balancer::{Wiring, WiringError};
 pub use crate::emit::rust::{Harness, STANDALONE_HARNESS};
 use crate::firmware::{FirmwareError, firmware};
 use crate::fixed::{CompileError, CompileOptions, CompiledModule, compile, runtime_module};
@@ -70,7 +70,9 @@ pub struct GeneratedFirmware {
     /// The pole-placement decay certificate re-checked with the gains the firmware holds
     /// (design's quantized-gain API); `None` only when the spec has no pole placement.
     pub quantized_certificate: Option<design::certificates::Certificate>,
-    /// The `Balancer` module wired from the compiled modules.
+    /// How the `Balancer` wires the compiled modules.
+    pub wiring: Wiring,
+    /// The `Balancer` module, printed from the wiring.
     balancer: TokenStream,
 }
 
@@ -121,7 +123,8 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
             ),
         });
     }
-    let balancer = balancer_module(spec, &modules)?;
+    let wiring = Wiring::of(spec, &modules)?;
+    let balancer = wiring.rust();
     Ok(GeneratedFirmware {
         spec_path: spec.source.path.clone(),
         spec_sha256: sha256_hex(&spec.source.text),
@@ -129,6 +132,7 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
         design,
         modules,
         quantized_certificate,
+        wiring,
         balancer,
     })
 }
@@ -345,11 +349,11 @@ impl GeneratedFirmware {
         vec![
             (
                 format!("{stem}.h"),
-                crate::emit::c::header(&provenance, &self.modules),
+                crate::emit::c::header(&provenance, &self.modules, &self.wiring),
             ),
             (
                 format!("{stem}.c"),
-                crate::emit::c::source(&provenance, &self.modules),
+                crate::emit::c::source(&provenance, &self.modules, &self.wiring),
             ),
             (
                 crate::emit::c::RUNTIME_FILE.to_string(),

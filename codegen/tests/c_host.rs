@@ -12,23 +12,23 @@ use c_common::*;
 /// Builds the module harness with the host compiler and runs it; the report's text.
 fn host_report(directory: &std::path::Path, stem: &str) -> String {
     let source = format!("{stem}.c");
-    let mut args: Vec<&str> = HOST_FLAGS.to_vec();
-    args.extend([
-        "-O2",
-        "-DTWSBR_HARNESS",
-        "-DHARNESS_PRINT_WORDS",
-        &source,
-        "modules.c",
-        "module_harness.c",
-        "host_main.c",
-        "-o",
+    host_run(
+        directory,
+        &["-DTWSBR_HARNESS", "-DHARNESS_PRINT_WORDS"],
+        &[&source, "modules.c", "module_harness.c", "host_main.c"],
         "module_harness",
-    ]);
-    let (ok, _, errors) = run(directory, "cc", &args);
-    assert!(ok, "the C does not build with the host flags:\n{errors}");
-    let (ok, report, errors) = run(directory, "./module_harness", &[]);
-    assert!(ok, "the harness failed:\n{errors}");
-    report
+    )
+}
+
+/// Builds the Balancer harness with the host compiler and runs it; the report's text.
+fn balancer_host_report(directory: &std::path::Path, stem: &str) -> String {
+    let source = format!("{stem}.c");
+    host_run(
+        directory,
+        &["-DBALANCER_HARNESS", "-DHARNESS_PRINT_WORDS"],
+        &[&source, "balancer_harness.c", "host_main.c"],
+        "balancer_harness",
+    )
 }
 
 #[test]
@@ -68,19 +68,7 @@ fn a_c_build_with_one_constant_changed_is_caught() {
     let firmware = firmware();
     let (_, _, source) = c_files(firmware);
     // The first coefficient of pole placement (the pitch gain), 1 % off.
-    let marker = "static const int32_t POLE_PLACEMENT_K_THETA = ";
-    let Some(start) = source.find(marker).map(|i| i + marker.len()) else {
-        panic!("{marker} not in the generated C")
-    };
-    let end = start + source[start..].find(';').unwrap_or(0);
-    let value: i64 = source[start..end].parse().unwrap_or(0);
-    let perturbed = format!(
-        "{}{}{}",
-        &source[..start],
-        value + value / 100,
-        &source[end..]
-    );
-    assert_ne!(perturbed, source);
+    let perturbed = perturbed_c_source(&source);
     let directory = scratch("c_host_perturbed");
     let stem = write_module_harness(&directory, &firmware.modules, Some(&perturbed));
     let report = host_report(&directory, &stem);
@@ -139,6 +127,74 @@ const SPECIAL32: [i32; 18] = [
     1 << 30,
     -(1 << 30),
 ];
+
+#[test]
+fn the_c_balancer_is_bit_exact_with_the_rust_balancer_under_every_law_on_the_host() {
+    let count = vectors();
+    let directory = scratch("c_host_balancer");
+    let stem = write_balancer_harness(&directory, None, count);
+    let report = balancer_host_report(&directory, &stem);
+    let Some(parsed) = parse_balancer_report(&report) else {
+        panic!(
+            "incomplete report:\n{}",
+            &report[report.len().saturating_sub(2000)..]
+        )
+    };
+    let expected = expected_balancer_reports(count);
+    assert_eq!(
+        expected.len(),
+        4,
+        "the bundled firmware holds the four laws"
+    );
+    let problems = compare_balancer(&expected, &parsed, true);
+    assert!(
+        problems.is_empty(),
+        "the C Balancer vs the Rust Balancer:\n{}",
+        problems.join("\n")
+    );
+    for law in &parsed {
+        // A stream of torques that never moves would prove little.
+        let distinct: std::collections::BTreeSet<[i32; 2]> = law.torques.iter().copied().collect();
+        assert!(
+            distinct.len() > 100,
+            "law {}: only {} distinct torque pairs",
+            law.law,
+            distinct.len()
+        );
+        println!(
+            "balancer law {}: {} vectors bit-exact with the Rust Balancer ({} distinct torque pairs, hash {:08x})",
+            law.law,
+            law.torques.len(),
+            distinct.len(),
+            law.hash
+        );
+    }
+}
+
+#[test]
+fn a_c_balancer_with_one_constant_changed_is_caught() {
+    let firmware = firmware();
+    let (_, _, source) = c_files(firmware);
+    let perturbed = perturbed_c_source(&source);
+    let count = vectors().min(2000);
+    let directory = scratch("c_host_balancer_perturbed");
+    let stem = write_balancer_harness(&directory, Some(&perturbed), count);
+    let report = balancer_host_report(&directory, &stem);
+    let Some(parsed) = parse_balancer_report(&report) else {
+        panic!("incomplete report")
+    };
+    let problems = compare_balancer(&expected_balancer_reports(count), &parsed, true);
+    println!("{}", problems.join("\n"));
+    // Law 0 is pole placement; the others do not read its gain.
+    assert!(
+        problems.iter().any(|p| p.starts_with("law 0: hash")),
+        "the perturbed constant was not caught: {problems:?}"
+    );
+    assert!(
+        problems.iter().all(|p| p.starts_with("law 0")),
+        "only pole placement changes: {problems:?}"
+    );
+}
 
 fn arg32(rng: &mut VectorRng) -> i32 {
     let h = rng.next_bits();

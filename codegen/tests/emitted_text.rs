@@ -201,9 +201,13 @@ fn the_c_uses_exact_width_integers_only_and_documents_every_item() {
                 || line.starts_with("    static const ")
                 || line.starts_with("typedef ")
                 || line.starts_with("void ")
+                // A struct member or an enumerator of the API.
                 || name == "header"
-                    && (line.starts_with("    int") || line.starts_with("    uint"))
-                    && line.ends_with(';');
+                    && line.starts_with("    ")
+                    && !line.starts_with("     ")
+                    && !line.trim_start().starts_with("/*")
+                    && !line.trim_start().starts_with('*')
+                    && (line.ends_with(';') || line.ends_with(','));
             if !item || line.starts_with("#define TWSBR_FX_H") || line.contains("_H\n") {
                 continue;
             }
@@ -221,9 +225,10 @@ fn the_c_uses_exact_width_integers_only_and_documents_every_item() {
                     || previous.starts_with("#if defined(TWSBR_HARNESS)"),
                 "{name}: `{line}` has no doc comment"
             );
-            if line.starts_with("static ") {
+            // A `static` function is internal linkage, not an object.
+            if line.starts_with("static ") && !line.contains('(') {
                 assert!(
-                    line.starts_with("static inline ") || line.starts_with("static const "),
+                    line.starts_with("static const "),
                     "{name}: a mutable global: `{line}`"
                 );
             }

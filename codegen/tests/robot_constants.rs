@@ -1,5 +1,5 @@
 //! No number that depends on the robot is written into the firmware writer: every numeric
-//! literal in `src/firmware.rs` and `src/balancer.rs` is a mathematical constant or an
+//! literal in `src/firmware.rs` and `src/balancer/` (the wiring and its two emitters) is a mathematical constant or an
 //! analysis setting listed here by name with its reason. A robot-dependent number (a gain,
 //! a limit, a scale) must come from the spec or the design.
 //!
@@ -134,7 +134,12 @@ fn source(relative: &str) -> String {
     std::fs::read_to_string(&path).unwrap_or_else(|error| panic!("{}: {error}", path.display()))
 }
 
-const FILES: [&str; 2] = ["src/firmware.rs", "src/balancer.rs"];
+const FILES: [&str; 4] = [
+    "src/firmware.rs",
+    "src/balancer/mod.rs",
+    "src/balancer/rust.rs",
+    "src/balancer/c.rs",
+];
 
 #[test]
 fn the_firmware_writer_has_no_robot_dependent_literal() {
@@ -175,7 +180,7 @@ fn an_injected_robot_constant_is_caught() {
     );
 
     // Inside a `quote!` of the Balancer, and as a constant without an exemption.
-    let balancer = source("src/balancer.rs");
+    let balancer = source("src/balancer/rust.rs");
     let injected = balancer.replacen(
         "let free_motion = ",
         "let lean_limit = 0.1_f64; let free_motion = ",

@@ -87,7 +87,7 @@ pub fn run(path: Option<&Path>, out: &Path, language: Language, force: bool) -> 
             out.display()
         ),
         Language::C => println!(
-            "\nadd the .c to your firmware's build and {} to its include path (C99, <stdint.h>)",
+            "\nadd the .c to your firmware's build and {} to its include path (C99: <stdint.h> and <stdbool.h>)",
             out.display()
         ),
     }

@@ -14,6 +14,8 @@
 use std::fmt::Write as _;
 
 use super::{Dialect, Owner, Plan, Term, doc, limit_names, table_constant_names, upper};
+use crate::balancer::Wiring;
+use crate::balancer::c::CNames;
 use crate::fixed::{CompiledModule, Format, Table, TableFunction, atan_constants};
 
 /// The runtime header every generated C source includes, spliced from the real,
@@ -65,7 +67,7 @@ fn literal(value: i64, format: Format) -> String {
 }
 
 /// `lines` as a `/** ... */` comment at `indent`.
-fn comment(lines: &[String], indent: &str) -> String {
+pub(crate) fn comment(lines: &[String], indent: &str) -> String {
     let mut text = format!("{indent}/**\n");
     for line in lines {
         let line = line.replace("*/", "* /");
@@ -210,7 +212,7 @@ fn format_macros(dialect: &CDialect, module: &CompiledModule) -> String {
 }
 
 /// One struct typedef with documented fields.
-fn struct_typedef(
+pub(crate) fn struct_typedef(
     name: &str,
     doc_line: String,
     fields: Vec<(Vec<String>, &str, String)>,
@@ -589,14 +591,15 @@ pub fn file_stem(robot: &str) -> String {
     }
 }
 
-/// `<robot>.h`: the modules' API.
-pub fn header(provenance: &Provenance, modules: &[CompiledModule]) -> String {
+/// `<robot>.h`: the API of the modules and of the Balancer that wires them.
+pub fn header(provenance: &Provenance, modules: &[CompiledModule], wiring: &Wiring) -> String {
     let stem = file_stem(provenance.robot);
     let guard = format!("{}_H", upper(&stem));
     let names: Vec<String> = modules
         .iter()
         .map(|m| format!("`{}`", m.program().name))
         .collect();
+    let names_c = CNames::new(&stem, wiring);
     let mut text = comment(
         &[
             format!("@file {stem}.h"),
@@ -614,27 +617,29 @@ pub fn header(provenance: &Provenance, modules: &[CompiledModule]) -> String {
             String::new(),
             format!("Modules: {}.", names.join(", ")),
             String::new(),
-            "Each module has `<module>_init(state)` and `<module>_step(state, inputs, outputs)`, to be called once per sample period (from the timer ISR). The caller owns every state struct; nothing is global. The formats of the fields are the `_FRAC` macros (real = raw · 2^-FRAC).".to_string(),
+            format!(
+                "The Balancer wires them (estimate, odometry, pitch law, position and yaw loops, torque split) and takes the operations as commands: `{0}_init(balancer)` once, `{0}_set_command(balancer, command)` for an operation, and `{0}_step(balancer, readings, torques)` once per sample period, from the timer ISR. Each module also has its own `<module>_init(state)` and `<module>_step(state, inputs, outputs)`. The caller owns every struct; nothing is global. The formats of the fields are the `_FRAC` macros (real = raw · 2^-FRAC).",
+                names_c.prefix
+            ),
             String::new(),
-            "This file holds the modules only. The `Balancer`, which wires them (estimate, odometry, pitch law, position and yaw loops, torque split) and takes the operations as commands, is emitted in Rust (`generated/<robot>`) and not yet in C.".to_string(),
-            String::new(),
-            "What the code assumes of the compiler: C99 and <stdint.h> with int16_t, int32_t, uint16_t and uint32_t; nothing of the width of `int`, of `>>` on negative values or of narrowing to a signed type (see fx.h). No floats, no 64-bit types, no heap, no recursion, no loops, no VLAs.".to_string(),
+            "What the code assumes of the compiler: C99 with <stdint.h> (int16_t, int32_t, uint16_t, uint32_t) and <stdbool.h>; nothing of the width of `int`, of `>>` on negative values or of narrowing to a signed type (see fx.h). No floats, no 64-bit types, no heap, no recursion, no loops, no VLAs.".to_string(),
         ],
         "",
     );
     let _ = writeln!(
         text,
-        "#ifndef {guard}\n#define {guard}\n\n#include <stdint.h>\n"
+        "#ifndef {guard}\n#define {guard}\n\n#include <stdbool.h>\n#include <stdint.h>\n"
     );
     for module in modules {
         text += &module_header(module);
     }
+    text += &wiring.c_header(&names_c);
     let _ = writeln!(text, "#endif /* {guard} */");
     text
 }
 
-/// `<robot>.c`: the modules' constants, tables and functions.
-pub fn source(provenance: &Provenance, modules: &[CompiledModule]) -> String {
+/// `<robot>.c`: the modules' constants, tables and functions, and the Balancer's.
+pub fn source(provenance: &Provenance, modules: &[CompiledModule], wiring: &Wiring) -> String {
     let stem = file_stem(provenance.robot);
     let mut text = comment(
         &[
@@ -654,5 +659,6 @@ pub fn source(provenance: &Provenance, modules: &[CompiledModule]) -> String {
     for module in modules {
         text += &module_source(module);
     }
+    text += &wiring.c_source(&CNames::new(&stem, wiring));
     text
 }

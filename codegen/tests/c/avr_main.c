@@ -2,11 +2,18 @@
  * @file avr_main.c
  * @brief The ATmega2560 entry point for the C harnesses under simavr: the report through
  * USART0 (simavr prints it), then sleep with interrupts off, which ends the simulation.
+ * With BALANCER_HARNESS it runs the Balancer harness, else the module harness.
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
+#if defined(BALANCER_HARNESS)
+#include "balancer_harness.h"
+#define HARNESS_RUN balancer_harness_run
+#else
 #include "module_harness.h"
+#define HARNESS_RUN harness_run
+#endif
 
 void harness_put(char c)
 {
@@ -18,7 +25,7 @@ void harness_put(char c)
 int main(void)
 {
     UCSR0B = (uint8_t)(1 << TXEN0);
-    harness_run();
+    HARNESS_RUN();
     cli();
     sleep_mode();
     return 0;

@@ -6,34 +6,7 @@
  * The Rust test generates the same vectors and runs the compiler's interpreter on them.
  */
 #include "module_harness.h"
-
-static void put_text(const char *text)
-{
-    while (*text != '\0') {
-        harness_put(*text);
-        text++;
-    }
-}
-
-static void put_decimal(int32_t value)
-{
-    char digits[12];
-    int count = 0;
-    uint32_t magnitude = (uint32_t)value;
-    if (value < 0) {
-        harness_put('-');
-        magnitude = 0u - magnitude;
-    }
-    do {
-        digits[count] = (char)('0' + (int)(magnitude % 10u));
-        count++;
-        magnitude /= 10u;
-    } while (magnitude != 0u);
-    while (count > 0) {
-        count--;
-        harness_put(digits[count]);
-    }
-}
+#include "report_text.h"
 
 /* Shifts by constants only: a variable 32-bit shift is a runtime call on a 16-bit CPU. */
 static uint32_t corner_count(uint16_t inputs)

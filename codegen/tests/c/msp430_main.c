@@ -4,10 +4,17 @@
  * --target=msp430): a reset entry that sets the stack and calls the harness, the report
  * written byte by byte to `harness_report_port`, and the EABI helpers that clang calls for
  * 32-bit multiplies and unsigned divisions (written with shifts and adds only, as a part
- * without a hardware multiplier would have them).
+ * without a hardware multiplier would have them). With BALANCER_HARNESS it runs the
+ * Balancer harness, else the module harness.
  */
 #include <stdint.h>
+#if defined(BALANCER_HARNESS)
+#include "balancer_harness.h"
+#define HARNESS_RUN balancer_harness_run
+#else
 #include "module_harness.h"
+#define HARNESS_RUN harness_run
+#endif
 
 /** Where the report goes, one byte at a time (a simulator can watch it). */
 volatile uint8_t harness_report_port;
@@ -30,7 +37,7 @@ __attribute__((section(".reset_vector"), used)) static void (*const reset_vector
 
 int main(void)
 {
-    harness_run();
+    HARNESS_RUN();
     return 0;
 }
 

@@ -41,6 +41,8 @@ pub struct Firmware {
     pub spec_sha256: String,
     /// The compiled modules.
     pub modules: Vec<CompiledModule>,
+    /// How the Balancer wires them.
+    pub wiring: codegen::balancer::Wiring,
 }
 
 /// The bundled robot's firmware, generated once per test binary.
@@ -60,6 +62,7 @@ pub fn firmware() -> &'static Firmware {
             spec_path: generated.spec_path,
             spec_sha256: generated.spec_sha256,
             modules: generated.modules,
+            wiring: generated.wiring,
         }
     })
 }
@@ -73,8 +76,8 @@ pub fn c_files(firmware: &Firmware) -> (String, String, String) {
     };
     (
         c::file_stem(&firmware.robot),
-        c::header(&provenance, &firmware.modules),
-        c::source(&provenance, &firmware.modules),
+        c::header(&provenance, &firmware.modules, &firmware.wiring),
+        c::source(&provenance, &firmware.modules, &firmware.wiring),
     )
 }
 
@@ -124,6 +127,7 @@ pub fn write_module_harness(
     write(directory, c::RUNTIME_FILE, c::RUNTIME_HEADER);
     for name in [
         "vectors.h",
+        "report_text.h",
         "module_harness.h",
         "module_harness.c",
         "host_main.c",
@@ -507,4 +511,259 @@ pub fn expected_reports(modules: &[CompiledModule], count: u32) -> Vec<ModuleRep
         .enumerate()
         .map(|(index, module)| expected_report(index, module, count))
         .collect()
+}
+
+/// The seed of the Balancer harness's law `law` (`balancer_seed` of `balancer_harness.h`).
+pub fn balancer_seed(law: usize) -> u32 {
+    0xBA1A_2011 ^ (law as u32 + 1).wrapping_mul(0x9E37_79B9)
+}
+
+/// The declared ranges of the gyro and accelerometer codes (the Kalman filter's inputs).
+fn reading_ranges(firmware: &Firmware) -> [WordRange; 3] {
+    let kalman = firmware
+        .modules
+        .iter()
+        .find(|m| m.program().name == "kalman")
+        .unwrap_or_else(|| panic!("the firmware has no kalman module"));
+    ["gyro_code", "accel_x_code", "accel_z_code"].map(|name| {
+        kalman
+            .inputs()
+            .iter()
+            .find(|i| i.name == name)
+            .map(|i| WordRange::new(i.format, i.raw_min, i.raw_max))
+            .unwrap_or_else(|| panic!("kalman has no input {name}"))
+    })
+}
+
+/// The full range of an `i16` word.
+const FULL_WORD: WordRange = WordRange {
+    lo: i16::MIN as i32,
+    hi: i16::MAX as i32,
+    rail_lo: i16::MIN as i32,
+    rail_hi: i16::MAX as i32,
+};
+
+/// Writes the module harness (see [`write_module_harness`]), the Balancer harness and its
+/// `balancer_api.h` for the bundled firmware; returns the file stem.
+pub fn write_balancer_harness(directory: &Path, source: Option<&str>, count: u32) -> String {
+    let firmware = firmware();
+    let stem = write_module_harness(directory, &firmware.modules, source);
+    for name in ["balancer_harness.h", "balancer_harness.c"] {
+        write(directory, name, &harness_file(name));
+    }
+    let names = codegen::balancer::c::CNames::new(&stem, &firmware.wiring);
+    let counter = if firmware.wiring.counters.register_bits() == 16 {
+        "((uint16_t)((uint32_t)(w) & 0xFFFFu))"
+    } else {
+        "((uint32_t)(w))"
+    };
+    let ranges: Vec<String> = reading_ranges(firmware)
+        .iter()
+        .map(|r| format!("{{ {}, {}, {}, {} }}", r.lo, r.hi, r.rail_lo, r.rail_hi))
+        .collect();
+    let mut api = format!(
+        "/* The Balancer of `{stem}` under the harness's names (written by the Rust test). */\n\
+         #ifndef TWSBR_BALANCER_API_H\n#define TWSBR_BALANCER_API_H\n#include \"{stem}.h\"\n\
+         #include \"vectors.h\"\n"
+    );
+    for (alias, item) in [
+        ("ROBOT_BALANCER", names.item("balancer")),
+        ("ROBOT_READINGS", names.item("readings")),
+        ("ROBOT_TORQUES", names.item("torques")),
+        ("ROBOT_COMMAND", names.item("command")),
+        ("ROBOT_LAW", names.item("pitch_law")),
+        ("ROBOT_INIT_LAW", names.item("init_law")),
+        ("ROBOT_SET_COMMAND", names.item("set_command")),
+        ("ROBOT_STEP", names.item("step")),
+        ("ROBOT_LAW_COUNT", names.constant("LAW_COUNT")),
+    ] {
+        let _ = writeln!(api, "#define {alias} {item}");
+    }
+    let _ = writeln!(api, "#define ROBOT_OPERATION(name) {}_##name", names.upper);
+    let _ = writeln!(api, "#define ROBOT_COUNTER(w) {counter}");
+    let _ = writeln!(
+        api,
+        "#define ROBOT_POSITION(w) (({})(w))",
+        c::c_type(firmware.wiring.x)
+    );
+    let _ = writeln!(api, "#define BALANCER_VECTORS {count}u");
+    let _ = writeln!(
+        api,
+        "static const word_range balancer_reading_ranges[3] = {{ {} }};\n#endif",
+        ranges.join(", ")
+    );
+    write(directory, "balancer_api.h", &api);
+    stem
+}
+
+/// What the Balancer harness reports for one law.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BalancerReport {
+    /// The law's index (its enumerator's value).
+    pub law: usize,
+    /// Per vector: the left and right torques.
+    pub torques: Vec<[i32; 2]>,
+    /// The hash of all of them.
+    pub hash: u32,
+}
+
+/// The Rust `Balancer` of the bundled firmware (the `generated` crate) on the harness's
+/// stream: what the C must report.
+pub fn expected_balancer_reports(count: u32) -> Vec<BalancerReport> {
+    use generated::balancer::{Balancer, Command, PitchLaw, SensorReadings};
+    let firmware = firmware();
+    let ranges = reading_ranges(firmware);
+    firmware
+        .wiring
+        .laws
+        .iter()
+        .enumerate()
+        .map(|(law, wiring)| {
+            let pitch_law = match wiring.variant {
+                "PolePlacement" => PitchLaw::PolePlacement,
+                "Pid" => PitchLaw::Pid,
+                "Backstepping" => PitchLaw::Backstepping,
+                "SlidingMode" => PitchLaw::SlidingMode,
+                other => panic!("the bundled firmware has no law {other}"),
+            };
+            let mut balancer = Balancer::new(pitch_law);
+            let mut rng = VectorRng::new(balancer_seed(law));
+            let mut hash = HASH_START;
+            let mut torques = Vec::with_capacity(count as usize);
+            for _ in 0..count {
+                let readings = SensorReadings {
+                    gyro: rng.word(ranges[0]) as u16,
+                    accel_x: rng.word(ranges[1]) as u16,
+                    accel_z: rng.word(ranges[2]) as u16,
+                    // A `u16` register takes the low bits, a `u32` the sign-extended word.
+                    encoder_left: rng.word(FULL_WORD) as _,
+                    encoder_right: rng.word(FULL_WORD) as _,
+                };
+                let word = rng.word(FULL_WORD) as u32 & 0xFFFF;
+                let argument = rng.word(FULL_WORD) as i16;
+                if word & 0x3F == 0 {
+                    balancer.command(match (word >> 6) % 6 {
+                        0 => Command::Balance,
+                        1 => Command::Forward { lean: argument },
+                        2 => Command::Backward { lean: argument },
+                        3 => Command::TurnLeft { rate: argument },
+                        4 => Command::TurnRight { rate: argument },
+                        _ => Command::GoTo { x: argument as _ },
+                    });
+                }
+                let out = balancer.step(&readings);
+                let pair = [i32::from(out.left), i32::from(out.right)];
+                hash = hash_words(hash, &pair);
+                torques.push(pair);
+            }
+            BalancerReport { law, torques, hash }
+        })
+        .collect()
+}
+
+fn hash_words(mut h: u32, words: &[i32]) -> u32 {
+    for &word in words {
+        h = hash(h, word);
+    }
+    h
+}
+
+/// The Balancer harness's report, parsed: per law, the torques (with
+/// HARNESS_PRINT_WORDS) and the hash; `None` if it is incomplete.
+pub fn parse_balancer_report(text: &str) -> Option<Vec<BalancerReport>> {
+    let mut reports = Vec::new();
+    let mut torques = Vec::new();
+    for line in text.lines() {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        match fields.as_slice() {
+            ["V", left, right] => torques.push([left.parse().ok()?, right.parse().ok()?]),
+            ["B", law, _count, hash] => {
+                reports.push(BalancerReport {
+                    law: law.parse().ok()?,
+                    torques: std::mem::take(&mut torques),
+                    hash: hash.parse::<i32>().ok()? as u32,
+                });
+            }
+            ["END"] => return Some(reports),
+            _ => {}
+        }
+    }
+    None
+}
+
+/// The differences between the expected and the reported Balancer runs (every torque
+/// when `per_vector`, else the hashes and counts).
+pub fn compare_balancer(
+    expected: &[BalancerReport],
+    got: &[BalancerReport],
+    per_vector: bool,
+) -> Vec<String> {
+    let mut problems = Vec::new();
+    if expected.len() != got.len() {
+        problems.push(format!(
+            "{} laws reported, {} expected",
+            got.len(),
+            expected.len()
+        ));
+    }
+    for (e, g) in expected.iter().zip(got) {
+        if per_vector
+            && let Some(v) = (0..e.torques.len()).find(|&v| e.torques.get(v) != g.torques.get(v))
+        {
+            problems.push(format!(
+                "law {}: vector {v}: torques {:?}, expected {:?}",
+                e.law,
+                g.torques.get(v),
+                e.torques[v]
+            ));
+        }
+        if e.hash != g.hash {
+            problems.push(format!(
+                "law {}: hash {:08x}, expected {:08x}",
+                e.law, g.hash, e.hash
+            ));
+        }
+    }
+    problems
+}
+
+/// The constant the perturbed builds change: pole placement's pitch gain.
+pub const PERTURBED_MARKER: &str = "static const int32_t POLE_PLACEMENT_K_THETA = ";
+
+/// The generated C `source` with pole placement's pitch gain 1 % off.
+pub fn perturbed_c_source(source: &str) -> String {
+    let Some(start) = source
+        .find(PERTURBED_MARKER)
+        .map(|i| i + PERTURBED_MARKER.len())
+    else {
+        panic!("{PERTURBED_MARKER} not in the generated C")
+    };
+    let end = start + source[start..].find(';').unwrap_or(0);
+    let value: i64 = source[start..end].parse().unwrap_or(0);
+    let perturbed = format!(
+        "{}{}{}",
+        &source[..start],
+        value + value / 100,
+        &source[end..]
+    );
+    assert_ne!(perturbed, source);
+    perturbed
+}
+
+/// Builds `sources` with the host compiler's warning flags (and `defines`) into `program`,
+/// runs it; its standard output.
+pub fn host_run(directory: &Path, defines: &[&str], sources: &[&str], program: &str) -> String {
+    let mut args: Vec<&str> = HOST_FLAGS.to_vec();
+    args.push("-O2");
+    args.extend(defines);
+    args.extend(sources);
+    args.extend(["-o", program]);
+    let (ok, _, errors) = run(directory, "cc", &args);
+    assert!(
+        ok,
+        "{sources:?} do not build with the host flags:\n{errors}"
+    );
+    let (ok, report, errors) = run(directory, &format!("./{program}"), &[]);
+    assert!(ok, "{program} failed:\n{errors}");
+    report
 }

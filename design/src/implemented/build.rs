@@ -1,6 +1,6 @@
 //! The firmware's sample step, written as a [`LoopProgram`] from the spec and the design.
 //!
-//! Every line mirrors `codegen/src/firmware.rs` (the modules) and `codegen/src/balancer.rs`
+//! Every line mirrors `codegen/src/firmware.rs` (the modules) and `codegen/src/balancer/`
 //! (how they are wired), in real arithmetic and with ideal sensors (no noise, bias or
 //! quantization; the encoders count exactly), balancing at the origin (θ_ref = 0,
 //! x_ref = 0, δ_ref = 0). Per sample, in order:

@@ -5221,7 +5221,7 @@ pub mod balancer {
     pub const LEAN_LIMIT: i16 = 26214i16;
     /// The largest yaw rate a command may ask, raw in the yaw-rate format.
     pub const RATE_LIMIT: i16 = 16384i16;
-    ///The low 16 bits of an encoder register as a signed count: the hardware counter is 16 bits wide (sensors.encoders.counter_bits) and wraps, so a reading is the count modulo 2^16, and so is the `wrapping_sub` of two readings; both are sign-extended from bit 15. Range ±2^15.
+    ///The low 16 bits of an encoder register as a signed count: the hardware counter is 16 bits wide (sensors.encoders.counter_bits) and wraps, so a reading is the count modulo 2^16, and so is the wrapping difference of two readings; both are sign-extended from bit 15. Range ±2^15.
     fn counter_value(value: u16) -> i32 {
         i32::from(value as i16)
     }
@@ -5417,7 +5417,7 @@ pub mod balancer {
                 let initial = kalman_init::step(
                     &mut self.kalman_init,
                     &kalman_init::Inputs {
-                        theta_raw: fx::sat16(i32::from(raw.theta_raw)),
+                        theta_raw: raw.theta_raw,
                     },
                 );
                 self.kalman.theta = fx::shl_sat32(i32::from(initial.theta), 16u32);
@@ -5447,13 +5447,13 @@ pub mod balancer {
                     gyro_code: readings.gyro,
                     accel_x_code: readings.accel_x,
                     accel_z_code: readings.accel_z,
-                    torque_prev: fx::sat16(i32::from(self.torque_prev)),
+                    torque_prev: self.torque_prev,
                 },
             );
             let motion_inputs = odometry::Inputs {
                 wheel_left: self.wheel_left,
                 wheel_right: self.wheel_right,
-                theta: fx::sat16(i32::from(estimate.theta)),
+                theta: estimate.theta,
             };
             let mut motion = odometry::step(&mut self.odometry, &motion_inputs);
             if first_sample {
@@ -5493,11 +5493,11 @@ pub mod balancer {
                     let out = pole_placement::step(
                         &mut self.pole_placement,
                         &pole_placement::Inputs {
-                            theta: fx::sat16(i32::from(estimate.theta)),
-                            theta_dot: fx::sat16(i32::from(estimate.theta_dot)),
-                            theta_ref: fx::sat16(i32::from(theta_ref)),
+                            theta: estimate.theta,
+                            theta_dot: estimate.theta_dot,
+                            theta_ref: theta_ref,
                             x_error: fx::shr_round_sat16(x_error, 1u32),
-                            x_dot: fx::sat16(i32::from(x_dot)),
+                            x_dot: x_dot,
                         },
                     );
                     (i32::from(out.torque), false)
@@ -5506,9 +5506,9 @@ pub mod balancer {
                     let out = pid::step(
                         &mut self.pid,
                         &pid::Inputs {
-                            theta: fx::sat16(i32::from(estimate.theta)),
-                            theta_dot: fx::sat16(i32::from(estimate.theta_dot)),
-                            theta_ref: fx::sat16(i32::from(theta_ref)),
+                            theta: estimate.theta,
+                            theta_dot: estimate.theta_dot,
+                            theta_ref: theta_ref,
                         },
                     );
                     (i32::from(out.torque), true)
@@ -5517,9 +5517,9 @@ pub mod balancer {
                     let out = backstepping::step(
                         &mut self.backstepping,
                         &backstepping::Inputs {
-                            theta: fx::sat16(i32::from(estimate.theta)),
-                            theta_dot: fx::sat16(i32::from(estimate.theta_dot)),
-                            theta_ref: fx::sat16(i32::from(theta_ref)),
+                            theta: estimate.theta,
+                            theta_dot: estimate.theta_dot,
+                            theta_ref: theta_ref,
                         },
                     );
                     (i32::from(out.torque), true)
@@ -5528,9 +5528,9 @@ pub mod balancer {
                     let out = sliding_mode::step(
                         &mut self.sliding_mode,
                         &sliding_mode::Inputs {
-                            theta: fx::sat16(i32::from(estimate.theta)),
-                            theta_dot: fx::sat16(i32::from(estimate.theta_dot)),
-                            theta_ref: fx::sat16(i32::from(theta_ref)),
+                            theta: estimate.theta,
+                            theta_dot: estimate.theta_dot,
+                            theta_ref: theta_ref,
                         },
                     );
                     (i32::from(out.torque), true)
@@ -5541,7 +5541,7 @@ pub mod balancer {
                     &mut self.position,
                     &position::Inputs {
                         x_error: fx::shr_round_sat16(x_error, 1u32),
-                        x_dot: fx::sat16(i32::from(x_dot)),
+                        x_dot: x_dot,
                     },
                 );
                 fx::shr_round32(i32::from(out.torque), 3u32)
@@ -5556,8 +5556,8 @@ pub mod balancer {
                     &mut self.yaw,
                     &yaw::Inputs {
                         delta_error: fx::shl_sat16(delta_error, 2u32),
-                        rate_ref: fx::sat16(i32::from(rate_ref)),
-                        delta_dot: fx::sat16(i32::from(delta_dot)),
+                        rate_ref: rate_ref,
+                        delta_dot: delta_dot,
                     },
                 );
                 fx::shr_round_sat16(i32::from(out.torque), 1u32)
