@@ -210,9 +210,34 @@ fn adc_code(name: &str, bits: u32, doc: &str) -> InputSignal {
     }
 }
 
-/// `clamp(value, lo, hi)` to an interval's bounds, written as numbers.
-fn clamp_to(value: Expr, range: Interval) -> Expr {
-    value.clamp(range.lo, range.hi)
+/// `clamp(value, lo, hi)` to the declared range of `state`, its bounds named after it:
+/// `<STATE>_LIMIT` for a symmetric range (the lower bound is its negation), otherwise
+/// `<STATE>_LOWER` and `<STATE>_UPPER`.
+fn clamp_to(constants: &mut Constants, value: Expr, state: &str, range: Interval) -> Expr {
+    let name = crate::emit::upper(state);
+    if range.lo == -range.hi && range.hi > 0.0 {
+        let limit = constants.add(
+            &format!("{name}_LIMIT"),
+            range.hi,
+            "",
+            &format!("states.{state}.range (symmetric)"),
+        );
+        value.clamp(-limit.clone(), limit)
+    } else {
+        let lo = constants.add(
+            &format!("{name}_LOWER"),
+            range.lo,
+            "",
+            &format!("states.{state}.range[0]"),
+        );
+        let hi = constants.add(
+            &format!("{name}_UPPER"),
+            range.hi,
+            "",
+            &format!("states.{state}.range[1]"),
+        );
+        value.clamp(lo, hi)
+    }
 }
 
 impl Writer<'_> {
@@ -544,6 +569,13 @@ impl Writer<'_> {
                 "corrected bias, b̂⁺ = b̂ + L_b·ν (kalman.gain[1])",
             ),
         ]);
+        let theta_out = clamp_to(&mut c, var("theta_new"), "theta", theta_range);
+        let rate_out = clamp_to(
+            &mut c,
+            var("omega") - var("bias_new"),
+            "theta_dot",
+            rate_range,
+        );
         Ok(Program {
             name: "kalman".into(),
             doc: "Steady-state angle / gyro-bias Kalman filter: predict with the bias-corrected gyro, correct with the accelerometer angle atan2(a_x, a_z) after adding back the base acceleration the model predicts from the previous torque.".into(),
@@ -575,8 +607,8 @@ impl Writer<'_> {
             ],
             bindings,
             outputs: vec![
-                output("theta", clamp_to(var("theta_new"), theta_range), "rad", "pitch estimate"),
-                output("theta_dot", clamp_to(var("omega") - var("bias_new"), rate_range), "rad/s", "pitch-rate estimate"),
+                output("theta", theta_out, "rad", "pitch estimate"),
+                output("theta_dot", rate_out, "rad/s", "pitch-rate estimate"),
             ],
             updates: vec![update("theta", var("theta_new")), update("bias", var("bias_new"))],
             // The compensation's sensitivities vary with θ⁻: bound them piecewise.
@@ -631,7 +663,12 @@ impl Writer<'_> {
             let residual = var(&format!("theta_acc_{step}")) - current.clone();
             bindings.push(binding(
                 &format!("theta_{}", step + 1),
-                clamp_to(current + residual * chord_gain.clone(), range),
+                clamp_to(
+                    &mut c,
+                    current + residual * chord_gain.clone(),
+                    "theta",
+                    range,
+                ),
                 "rad",
                 &format!("chord step {}", step + 1),
             ));
@@ -747,6 +784,15 @@ impl Writer<'_> {
             }
             None => Expr::num(0.0),
         };
+        let x_now = clamp_to(
+            &mut c,
+            var("wheel_left") * m_per_count.clone()
+                + var("wheel_right") * m_per_count
+                + wheel_radius * var("theta"),
+            "x",
+            x_range,
+        );
+        let delta_now = clamp_to(&mut c, heading, "delta", delta_range);
         Ok(Program {
             name: "odometry".into(),
             doc: "Wheel counts (relative to the body) to position, heading and their rates: x = R·(φ_rel + θ), δ = R·(φ_R − φ_L)/D, rates by differencing over Ts.".into(),
@@ -769,16 +815,11 @@ impl Writer<'_> {
             bindings: vec![
                 binding(
                     "x_now",
-                    clamp_to(
-                        var("wheel_left") * m_per_count.clone()
-                            + var("wheel_right") * m_per_count
-                            + wheel_radius * var("theta"),
-                        x_range,
-                    ),
+                    x_now,
                     "m",
                     "position x = R·(φ_rel + θ), φ_rel the mean wheel angle relative to the body",
                 ),
-                binding("delta_now", clamp_to(heading, delta_range), "rad", "heading δ = R·(φ_R − φ_L)/D"),
+                binding("delta_now", delta_now, "rad", "heading δ = R·(φ_R − φ_L)/D"),
                 binding("x_step", clamp_rate("x_dot", var("x_now") - var("x_prev")), "m", "position change over one sample, within the x_dot range times Ts"),
                 binding("delta_step", clamp_rate("delta_dot", var("delta_now") - var("delta_prev")), "rad", "heading change over one sample, within the delta_dot range times Ts"),
             ],

@@ -320,3 +320,49 @@ fn coefficients_holding_a_named_constant_are_named_after_it() {
         "the C names it too"
     );
 }
+
+/// A coefficient that holds no named constant is named after the family of the item it
+/// came from, never after one step of an unrolled iteration (`X_DDOT_K4`, not the
+/// `X_DDOT_0_K2` that `x_ddot_1` and `x_ddot_2` would read); a clamp to a state's declared
+/// range holds that range's named bound (`THETA_LIMIT` in `kalman_init`'s chord steps).
+#[test]
+fn fallback_names_follow_the_item_family_and_clamp_bounds_their_state() {
+    use codegen::emit::Plan;
+    let firmware = firmware();
+    let mut fallbacks = 0;
+    for module in &firmware.modules {
+        for coefficient in &Plan::new(module, &[]).coefficients {
+            let Some((base, counter)) = coefficient.name.rsplit_once("_K") else {
+                continue;
+            };
+            if counter.parse::<u32>().is_err() {
+                continue;
+            }
+            fallbacks += 1;
+            let step = base.rsplit_once('_').map(|(_, s)| s).unwrap_or("");
+            assert!(
+                step.is_empty() || !step.bytes().all(|b| b.is_ascii_digit()),
+                "{}: `{}` is named after one step of an iteration",
+                module.program().name,
+                coefficient.name
+            );
+        }
+    }
+    assert!(fallbacks > 0, "no fallback name to check");
+    let kalman_init = firmware
+        .modules
+        .iter()
+        .find(|m| m.program().name == "kalman_init")
+        .unwrap_or_else(|| panic!("the bundled firmware has no kalman_init"));
+    let names: Vec<String> = Plan::new(kalman_init, &[])
+        .coefficients
+        .iter()
+        .map(|c| c.name.clone())
+        .collect();
+    for expected in ["THETA_LIMIT", "NEG_THETA_LIMIT", "X_DDOT_K0"] {
+        assert!(
+            names.iter().any(|n| n == expected),
+            "{expected} not in {names:?}"
+        );
+    }
+}

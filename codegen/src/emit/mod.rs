@@ -123,11 +123,26 @@ pub fn upper(name: &str) -> String {
     text
 }
 
+/// The family of a program item: its name without a trailing `_<step>` (`x_ddot` for
+/// `x_ddot_2`). The steps of an unrolled iteration share their constants (the lowering
+/// hash-conses them), so a constant is named after the family, not after whichever step
+/// the lowering saw first.
+fn family(item: &str) -> &str {
+    match item.rsplit_once('_') {
+        Some((root, step))
+            if !root.is_empty() && !step.is_empty() && step.bytes().all(|b| b.is_ascii_digit()) =>
+        {
+            root
+        }
+        _ => item,
+    }
+}
+
 /// Names for coefficient constants: a role's name when the lowering gives one (the
 /// program's named constant it holds: `K_THETA`, `TORQUE_LIMIT`, or `NEG_TORQUE_LIMIT` for
-/// its negation), otherwise the program item the constant first appeared in with a counter
-/// (`X_DDOT_K0`, `X_DDOT_K1`, …). Never repeats a name: a role held in a second format
-/// takes a counter (`K_THETA_2`).
+/// its negation), otherwise the family of the program item the constant first appeared in
+/// ([`family`]) with a counter (`X_DDOT_K0`, `X_DDOT_K1`, …, for `x_ddot_0`, `x_ddot_1`, …).
+/// Never repeats a name: a role held in a second format takes a counter (`K_THETA_2`).
 #[derive(Clone, Debug, Default)]
 pub struct ConstantNamer {
     taken: Vec<String>,
@@ -157,7 +172,7 @@ impl ConstantNamer {
                 name
             }
             None => {
-                let base = upper(item);
+                let base = upper(family(item));
                 let counter = match self.counters.iter_mut().find(|(b, _)| *b == base) {
                     Some((_, n)) => {
                         *n += 1;

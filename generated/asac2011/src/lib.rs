@@ -520,22 +520,22 @@ pub mod accel_angle {
 /// - `theta_0 = 0` [rad]
 /// - `x_ddot_0 = -(15.69225 * (sin(theta_0) * cos(theta_0)) / 0.3 / (8 - 1.60125 * cos(theta_0)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_0 = theta_raw + atan2(x_ddot_0, G)` [rad]
-/// - `theta_1 = clamp(theta_0 + (theta_acc_0 - theta_0) * CHORD_GAIN, -0.6, 0.6)` [rad]
+/// - `theta_1 = clamp(theta_0 + (theta_acc_0 - theta_0) * CHORD_GAIN, -THETA_LIMIT, THETA_LIMIT)` [rad]
 /// - `x_ddot_1 = -(15.69225 * (sin(theta_1) * cos(theta_1)) / 0.3 / (8 - 1.60125 * cos(theta_1)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_1 = theta_raw + atan2(x_ddot_1, G)` [rad]
-/// - `theta_2 = clamp(theta_1 + (theta_acc_1 - theta_1) * CHORD_GAIN, -0.6, 0.6)` [rad]
+/// - `theta_2 = clamp(theta_1 + (theta_acc_1 - theta_1) * CHORD_GAIN, -THETA_LIMIT, THETA_LIMIT)` [rad]
 /// - `x_ddot_2 = -(15.69225 * (sin(theta_2) * cos(theta_2)) / 0.3 / (8 - 1.60125 * cos(theta_2)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_2 = theta_raw + atan2(x_ddot_2, G)` [rad]
-/// - `theta_3 = clamp(theta_2 + (theta_acc_2 - theta_2) * CHORD_GAIN, -0.6, 0.6)` [rad]
+/// - `theta_3 = clamp(theta_2 + (theta_acc_2 - theta_2) * CHORD_GAIN, -THETA_LIMIT, THETA_LIMIT)` [rad]
 /// - `x_ddot_3 = -(15.69225 * (sin(theta_3) * cos(theta_3)) / 0.3 / (8 - 1.60125 * cos(theta_3)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_3 = theta_raw + atan2(x_ddot_3, G)` [rad]
-/// - `theta_4 = clamp(theta_3 + (theta_acc_3 - theta_3) * CHORD_GAIN, -0.6, 0.6)` [rad]
+/// - `theta_4 = clamp(theta_3 + (theta_acc_3 - theta_3) * CHORD_GAIN, -THETA_LIMIT, THETA_LIMIT)` [rad]
 /// - `x_ddot_4 = -(15.69225 * (sin(theta_4) * cos(theta_4)) / 0.3 / (8 - 1.60125 * cos(theta_4)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_4 = theta_raw + atan2(x_ddot_4, G)` [rad]
-/// - `theta_5 = clamp(theta_4 + (theta_acc_4 - theta_4) * CHORD_GAIN, -0.6, 0.6)` [rad]
+/// - `theta_5 = clamp(theta_4 + (theta_acc_4 - theta_4) * CHORD_GAIN, -THETA_LIMIT, THETA_LIMIT)` [rad]
 /// - `x_ddot_5 = -(15.69225 * (sin(theta_5) * cos(theta_5)) / 0.3 / (8 - 1.60125 * cos(theta_5)^2 / 0.3))` [m/s^2]
 /// - `theta_acc_5 = theta_raw + atan2(x_ddot_5, G)` [rad]
-/// - `theta_6 = clamp(theta_5 + (theta_acc_5 - theta_5) * CHORD_GAIN, -0.6, 0.6)` [rad]
+/// - `theta_6 = clamp(theta_5 + (theta_acc_5 - theta_5) * CHORD_GAIN, -THETA_LIMIT, THETA_LIMIT)` [rad]
 /// - output `theta = theta_6` [rad]
 ///
 /// # Error bounds
@@ -560,51 +560,51 @@ pub mod kalman_init {
     /// The constant 0 (from `atan2(x_ddot_0, G)` in `theta_acc_0`) as Q17.14 (i32): raw 0 = 0, error ≤ 8.894e-323.
     ///
     /// Q17.14 (i32): [-131072, 131072) in steps of 2^-14.
-    pub const THETA_ACC_0_K0: i32 = 0;
+    pub const THETA_ACC_K0: i32 = 0;
     /// The constant 0.3328125 (from `CHORD_GAIN` in `theta_1`) as Q-1.16 (i16): raw 21811 ≈ 0.332809, error ≤ 3.052e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
     pub const CHORD_GAIN: i16 = 21811;
-    /// The constant -0.6 (from `-0.6` in `theta_1`) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
+    /// The constant -0.6 (from `-THETA_LIMIT` in `theta_1`) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
-    pub const THETA_1_K0: i32 = -644245094;
-    /// The constant 0.6 (from `0.6` in `theta_1`) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
+    pub const NEG_THETA_LIMIT: i32 = -644245094;
+    /// The constant 0.6 (from `THETA_LIMIT` in `theta_1`) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
-    pub const THETA_1_K1: i32 = 644245094;
+    pub const THETA_LIMIT: i32 = 644245094;
     /// The constant 1.60125 (from `1.60125` in `x_ddot_0`) as Q1.14 (i16): raw 26235 ≈ 1.601257, error ≤ 7.325e-6.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
-    pub const X_DDOT_0_K0: i16 = 26235;
+    pub const X_DDOT_K0: i16 = 26235;
     /// The constant 0.5 (from `sin(theta_1) * cos(theta_1)` in `x_ddot_1`) as Q16.15 (i32): raw 16384 = 0.5, exact.
     ///
     /// Q16.15 (i32): [-65536, 65536) in steps of 2^-15.
-    pub const X_DDOT_1_K0: i32 = 16384;
+    pub const X_DDOT_K1: i32 = 16384;
     /// The constant 3.333333333333 (from `15.69225 * (sin(theta_1) * cos(theta_1)) / 0.3` in `x_ddot_1`) as Q2.13 (i16): raw 27307 ≈ 3.333374, error ≤ 4.070e-5.
     ///
     /// Q2.13 (i16): [-4, 4) in steps of 2^-13.
-    pub const X_DDOT_1_K1: i16 = 27307;
+    pub const X_DDOT_K2: i16 = 27307;
     /// The constant 8 (from `8` in `x_ddot_0`) as Q4.27 (i32): raw 1073741824 = 8, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
-    pub const X_DDOT_0_K1: i32 = 1073741824;
+    pub const X_DDOT_K3: i32 = 1073741824;
     /// The constant 15.69225 (from `15.69225` in `x_ddot_0`) as Q4.11 (i16): raw 32138 ≈ 15.692383, error ≤ 1.329e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
-    pub const X_DDOT_0_K2: i16 = 32138;
+    pub const X_DDOT_K4: i16 = 32138;
     /// The constant 9.8 (from `G` in `theta_acc_0`) as Q4.11 (i16): raw 20070 ≈ 9.799805, error ≤ 1.954e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const G: i16 = 20070;
-    /// The constant -0.6 (from `-0.6` in `theta_1`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
+    /// The constant -0.6 (from `-THETA_LIMIT` in `theta_1`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const THETA_1_K2: i32 = -1288490189;
-    /// The constant 0.6 (from `0.6` in `theta_1`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
+    pub const NEG_THETA_LIMIT_2: i32 = -1288490189;
+    /// The constant 0.6 (from `THETA_LIMIT` in `theta_1`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const THETA_1_K3: i32 = 1288490189;
+    pub const THETA_LIMIT_2: i32 = 1288490189;
     /// `cos` over `[-0.979889, 0.979889]` by linear interpolation: 252 entries spaced 2^8 raw argument steps (0.0078125), argument Q0.15 (i16), entries Q1.14 (i16).
     ///
     /// Worst lookup error at an exact argument: 6.853e-5 (interpolation 7.630e-6, entry rounding 3.039e-5, interpolation rounding ½ LSB = 3.052e-5).
@@ -1324,33 +1324,33 @@ pub mod kalman_init {
     pub fn step(_state: &mut State, inputs: &Inputs) -> Outputs {
         let theta_raw: i16 = fx::clamp16(inputs.theta_raw, THETA_RAW_MIN, THETA_RAW_MAX);
         let t1: i32 = i32::from(theta_raw);
-        let theta_acc_0: i32 = fx::add32_exact(t1, THETA_ACC_0_K0);
+        let theta_acc_0: i32 = fx::add32_exact(t1, THETA_ACC_K0);
         let theta_1: i32 = fx::clamp32(
             fx::mul16(fx::narrow16(theta_acc_0), CHORD_GAIN),
-            THETA_1_K0,
-            THETA_1_K1,
+            NEG_THETA_LIMIT,
+            THETA_LIMIT,
         );
         let t2: i16 = fx::shr_round16(theta_1, 14);
         let t3: i16 = fx::shr_round16(
             fx::add32_exact(
-                X_DDOT_1_K0,
+                X_DDOT_K1,
                 i32::from(fx::lookup(&COS_TABLE, t2, COS_TABLE_X0, COS_TABLE_SHIFT)),
             ),
             1,
         );
         let t4: i32 = fx::sub32_exact(
-            X_DDOT_0_K1,
-            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t3), 14), X_DDOT_1_K1),
+            X_DDOT_K3,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_K0, t3), 14), X_DDOT_K2),
         );
         let t5: i32 = fx::mul16(
             fx::shr_round16(
                 fx::mul16(
-                    X_DDOT_0_K2,
+                    X_DDOT_K4,
                     fx::lookup(&SIN_TABLE, t2, SIN_TABLE_X0, SIN_TABLE_SHIFT),
                 ),
                 15,
             ),
-            X_DDOT_1_K1,
+            X_DDOT_K2,
         );
         let x_ddot_1: i16 = fx::neg16(fx::div32_16(t5, fx::shr_round16(t4, 14)));
         let t6: i32 = fx::shl32(t1, 1);
@@ -1371,13 +1371,13 @@ pub mod kalman_init {
         );
         let theta_2: i32 = fx::clamp32(
             fx::add32_exact(fx::shl32(theta_1, 1), fx::shr_round32(t7, 1)),
-            THETA_1_K2,
-            THETA_1_K3,
+            NEG_THETA_LIMIT_2,
+            THETA_LIMIT_2,
         );
         let t8: i16 = fx::shr_round16(theta_2, 16);
         let t9: i16 = fx::shr_round16(
             fx::add32_exact(
-                X_DDOT_1_K0,
+                X_DDOT_K1,
                 i32::from(
                     fx::lookup(&COS_TABLE_2, t8, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
@@ -1385,18 +1385,18 @@ pub mod kalman_init {
             1,
         );
         let t10: i32 = fx::sub32_exact(
-            X_DDOT_0_K1,
-            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t9), 14), X_DDOT_1_K1),
+            X_DDOT_K3,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_K0, t9), 14), X_DDOT_K2),
         );
         let t11: i32 = fx::mul16(
             fx::shr_round16(
                 fx::mul16(
-                    X_DDOT_0_K2,
+                    X_DDOT_K4,
                     fx::lookup(&SIN_TABLE_2, t8, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
                 ),
                 15,
             ),
-            X_DDOT_1_K1,
+            X_DDOT_K2,
         );
         let x_ddot_2: i16 = fx::neg16(
             fx::div32_16(fx::shr_round32(t11, 1), fx::shr_round16(t10, 15)),
@@ -1418,13 +1418,13 @@ pub mod kalman_init {
         );
         let theta_3: i32 = fx::clamp32(
             fx::add32_exact(theta_2, fx::shr_round32(t12, 1)),
-            THETA_1_K2,
-            THETA_1_K3,
+            NEG_THETA_LIMIT_2,
+            THETA_LIMIT_2,
         );
         let t13: i16 = fx::shr_round16(theta_3, 16);
         let t14: i16 = fx::shr_round16(
             fx::add32_exact(
-                X_DDOT_1_K0,
+                X_DDOT_K1,
                 i32::from(
                     fx::lookup(&COS_TABLE_2, t13, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
@@ -1432,18 +1432,18 @@ pub mod kalman_init {
             1,
         );
         let t15: i32 = fx::sub32_exact(
-            X_DDOT_0_K1,
-            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t14), 14), X_DDOT_1_K1),
+            X_DDOT_K3,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_K0, t14), 14), X_DDOT_K2),
         );
         let t16: i32 = fx::mul16(
             fx::shr_round16(
                 fx::mul16(
-                    X_DDOT_0_K2,
+                    X_DDOT_K4,
                     fx::lookup(&SIN_TABLE_2, t13, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
                 ),
                 15,
             ),
-            X_DDOT_1_K1,
+            X_DDOT_K2,
         );
         let x_ddot_3: i16 = fx::neg16(
             fx::div32_16(fx::shr_round32(t16, 1), fx::shr_round16(t15, 15)),
@@ -1465,13 +1465,13 @@ pub mod kalman_init {
         );
         let theta_4: i32 = fx::clamp32(
             fx::add32_exact(theta_3, fx::shr_round32(t17, 1)),
-            THETA_1_K2,
-            THETA_1_K3,
+            NEG_THETA_LIMIT_2,
+            THETA_LIMIT_2,
         );
         let t18: i16 = fx::shr_round16(theta_4, 16);
         let t19: i16 = fx::shr_round16(
             fx::add32_exact(
-                X_DDOT_1_K0,
+                X_DDOT_K1,
                 i32::from(
                     fx::lookup(&COS_TABLE_2, t18, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
@@ -1479,18 +1479,18 @@ pub mod kalman_init {
             1,
         );
         let t20: i32 = fx::sub32_exact(
-            X_DDOT_0_K1,
-            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t19), 14), X_DDOT_1_K1),
+            X_DDOT_K3,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_K0, t19), 14), X_DDOT_K2),
         );
         let t21: i32 = fx::mul16(
             fx::shr_round16(
                 fx::mul16(
-                    X_DDOT_0_K2,
+                    X_DDOT_K4,
                     fx::lookup(&SIN_TABLE_2, t18, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
                 ),
                 15,
             ),
-            X_DDOT_1_K1,
+            X_DDOT_K2,
         );
         let x_ddot_4: i16 = fx::neg16(
             fx::div32_16(fx::shr_round32(t21, 1), fx::shr_round16(t20, 15)),
@@ -1512,13 +1512,13 @@ pub mod kalman_init {
         );
         let theta_5: i32 = fx::clamp32(
             fx::add32_exact(theta_4, fx::shr_round32(t22, 1)),
-            THETA_1_K2,
-            THETA_1_K3,
+            NEG_THETA_LIMIT_2,
+            THETA_LIMIT_2,
         );
         let t23: i16 = fx::shr_round16(theta_5, 16);
         let t24: i16 = fx::shr_round16(
             fx::add32_exact(
-                X_DDOT_1_K0,
+                X_DDOT_K1,
                 i32::from(
                     fx::lookup(&COS_TABLE_2, t23, COS_TABLE_2_X0, COS_TABLE_2_SHIFT),
                 ),
@@ -1526,18 +1526,18 @@ pub mod kalman_init {
             1,
         );
         let t25: i32 = fx::sub32_exact(
-            X_DDOT_0_K1,
-            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_0_K0, t24), 14), X_DDOT_1_K1),
+            X_DDOT_K3,
+            fx::mul16(fx::shr_round16(fx::mul16(X_DDOT_K0, t24), 14), X_DDOT_K2),
         );
         let t26: i32 = fx::mul16(
             fx::shr_round16(
                 fx::mul16(
-                    X_DDOT_0_K2,
+                    X_DDOT_K4,
                     fx::lookup(&SIN_TABLE_2, t23, SIN_TABLE_2_X0, SIN_TABLE_2_SHIFT),
                 ),
                 15,
             ),
-            X_DDOT_1_K1,
+            X_DDOT_K2,
         );
         let x_ddot_5: i16 = fx::neg16(
             fx::div32_16(fx::shr_round32(t26, 1), fx::shr_round16(t25, 15)),
@@ -1559,8 +1559,8 @@ pub mod kalman_init {
         );
         let theta_6: i32 = fx::clamp32(
             fx::add32_exact(theta_5, fx::shr_round32(t27, 1)),
-            THETA_1_K2,
-            THETA_1_K3,
+            NEG_THETA_LIMIT_2,
+            THETA_LIMIT_2,
         );
         Outputs {
             theta: fx::shr_round16(theta_6, 16),
@@ -1600,8 +1600,8 @@ pub mod kalman_init {
 /// - `innovation = theta_acc - theta_pred` [rad]
 /// - `theta_new = theta_pred + L_THETA * innovation` [rad]
 /// - `bias_new = bias + L_BIAS * innovation` [rad/s]
-/// - output `theta = clamp(theta_new, -0.6, 0.6)` [rad]
-/// - output `theta_dot = clamp(omega - bias_new, -6, 6)` [rad/s]
+/// - output `theta = clamp(theta_new, -THETA_LIMIT, THETA_LIMIT)` [rad]
+/// - output `theta_dot = clamp(omega - bias_new, -THETA_DOT_LIMIT, THETA_DOT_LIMIT)` [rad/s]
 /// - next `theta' = clamp(theta_new, -0.6, 0.6)`
 /// - next `bias' = clamp(bias_new, -0.1, 0.1)`
 ///
@@ -1724,22 +1724,22 @@ pub mod kalman {
     ///
     /// Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
     pub const L_BIAS: i16 = -23216;
-    /// The constant -0.6 (from `-0.6` in `theta`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
+    /// The constant -0.6 (from `-THETA_LIMIT` in `theta`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const THETA_K0: i32 = -1288490189;
-    /// The constant 0.6 (from `0.6` in `theta`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
+    pub const NEG_THETA_LIMIT: i32 = -1288490189;
+    /// The constant 0.6 (from `THETA_LIMIT` in `theta`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
-    pub const THETA_K1: i32 = 1288490189;
-    /// The constant -6 (from `-6` in `theta_dot`) as Q3.28 (i32): raw -1610612736 = -6, exact.
+    pub const THETA_LIMIT: i32 = 1288490189;
+    /// The constant -6 (from `-THETA_DOT_LIMIT` in `theta_dot`) as Q3.28 (i32): raw -1610612736 = -6, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const THETA_DOT_K0: i32 = -1610612736;
-    /// The constant 6 (from `6` in `theta_dot`) as Q3.28 (i32): raw 1610612736 = 6, exact.
+    pub const NEG_THETA_DOT_LIMIT: i32 = -1610612736;
+    /// The constant 6 (from `THETA_DOT_LIMIT` in `theta_dot`) as Q3.28 (i32): raw 1610612736 = 6, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const THETA_DOT_K1: i32 = 1610612736;
+    pub const THETA_DOT_LIMIT: i32 = 1610612736;
     /// `cos` over `[-1.253418, 1.253296]` by linear interpolation: 322 entries spaced 2^7 raw argument steps (0.0078125), argument Q1.14 (i16), entries Q1.14 (i16).
     ///
     /// Worst lookup error at an exact argument: 6.857e-5 (interpolation 7.630e-6, entry rounding 3.043e-5, interpolation rounding ½ LSB = 3.052e-5).
@@ -2353,13 +2353,13 @@ pub mod kalman {
         ///
         /// Q0.15 (i16): [-1, 1) in steps of 2^-15. Proven range `[-0.6, 0.6]`. Error ≤ 2.221e-4 against the law at the real inputs, ≤ 2.145e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
         ///
-        /// `theta = clamp(theta_new, -0.6, 0.6)`
+        /// `theta = clamp(theta_new, -THETA_LIMIT, THETA_LIMIT)`
         pub theta: i16,
         /// `theta_dot` [rad/s]: pitch-rate estimate
         ///
         /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Proven range `[-5.383666, 5.37344]`. Error ≤ 4.383e-4 against the law at the real inputs, ≤ 4.297e-4 at the quantized inputs; no trajectory bound (it depends on an accumulating state).
         ///
-        /// `theta_dot = clamp(omega - bias_new, -6, 6)`
+        /// `theta_dot = clamp(omega - bias_new, -THETA_DOT_LIMIT, THETA_DOT_LIMIT)`
         pub theta_dot: i16,
     }
     /// Persistent state of `kalman` (8 bytes of RAM).
@@ -2508,12 +2508,15 @@ pub mod kalman {
         state.theta = fx::clamp32(theta_new, THETA_MIN, THETA_MAX);
         state.bias = fx::clamp32(fx::shl_sat32(bias_new, 1), BIAS_MIN, BIAS_MAX);
         Outputs {
-            theta: fx::shr_round16(fx::clamp32(theta_new, THETA_K0, THETA_K1), 16),
+            theta: fx::shr_round16(
+                fx::clamp32(theta_new, NEG_THETA_LIMIT, THETA_LIMIT),
+                16,
+            ),
             theta_dot: fx::shr_round16(
                 fx::clamp32(
                     fx::sub32_exact(t1, fx::shr_round32(bias_new, 5)),
-                    THETA_DOT_K0,
-                    THETA_DOT_K1,
+                    NEG_THETA_DOT_LIMIT,
+                    THETA_DOT_LIMIT,
                 ),
                 16,
             ),
@@ -2563,8 +2566,8 @@ pub mod kalman {
 ///
 /// Each step clamps the inputs and states to their declared ranges, then computes, in order:
 ///
-/// - `x_now = clamp(wheel_left * M_PER_COUNT + wheel_right * M_PER_COUNT + R * theta, -5, 5)` [m]
-/// - `delta_now = clamp(wheel_right * RAD_PER_COUNT - wheel_left * RAD_PER_COUNT, -6.3, 6.3)` [rad]
+/// - `x_now = clamp(wheel_left * M_PER_COUNT + wheel_right * M_PER_COUNT + R * theta, -X_LIMIT, X_LIMIT)` [m]
+/// - `delta_now = clamp(wheel_right * RAD_PER_COUNT - wheel_left * RAD_PER_COUNT, -DELTA_LIMIT, DELTA_LIMIT)` [rad]
 /// - `x_step = clamp(x_now - x_prev, -0.015, 0.015)` [m]
 /// - `delta_step = clamp(delta_now - delta_prev, -0.015, 0.015)` [rad]
 /// - output `x = x_now` [m]
@@ -2639,26 +2642,26 @@ pub mod odometry {
     ///
     /// Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34.
     pub const R: i32 = 1202590843;
-    /// The constant -5 (from `-5` in `x_now`) as Q3.28 (i32): raw -1342177280 = -5, exact.
+    /// The constant -5 (from `-X_LIMIT` in `x_now`) as Q3.28 (i32): raw -1342177280 = -5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const X_NOW_K0: i32 = -1342177280;
-    /// The constant 5 (from `5` in `x_now`) as Q3.28 (i32): raw 1342177280 = 5, exact.
+    pub const NEG_X_LIMIT: i32 = -1342177280;
+    /// The constant 5 (from `X_LIMIT` in `x_now`) as Q3.28 (i32): raw 1342177280 = 5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
-    pub const X_NOW_K1: i32 = 1342177280;
+    pub const X_LIMIT: i32 = 1342177280;
     /// The constant 0.000536369477442 (from `RAD_PER_COUNT` in `delta_now`) as Q-10.41 (i32): raw 1179488954 ≈ 5.3637e-4, error ≤ 2.109e-13.
     ///
     /// Q-10.41 (i32): [-9.7656e-4, 9.7656e-4) in steps of 2^-41.
     pub const RAD_PER_COUNT: i32 = 1179488954;
-    /// The constant -6.3 (from `-6.3` in `delta_now`) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
+    /// The constant -6.3 (from `-DELTA_LIMIT` in `delta_now`) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
-    pub const DELTA_NOW_K0: i32 = -211392922;
-    /// The constant 6.3 (from `6.3` in `delta_now`) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
+    pub const NEG_DELTA_LIMIT: i32 = -211392922;
+    /// The constant 6.3 (from `DELTA_LIMIT` in `delta_now`) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
-    pub const DELTA_NOW_K1: i32 = 211392922;
+    pub const DELTA_LIMIT: i32 = 211392922;
     /// The constant -0.015 (from `-0.015` in `x_step`) as Q4.27 (i32): raw -2013266 ≈ -0.015, error ≤ 5.961e-10.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
@@ -2765,16 +2768,16 @@ pub mod odometry {
                 ),
                 fx::shr_round32(fx::mul16x32(theta, R), 5),
             ),
-            X_NOW_K0,
-            X_NOW_K1,
+            NEG_X_LIMIT,
+            X_LIMIT,
         );
         let delta_now: i32 = fx::clamp32(
             fx::sub32_exact(
                 fx::mul16x32(wheel_right, RAD_PER_COUNT),
                 fx::mul16x32(wheel_left, RAD_PER_COUNT),
             ),
-            DELTA_NOW_K0,
-            DELTA_NOW_K1,
+            NEG_DELTA_LIMIT,
+            DELTA_LIMIT,
         );
         let x_step: i32 = fx::clamp32(
             fx::sub32_exact(fx::shr_round32(x_now, 1), fx::shr_round32(x_prev, 1)),
