@@ -65,15 +65,21 @@ fn every_bundled_robot_checks_and_designs_completely_and_exits_0() {
             String::from_utf8_lossy(&output.stderr)
         );
         assert!(
-            stdout.contains("design complete: every certificate holds"),
+            stdout.contains("design complete: every certificate"),
             "{path}"
         );
-        assert!(!stdout.contains("FAILS"), "{path}");
+        // Only a reported-only certificate (`<law>.implemented.robust`, which does not decide
+        // the exit code) may fail.
+        let failing: Vec<&str> = stdout
+            .lines()
+            .filter(|line| line.contains("[FAILS ]") && !line.contains("(reported only"))
+            .collect();
+        assert!(failing.is_empty(), "{path}: {failing:?}");
         // Every certificate is proven, none only f64-checked: the implemented loops too, the
         // laws with an integrator by the reduction to their line of equilibria.
         let unproven: Vec<&str> = stdout
             .lines()
-            .filter(|line| line.contains("f64-checked"))
+            .filter(|line| line.contains("f64-checked") && !line.contains("(reported only"))
             .collect();
         assert!(unproven.is_empty(), "{path}: {unproven:?}\n{stdout}");
         for law in ["pole_placement", "pid", "backstepping", "sliding_mode"] {

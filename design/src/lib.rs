@@ -79,12 +79,22 @@ pub struct DesignReport {
 }
 
 impl DesignReport {
-    /// True when every step was made, every certificate holds, and every certificate the
-    /// user relies on is proven rigorously (exit code 0).
+    /// True when every step was made, every certificate holds (the reported-only ones
+    /// aside, see [`Certificate::reported_only`]), and every certificate the user relies on
+    /// is proven rigorously (exit code 0).
     pub fn complete(&self) -> bool {
         self.failures.is_empty()
-            && self.certificates.iter().all(|c| c.holds)
+            && self.certificates.iter().all(|c| c.holds || c.reported_only)
             && self.unproven_relied_on().is_empty()
+    }
+
+    /// The reported-only certificates that do not hold (they do not decide the exit code).
+    pub fn failing_reported_only(&self) -> Vec<&str> {
+        self.certificates
+            .iter()
+            .filter(|c| c.reported_only && !c.holds)
+            .map(|c| c.name.as_str())
+            .collect()
     }
 
     /// The certificates the user relies on that are only f64-checked.
@@ -419,10 +429,12 @@ impl DesignReport {
     }
 }
 
-/// `<law>.implemented.decay` for every declared pitch law: the linearized loop the
-/// firmware runs (filter, odometry, law, position and yaw PD, every one-sample memory).
-/// (`<law>.implemented.robust` is not reported yet: on the bundled robot no common P is
-/// found over the box's vertices, see `implemented::certify::robust_certificate`.)
+/// `<law>.implemented.decay` and `<law>.implemented.robust` for every declared pitch law:
+/// the linearized loop the firmware runs (filter, odometry, law, position and yaw PD, every
+/// one-sample memory), nominally and with one common P over the parameter box's vertices.
+/// The robust one is reported only (it does not decide the exit code): on the bundled
+/// robot's box every vertex loop is stable but no common P exists (a convex combination of
+/// two vertex loops is unstable), see `implemented::certify::robust_certificate`.
 fn implemented_certificates(
     spec: &Spec,
     kalman: &KalmanDesign,
@@ -447,6 +459,10 @@ fn implemented_certificates(
                 format!("cannot build the implemented loop: {error}"),
             )),
         }
+        let mut robust =
+            implemented::certify::robust_certificate(spec, &gains, law, options).certificate;
+        robust.reported_only = true;
+        certificates.push(robust);
     }
     certificates
 }
@@ -480,6 +496,7 @@ fn nonlinear_certificate(check: &NonlinearCheck) -> Certificate {
             rigorous::Rigorous::unproven("the interval grid check did not hold")
         },
         relied_on: false,
+        reported_only: false,
         proof: None,
     }
 }

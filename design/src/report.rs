@@ -120,7 +120,13 @@ pub fn render_text(report: &DesignReport) -> String {
             c.name,
             c.margin,
             c.evidence(),
-            if c.relied_on { " (relied on)" } else { "" }
+            if c.relied_on {
+                " (relied on)"
+            } else if c.reported_only {
+                " (reported only: does not decide the exit code)"
+            } else {
+                ""
+            }
         );
         let _ = writeln!(out, "             {}", c.detail);
         let _ = writeln!(
@@ -153,7 +159,12 @@ pub fn render_text(report: &DesignReport) -> String {
         let _ = writeln!(out, "\ncertificates that fail:");
         for c in failing {
             let reason: String = c.detail.chars().take(160).collect();
-            let _ = writeln!(out, "  {}: {reason}", c.name);
+            let reported = if c.reported_only {
+                " (reported only)"
+            } else {
+                ""
+            };
+            let _ = writeln!(out, "  {}{reported}: {reason}", c.name);
         }
     }
     let unproven = report.unproven_relied_on();
@@ -164,13 +175,17 @@ pub fn render_text(report: &DesignReport) -> String {
             unproven.join(", ")
         );
     }
+    let reported = report.failing_reported_only();
     let _ = writeln!(
         out,
         "\n{}",
-        if report.complete() {
-            "design complete: every certificate holds"
-        } else {
-            "design INCOMPLETE: see the failures above"
+        match (report.complete(), reported.is_empty()) {
+            (true, true) => "design complete: every certificate holds".to_string(),
+            (true, false) => format!(
+                "design complete: every certificate that decides the exit code holds; reported only, not holding: {}",
+                reported.join(", ")
+            ),
+            (false, _) => "design INCOMPLETE: see the failures above".to_string(),
         }
     );
     out

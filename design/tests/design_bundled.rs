@@ -45,7 +45,9 @@ fn every_certificate_holds_on_the_bundled_spec() {
         report.failures
     );
     assert!(!report.certificates.is_empty());
-    for certificate in &report.certificates {
+    // The reported-only certificates (`<law>.implemented.robust`) do not decide the
+    // verdict; `implemented_robust.rs` tests them.
+    for certificate in report.certificates.iter().filter(|c| !c.reported_only) {
         assert!(
             certificate.holds,
             "{} does not hold: {}",

@@ -20,7 +20,9 @@ fn every_lmi_certificate_of_the_bundled_spec_is_proven() {
             certificate.name, certificate.holds, certificate.value, certificate.rigorous
         );
     }
-    for certificate in &report.certificates {
+    // The reported-only certificates (`<law>.implemented.robust`) are tested in
+    // `implemented_robust.rs`: on the bundled box no common P exists.
+    for certificate in report.certificates.iter().filter(|c| !c.reported_only) {
         assert!(
             certificate.rigorous.holds,
             "{} is not proven: {}",

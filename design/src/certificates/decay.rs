@@ -166,6 +166,7 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
             solver_status: "solved".into(),
             rigorous: Rigorous::unproven("no interval enclosure was given to prove it"),
             relied_on: false,
+            reported_only: false,
             proof: None,
         },
         p: Some(p),

@@ -54,6 +54,11 @@ pub struct Certificate {
     /// True when the user relies on this certificate (the decay certificate of a declared
     /// law): `twsbr design` fails unless it is proven.
     pub relied_on: bool,
+    /// True for a certificate that is reported but does not decide the exit code: its
+    /// verdict is shown (a failing one as FAILS, with its reason) and `twsbr design` still
+    /// exits 0 when it fails. `<law>.implemented.robust` is one (issue 12): on the bundled
+    /// robot's box no common P exists, see `implemented::certify::robust_certificate`.
+    pub reported_only: bool,
     /// The certificate file of the proof, for `twsbr design --certificates`.
     #[serde(skip)]
     pub proof: Option<Box<CertificateFile>>,
@@ -72,6 +77,7 @@ impl Certificate {
             solver_status: "not run".into(),
             rigorous: Rigorous::unproven("the certificate could not be set up"),
             relied_on: false,
+            reported_only: false,
             proof: None,
         }
     }

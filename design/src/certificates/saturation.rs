@@ -174,6 +174,7 @@ pub fn saturation_certificate(
         solver_status: solution.status.to_string(),
         rigorous: Rigorous::unproven("the f64 certificate did not hold: nothing to prove"),
         relied_on: false,
+        reported_only: false,
         proof: None,
     };
     if holds {

@@ -171,6 +171,14 @@ fn transverse_matrices(
         .collect()
 }
 
+/// Raises each loop's entry of `radii` to the spectral radius of its matrix in `block`.
+fn per_loop_radius(radii: &mut [f64], block: &[DMatrix<f64>]) {
+    for (radius, a) in radii.iter_mut().zip(block) {
+        let r = crate::linalg::spectral_radius(a).unwrap_or(f64::INFINITY);
+        *radius = radius.max(r);
+    }
+}
+
 /// The dominant poles of a loop matrix as text, ln(z)/Ts; with `skip_at_one`, the
 /// structural eigenvalues at 1 are left out.
 fn dominant_poles(a: &DMatrix<f64>, ts: f64, skip_at_one: bool) -> String {
@@ -203,13 +211,75 @@ fn dominant_poles(a: &DMatrix<f64>, ts: f64, skip_at_one: bool) -> String {
     format!("dominant pole(s) ln(z)/Ts = {} 1/s", described.join(", "))
 }
 
+/// How far above 1 a spectral radius must be for [`common_p_obstruction`] to call it an
+/// obstruction (a margin for the eigenvalues' rounding; closer calls go to the solver).
+pub const OBSTRUCTION_TOLERANCE: f64 = 1e-6;
+
+/// Why no common P can exist for `matrices` (one per loop, named by `labels`), when a cheap
+/// necessary condition shows it: with AᵢᵀPAᵢ ≺ P for every i, the map A ↦ AᵀPA is convex,
+/// so the midpoint M = (Aᵢ + Aⱼ)/2 has MᵀPM ≺ P, and the product AᵢAⱼ contracts the
+/// P-norm: both have spectral radius < 1. The worst midpoint and the worst product (its
+/// radius as a per-step rate, √ρ(AᵢAⱼ)) over every pair are computed; `None` when
+/// neither exceeds 1 by [`OBSTRUCTION_TOLERANCE`] (the LMI then decides).
+pub fn common_p_obstruction(matrices: &[DMatrix<f64>], labels: &[String]) -> Option<String> {
+    let label = |k: usize| labels.get(k).map_or("?", String::as_str);
+    let radius = |m: &DMatrix<f64>| crate::linalg::spectral_radius(m).unwrap_or(f64::INFINITY);
+    let (mut midpoint, mut product) = ((0.0_f64, 0, 0), (0.0_f64, 0, 0));
+    for i in 0..matrices.len() {
+        for j in i..matrices.len() {
+            let r = radius(&((&matrices[i] + &matrices[j]) * 0.5));
+            if r > midpoint.0 {
+                midpoint = (r, i, j);
+            }
+            let r = radius(&(&matrices[i] * &matrices[j])).sqrt();
+            if r > product.0 {
+                product = (r, i, j);
+            }
+        }
+    }
+    let over = |r: f64| r > 1.0 + OBSTRUCTION_TOLERANCE;
+    if !over(midpoint.0) && !over(product.0) {
+        return None;
+    }
+    let mut reasons = Vec::new();
+    if over(midpoint.0) && midpoint.1 == midpoint.2 {
+        reasons.push(format!(
+            "the loop at {} has spectral radius {:.6} > 1",
+            label(midpoint.1),
+            midpoint.0
+        ));
+    } else if over(midpoint.0) {
+        reasons.push(format!(
+            "the mean of the loop matrices at {} and at {} has spectral radius {:.6} > 1",
+            label(midpoint.1),
+            label(midpoint.2),
+            midpoint.0
+        ));
+    }
+    if over(product.0) && product.1 != product.2 {
+        reasons.push(format!(
+            "one step at {} then one at {} grows by {:.6} per step (the square root of the product's spectral radius)",
+            label(product.1),
+            label(product.2),
+            product.0
+        ));
+    }
+    Some(format!(
+        "no common P exists: {}, while a common P would make every convex combination and every product of the loops contract",
+        reasons.join(", and ")
+    ))
+}
+
 /// Certifies a set of loop matrices (one per parameter point) block by block, with the
 /// lines of equilibria reduced; `what` names the loops in the detail. The matrices are
-/// first written in the coordinates `S·ξ` (the loop's difference coordinates).
+/// first written in the coordinates `S·ξ` (the loop's difference coordinates). `labels`
+/// name the loops (`nominal`, then each vertex) in the detail. With more than one loop, a
+/// block that [`common_p_obstruction`] shows to have no common P fails without a solve.
 #[allow(clippy::too_many_arguments)]
 pub fn certify_loops(
     name: &str,
     matrices: &[DMatrix<f64>],
+    labels: &[String],
     enclosures: &[Result<IntervalMatrix, String>],
     opened: &[Result<OpenLoopEnclosure, String>],
     coordinates: &DMatrix<f64>,
@@ -276,6 +346,14 @@ pub fn certify_loops(
     let mut texts = Vec::new();
     let (mut rho, mut margin, mut holds) = (0.0_f64, f64::INFINITY, true);
     let mut status = "solved".to_string();
+    // Each loop's spectral radius off its structural eigenvalues (over its blocks, reduced).
+    let mut radii = vec![0.0_f64; matrices.len()];
+    // The first reason found why no common P exists, to lead the detail.
+    let mut obstruction: Option<String> = None;
+    // First every block's matrices (reduced and balanced) and whether a common P is ruled
+    // out; then the LMIs, skipped for a set of loops once one block is ruled out (the
+    // certificate fails whatever the others give).
+    let mut prepared: Vec<(CertifiedBlock, String, Option<String>)> = Vec::new();
     for indices in blocks {
         let states: Vec<String> = indices.iter().map(|&i| state_names[i].clone()).collect();
         let block: Vec<DMatrix<f64>> = matrices.iter().map(|m| sub_block(m, &indices)).collect();
@@ -313,49 +391,125 @@ pub fn certify_loops(
         let (reduced, transverse, line) = match reduction {
             Ok(reduction) => reduction,
             Err(reason) => {
-                holds = false;
-                margin = f64::NEG_INFINITY;
-                texts.push(format!("block [{}]: {reason}", states.join(", ")));
-                certified.push(CertifiedBlock {
-                    states,
-                    indices,
-                    transverse: None,
-                    scale: DVector::from_element(block[0].nrows(), 1.0),
-                    matrices: block,
-                    p: None,
-                    rho: None,
-                });
+                if block.len() > 1 {
+                    per_loop_radius(&mut radii, &block);
+                }
+                let scale = DVector::from_element(block[0].nrows(), 1.0);
+                let text = format!("block [{}]: {reason}", states.join(", "));
+                prepared.push((
+                    CertifiedBlock {
+                        states,
+                        indices,
+                        transverse: None,
+                        scale,
+                        matrices: block,
+                        p: None,
+                        rho: None,
+                    },
+                    String::new(),
+                    Some(text),
+                ));
                 continue;
             }
         };
         // Balancing (an exact similarity by powers of two) conditions the LMI: the loop
-        // mixes radians, metres, newton-metres and their rates.
-        let (_, scale) = crate::linalg::balanced(&reduced[0]);
+        // mixes radians, metres, newton-metres and their rates. For a set of loops it
+        // balances their entrywise envelope max_k |A_k|: an entry that is nearly zero in the
+        // nominal loop but not at a vertex (a transverse coordinate nearly decoupled from
+        // another nominally) would otherwise be scaled up by as much as 2^21 at the vertex.
+        let envelope = DMatrix::from_fn(reduced[0].nrows(), reduced[0].ncols(), |i, j| {
+            reduced.iter().map(|a| a[(i, j)].abs()).fold(0.0, f64::max)
+        });
+        let (_, scale) = crate::linalg::balanced(&envelope);
         let reduced: Vec<DMatrix<f64>> = reduced
             .iter()
             .map(|a| DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] * scale[j] / scale[i]))
             .collect();
-        let result = common_decay(name, &reduced, options);
-        let c = &result.certificate;
-        holds &= c.holds;
-        margin = margin.min(c.margin);
-        rho = rho.max(c.value.unwrap_or(f64::INFINITY));
-        if !c.holds {
-            status = c.solver_status.clone();
+        let mut failure = None;
+        if reduced.len() > 1 {
+            per_loop_radius(&mut radii, &reduced);
+            if let Some(reason) = common_p_obstruction(&reduced, labels) {
+                obstruction.get_or_insert_with(|| reason.clone());
+                failure = Some(format!("block [{}]{line} {reason}", states.join(", ")));
+            }
         }
-        texts.push(format!("block [{}]{line} {}", states.join(", "), c.detail));
-        certified.push(CertifiedBlock {
-            states,
-            indices,
-            transverse,
-            scale,
-            matrices: reduced,
-            p: result.p,
-            rho: c.value,
-        });
+        prepared.push((
+            CertifiedBlock {
+                states,
+                indices,
+                transverse,
+                scale,
+                matrices: reduced,
+                p: None,
+                rho: None,
+            },
+            line,
+            failure,
+        ));
+    }
+    let ruled_out = matrices.len() > 1 && prepared.iter().any(|(_, _, f)| f.is_some());
+    for (mut block, line, failure) in prepared {
+        let states = block.states.join(", ");
+        if let Some(text) = failure {
+            holds = false;
+            margin = f64::NEG_INFINITY;
+            texts.push(text);
+        } else if ruled_out {
+            texts.push(format!(
+                "block [{states}]{line} not solved (another block has no common P)"
+            ));
+        } else {
+            let result = common_decay(name, &block.matrices, options);
+            let c = &result.certificate;
+            holds &= c.holds;
+            margin = margin.min(c.margin);
+            rho = rho.max(c.value.unwrap_or(f64::INFINITY));
+            if !c.holds {
+                status = c.solver_status.clone();
+            }
+            texts.push(format!("block [{states}]{line} {}", c.detail));
+            block.p = result.p;
+            block.rho = c.value;
+        }
+        certified.push(block);
+    }
+    if ruled_out {
+        holds = false;
+        status = match &obstruction {
+            Some(_) => "not run: no common P exists (see the detail)".into(),
+            None => "not run: a block could not be reduced (see the detail)".into(),
+        };
     }
     let structural = certified.iter().any(|b| b.transverse.is_some());
-    let verdict = if radius > 1.0 + 1e-9 || (radius >= 1.0 - 1e-12 && !structural) {
+    let worst =
+        radii.iter().enumerate().fold(
+            (0, f64::NEG_INFINITY),
+            |w, (k, &r)| if r > w.1 { (k, r) } else { w },
+        );
+    let off_one = if structural {
+        " off the structural eigenvalue at 1"
+    } else {
+        ""
+    };
+    let verdict = if matrices.len() > 1 && worst.1 >= 1.0 {
+        holds = false;
+        format!(
+            "the loop at {} has spectral radius {:.6}{off_one} >= 1: it is unstable, so no common P exists. ",
+            labels.get(worst.0).map_or("?", String::as_str),
+            worst.1
+        )
+    } else if matrices.len() > 1 {
+        let stable = format!(
+            "every loop is stable: spectral radius{off_one} {:.6} nominally, at most {:.6} (at {})",
+            radii[0],
+            worst.1,
+            labels.get(worst.0).map_or("?", String::as_str)
+        );
+        match &obstruction {
+            Some(reason) => format!("{reason}; {stable}. "),
+            None => format!("{stable}. "),
+        }
+    } else if radius > 1.0 + 1e-9 || (radius >= 1.0 - 1e-12 && !structural) {
         format!(
             "spectral radius {radius:.6} > 1: unstable ({}). ",
             dominant_poles(&matrices[0], ts, false)
@@ -377,6 +531,7 @@ pub fn certify_loops(
         solver_status: status,
         rigorous: Rigorous::unproven("the f64 certificate did not hold: nothing to prove"),
         relied_on: false,
+        reported_only: false,
         proof: None,
     };
     if holds {
@@ -572,6 +727,7 @@ pub fn decay_certificate(
     certify_loops(
         &format!("{}.implemented.decay", implemented.law.name()),
         std::slice::from_ref(&implemented.closed_loop),
+        &["nominal".to_string()],
         std::slice::from_ref(&implemented.closed_loop_enclosure),
         std::slice::from_ref(&implemented.open_loop_enclosure),
         &implemented.program.difference_coordinates(),
@@ -604,6 +760,15 @@ pub fn robust_certificate(
         Ok(nominal) => nominal,
         Err(error) => return failed(format!("cannot build the implemented loop: {error}")),
     };
+    let mut labels = vec!["nominal".to_string()];
+    labels.extend(vertices.iter().map(|vertex| {
+        let values: Vec<String> = vertex
+            .iter()
+            .map(|(name, value)| format!("{name}={value:.6}"))
+            .map(|text| text.trim_end_matches('0').trim_end_matches('.').to_string())
+            .collect();
+        format!("vertex {}", values.join(", "))
+    }));
     let mut matrices = vec![nominal.closed_loop.clone()];
     let mut enclosures = vec![nominal.closed_loop_enclosure.clone()];
     let mut opened = vec![nominal.open_loop_enclosure.clone()];
@@ -627,6 +792,7 @@ pub fn robust_certificate(
     let mut result = certify_loops(
         &name,
         &matrices,
+        &labels,
         &enclosures,
         &opened,
         &nominal.program.difference_coordinates(),
@@ -643,5 +809,15 @@ pub fn robust_certificate(
     result.certificate.detail.push_str(
         "; the vertices do not bound the family by convexity (the loop depends nonlinearly on the parameters): this certifies the vertices",
     );
+    // As `.implemented.decay` is judged: it holds only when proven over the enclosures.
+    let certificate = &mut result.certificate;
+    if certificate.holds && !certificate.rigorous.holds {
+        certificate.holds = false;
+        certificate.value = None;
+        certificate.detail = format!(
+            "a common P is found and re-checked in f64, but the proof over the enclosures fails ({}): {}",
+            certificate.rigorous.detail, certificate.detail
+        );
+    }
     result
 }

@@ -526,6 +526,7 @@ impl Region {
                             "the region is not proven in interval arithmetic",
                         ),
                         relied_on: false,
+                        reported_only: false,
                         proof: None,
                     },
                     data: Some(RegionData {
