@@ -82,6 +82,10 @@ enum Command {
         /// given).
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
         vectors: Option<u16>,
+        /// `c` also runs the firmware's C (clang for MSP430, and the host's `cc`) beside the
+        /// Rust: bit-exact with it on the host and on the MSP430, and its cycles.
+        #[arg(long, value_enum, default_value = "rust")]
+        lang: commands::generate::Language,
     },
     /// Run the spec's fixed-point firmware against the float reference in closed loop:
     /// every controller on every scenario, the paper's claims, Monte Carlo; exit 1 if a
@@ -117,7 +121,8 @@ fn main() -> ExitCode {
             spec,
             json,
             vectors,
-        } => commands::pil::run(spec.as_deref(), json, vectors),
+            lang,
+        } => commands::pil::run(spec.as_deref(), json, vectors, lang),
         Command::Verify { spec, options } => commands::verify::run(spec.as_deref(), &options),
     };
     outcome.exit_code()

@@ -4,7 +4,8 @@
 //! exit 2: every output bit-exact and the perturbation caught, the cost targets whatever
 //! they measure (at 200 vectors per controller, to keep the simulations short, about 2
 //! minutes once built; the full 10 000-vector run on the bundled spec is `.ci/run`'s `pil`
-//! step); an invalid spec is a diagnostic (exit 2).
+//! step), with the firmware's C beside it (`--lang c`: bit-exact with the Rust on the host and
+//! on the MSP430); an invalid spec is a diagnostic (exit 2).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -53,6 +54,8 @@ fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
         "--json",
         "--vectors",
         "200",
+        "--lang",
+        "c",
     ]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -79,8 +82,26 @@ fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
     );
     // What must hold whatever the robot: every output bit-exact with the host, the
     // perturbed build caught, the closed loop recorded from the spec's own scenario.
-    for controller in report["controllers"].as_array().into_iter().flatten() {
+    // With `--lang c` the firmware's C runs beside it: bit-exact with the Rust on the host
+    // and on the MSP430, its cycles measured on the same vectors.
+    let controllers = report["controllers"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    assert!(controllers.len() > 10, "{controllers:?}");
+    for controller in &controllers {
         assert_eq!(controller["bit_exact"], true, "{controller}");
+        assert_eq!(controller["c_bit_exact"]["host"], true, "{controller}");
+        assert_eq!(
+            controller["c_bit_exact"]["msp430_clang"], true,
+            "{controller}"
+        );
+        assert!(
+            controller["c_cycles_per_step"]
+                .as_f64()
+                .is_some_and(|c| c > 0.0),
+            "{controller}"
+        );
     }
     assert_eq!(report["runner"]["perturbation"]["detected"], true);
     assert_eq!(report["runner"]["replay"]["scenario"], "tilt_5deg");
@@ -90,6 +111,13 @@ fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
     for error in report["runner"]["errors"].as_array().into_iter().flatten() {
         let error = error.as_str().unwrap_or_default();
         assert!(error.contains(": target "), "not a cost target: {error}");
+    }
+    for failure in report["c_failures"].as_array().into_iter().flatten() {
+        let failure = failure.as_str().unwrap_or_default();
+        assert!(
+            failure.contains("times the Rust's"),
+            "not a cost target: {failure}"
+        );
     }
 }
 

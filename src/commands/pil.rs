@@ -212,10 +212,78 @@ fn spec_file(path: Option<&Path>) -> Result<PathBuf, String> {
 
 /// [`clean_command`] with the firmware crate under test (`PIL_FIRMWARE`) and its spec
 /// (`PIL_SPEC`, for the host tests) in the environment.
-fn pil_command(program: &str, dir: &Path, firmware: &Path, spec: &Path) -> Command {
+fn pil_command(
+    program: &str,
+    dir: &Path,
+    firmware: &Path,
+    spec: &Path,
+    c: Option<&Path>,
+) -> Command {
     let mut cmd = clean_command(program, dir);
     cmd.env("PIL_FIRMWARE", firmware).env("PIL_SPEC", spec);
+    match c {
+        Some(c) => cmd.env("PIL_C", c),
+        None => cmd.env_remove("PIL_C"),
+    };
     cmd
+}
+
+/// The largest ratio of the C build's MSP430 cycles per step to the Rust build's, for
+/// every module and `Balancer` law (issue 13's target).
+const MAX_C_RATIO: f64 = 1.3;
+
+/// Writes the firmware's C, and the C side of the PIL's adapters (`pil_c.c`), into `dir`
+/// (the PIL's own target directory; rewritten on every run).
+fn write_c_harness(
+    generated: &codegen::generate::GeneratedFirmware,
+    dir: &Path,
+) -> Result<(), String> {
+    let mut files: Vec<(PathBuf, String)> = generated
+        .c_sources()
+        .into_iter()
+        .map(|(name, text)| (dir.join(name), text))
+        .collect();
+    files.push((
+        dir.join("pil_c.c"),
+        codegen::emit::c_pil::pil_harness(&generated.robot, &generated.modules, &generated.wiring),
+    ));
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    for (path, text) in files {
+        std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// The C build's results beside a Rust controller's row: bit-exactness on the host (the C
+/// compiled for the host and linked into the runner, against the Rust on the host) and on
+/// the MSP430 (clang, in the simulator, against the host), its cycles and code bytes.
+fn c_columns(runner: &Value, name: &str, rust: &Value) -> Value {
+    let c_name = format!("{name}_c");
+    let Some(soft) = entry(runner, "soft", &c_name) else {
+        return Value::Null;
+    };
+    let hw = entry(runner, "hwmult", &c_name);
+    let on_msp430 = soft["bit_exact"].as_bool() == Some(true)
+        && hw.is_none_or(|h| h["bit_exact"].as_bool() == Some(true));
+    let ratio = match (
+        soft["cycles_per_step"].as_f64(),
+        rust["cycles_per_step"].as_f64(),
+    ) {
+        (Some(c), Some(r)) if r > 0.0 => Some(c / r),
+        _ => None,
+    };
+    json!({
+        "c_bit_exact": {
+            "host": soft["c_host_equals_rust"].as_bool(),
+            "msp430_clang": on_msp430,
+            // simavr runs the C on its own vectors (scripts/c-checks.sh), not the PIL's.
+            "avr_gcc": Value::Null,
+        },
+        "c_cycles_per_step": soft["cycles_per_step"],
+        "c_cycles_per_step_hwmult": hw.map_or(Value::Null, |h| h["cycles_per_step"].clone()),
+        "c_cycles_ratio": ratio,
+        "c_text_bytes": soft["text_bytes"],
+    })
 }
 
 /// Runs `command` with its stdout captured (returned) and its stderr read line by line:
@@ -274,8 +342,13 @@ fn progress_line(line: &str) -> Option<(u64, u64, &str)> {
     Some((done.parse().ok()?, total.parse().ok()?, what))
 }
 
-/// Runs `twsbr pil [SPEC] [--json] [--vectors N]`.
-pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome {
+/// Runs `twsbr pil [SPEC] [--json] [--vectors N] [--lang c]`.
+pub fn run(
+    path: Option<&Path>,
+    as_json: bool,
+    vectors: Option<u16>,
+    language: super::generate::Language,
+) -> Outcome {
     let spec = match load_spec(path) {
         Ok(spec) => spec,
         Err(outcome) => return outcome,
@@ -323,12 +396,35 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
         }
     };
 
+    // With `--lang c`, the C build runs beside the Rust one: its tools, and its sources in
+    // the PIL's target directory.
+    let c_dir = (language == super::generate::Language::C).then(|| pil.join("target/pil/c"));
+    if let Some(c_dir) = &c_dir {
+        eprintln!("twsbr pil: checking the C tools (scripts/install-c-tools.sh) ...");
+        match clean_command("bash", &root)
+            .arg("scripts/install-c-tools.sh")
+            .status()
+        {
+            Ok(status) if status.success() => {}
+            Ok(_) | Err(_) => {
+                eprintln!(
+                    "error: the C tools cannot be had (see the message above): `--lang c` needs clang (apt-get install clang)"
+                );
+                return Outcome::Failed;
+            }
+        }
+        if let Err(error) = write_c_harness(&generated, c_dir) {
+            eprintln!("error: {error}");
+            return Outcome::Failed;
+        }
+    }
+
     // The PIL workspace's host tests: vectors, parsers, the plant, the baselines against
     // the generated laws (its workspace is not part of `cargo test --workspace`).
     eprintln!("twsbr pil: testing the PIL harness's host parts (cargo test in verify/pil) ...");
     let show_progress = !as_json && std::io::stderr().is_terminal();
     // Its output goes to stderr: stdout is the report (or the JSON).
-    let mut tests = pil_command("cargo", &pil, &firmware, &spec_path);
+    let mut tests = pil_command("cargo", &pil, &firmware, &spec_path, c_dir.as_deref());
     tests.args(["test", "-q"]);
     match with_progress(
         &mut tests,
@@ -346,7 +442,7 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
     // A report left by an earlier run must not pass for this one's.
     let _ = std::fs::remove_file(&report_path);
     eprintln!("twsbr pil: running the PIL runner (verify/pil) ...");
-    let mut runner_command = pil_command("cargo", &pil, &firmware, &spec_path);
+    let mut runner_command = pil_command("cargo", &pil, &firmware, &spec_path, c_dir.as_deref());
     runner_command
         .args(["run", "-q", "-p", "pil-runner", "--", "--json"])
         .arg(&report_path)
@@ -396,7 +492,8 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
     for c in &soft {
         let name = c["name"].as_str().unwrap_or_default();
         let role = c["role"].as_str().unwrap_or_default();
-        if role == "harness" {
+        // The C builds appear in their Rust twin's row.
+        if role == "harness" || role == "generated_c" {
             continue;
         }
         let hw = entry(&runner, "hwmult", name);
@@ -422,6 +519,14 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
             "hcs12x_cycles_estimate": estimate,
             "hcs12x_cpu_load": estimate.map(|e| cost::cpu_load(e, target.sample_time, target.bus_clock_hz)),
         });
+        let mut row = row;
+        if c_dir.is_some()
+            && role == "generated"
+            && let (Some(fields), Value::Object(c_fields)) =
+                (row.as_object_mut(), c_columns(&runner, name, c))
+        {
+            fields.extend(c_fields);
+        }
         if role == "generated" {
             controllers.push(row);
         } else {
@@ -430,7 +535,35 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
     }
     let load = cpu_load(target, &controllers);
     let load_holds = load.holds(target.cpu_load_budget);
-    let passed = runner_ok && load_holds;
+    // With `--lang c`: every Rust controller has its C twin, bit-exact on the host and on
+    // the MSP430, within MAX_C_RATIO of its cycles.
+    let c_failures: Vec<String> = if c_dir.is_some() {
+        controllers
+            .iter()
+            .filter_map(|c| {
+                let name = c["name"].as_str().unwrap_or_default();
+                let exact = &c["c_bit_exact"];
+                let ratio = c["c_cycles_ratio"].as_f64();
+                if exact.is_null() {
+                    Some(format!("{name}: no C build ran"))
+                } else if exact["host"].as_bool() != Some(true) {
+                    Some(format!("{name}: the C on the host differs from the Rust"))
+                } else if exact["msp430_clang"].as_bool() != Some(true) {
+                    Some(format!("{name}: the C on the MSP430 differs from the host"))
+                } else if ratio.is_none_or(|r| r > MAX_C_RATIO) {
+                    Some(format!(
+                        "{name}: the C takes {} times the Rust's MSP430 cycles (at most {MAX_C_RATIO})",
+                        ratio.map_or("?".into(), |r| format!("{r:.3}"))
+                    ))
+                } else {
+                    None
+                }
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let passed = runner_ok && load_holds && c_failures.is_empty();
 
     if as_json {
         let outcome = print_json(&json!({
@@ -439,6 +572,7 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
             "passed": passed,
             "controllers": controllers,
             "baselines": baselines,
+            "c_failures": c_failures,
             "cpu_load": {
                 "mcu": target.mcu,
                 "cost_model": target.cost_model(),
@@ -480,6 +614,39 @@ pub fn run(path: Option<&Path>, as_json: bool, vectors: Option<u16>) -> Outcome 
             );
         }
         println!("\n{}", load.sentence(target));
+        if c_dir.is_some() {
+            println!(
+                "\n## The C build (clang --target=msp430 -O2, the same vectors in the same simulator)\n"
+            );
+            println!(
+                "| controller | C bit-exact: host / MSP430 | C cycles/step | Rust cycles/step | C / Rust | C text B | Rust text B |"
+            );
+            println!("|---|---|---:|---:|---:|---:|---:|");
+            for c in &controllers {
+                let exact = &c["c_bit_exact"];
+                println!(
+                    "| {} | {} / {} | {} | {} | {} | {} | {} |",
+                    c["name"].as_str().unwrap_or_default(),
+                    exact["host"],
+                    exact["msp430_clang"],
+                    c["c_cycles_per_step"],
+                    c["cycles_per_step"],
+                    c["c_cycles_ratio"]
+                        .as_f64()
+                        .map_or("-".into(), |r| format!("{r:.3}")),
+                    c["c_text_bytes"],
+                    c["text_bytes"]
+                );
+            }
+            for failure in &c_failures {
+                println!("C build: {failure}");
+            }
+            if c_failures.is_empty() {
+                println!(
+                    "C build: every module and law bit-exact with the Rust on the host and on the MSP430, within {MAX_C_RATIO}x of its cycles"
+                );
+            }
+        }
         println!(
             "twsbr pil: {}",
             if passed {

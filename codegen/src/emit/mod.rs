@@ -14,6 +14,7 @@
 //! a value, so both outputs stay bit-exact with the interpreter.
 
 pub mod c;
+pub mod c_pil;
 pub mod doc;
 pub mod f32;
 pub mod rust;

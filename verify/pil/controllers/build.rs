@@ -17,6 +17,12 @@
 //! `pil_controllers!` list. Each module `m` present sets `cfg(firmware_has_m)`, which the
 //! baselines of `m` require.
 //!
+//! With `PIL_C` (the directory `twsbr pil --lang c` writes the firmware's C and the C
+//! adapters `pil_c.c` into), it compiles both (clang `--target=msp430 -O2` for the
+//! firmware, the host's `cc -O2` for the runner), links them in as `libpil_c.a`, sets
+//! `cfg(pil_c)` and writes the C twins of the adapters (`OUT_DIR/adapters_c.rs`, see
+//! `src/generated_c.rs`) and adds them to the list.
+//!
 //! For the perturbation check, `PIL_PERTURB=module::CONSTANT` changes that integer
 //! constant in the copy under `OUT_DIR` (never in the committed file) by 1/64 of its
 //! magnitude, toward zero, and by at least one unit of its upper 16 bits (1 for a 16-bit
@@ -100,7 +106,117 @@ fn main() {
             println!("cargo::rustc-cfg=firmware_has_{}", module.name);
         }
     }
-    fs::write(out.join("adapters.rs"), adapters(&derived)).unwrap();
+    println!("cargo::rustc-check-cfg=cfg(pil_c)");
+    println!("cargo:rerun-if-env-changed=PIL_C");
+    let with_c = match env::var_os("PIL_C") {
+        Some(dir) if !dir.is_empty() => {
+            build_c(&PathBuf::from(dir), &out);
+            println!("cargo::rustc-cfg=pil_c");
+            fs::write(out.join("adapters_c.rs"), c_adapters(&derived)).unwrap();
+            true
+        }
+        _ => false,
+    };
+    fs::write(out.join("adapters.rs"), adapters(&derived, with_c)).unwrap();
+}
+
+/// Compiles the C in `dir` (`pil_c.c`, which includes the firmware's `.c`) for the target
+/// being built and archives it as `OUT_DIR/libpil_c.a`, linked into this crate.
+fn build_c(dir: &std::path::Path, out: &std::path::Path) {
+    let msp430 = env::var("CARGO_CFG_TARGET_ARCH").as_deref() == Ok("msp430");
+    // `pil_c.c` includes the firmware's `.c`: one translation unit (see codegen's c_pil.rs).
+    let harness = dir.join("pil_c.c");
+    assert!(
+        harness.exists(),
+        "PIL_C={}: no pil_c.c (twsbr pil --lang c writes it)",
+        dir.display()
+    );
+    let listing = fs::read_dir(dir).unwrap_or_else(|e| panic!("PIL_C={}: {e}", dir.display()));
+    for entry in listing.flatten() {
+        println!("cargo:rerun-if-changed={}", entry.path().display());
+    }
+    let sources = [harness];
+    let (compiler, flags): (&str, &[&str]) = if msp430 {
+        (
+            "clang",
+            &[
+                "--target=msp430",
+                "-O2",
+                "-ffreestanding",
+                "-ffunction-sections",
+                "-fdata-sections",
+            ],
+        )
+    } else {
+        ("cc", &["-O2", "-fPIC"])
+    };
+    let mut objects = Vec::new();
+    for source in &sources {
+        println!("cargo:rerun-if-changed={}", source.display());
+        let object = out.join(format!(
+            "pil_c_{}.o",
+            source.file_stem().unwrap_or_default().to_string_lossy()
+        ));
+        let status = std::process::Command::new(compiler)
+            .args(flags)
+            .args(["-std=c99", "-I"])
+            .arg(dir)
+            .arg("-c")
+            .arg(source)
+            .arg("-o")
+            .arg(&object)
+            .status()
+            .unwrap_or_else(|e| {
+                panic!("cannot run {compiler} (scripts/install-c-tools.sh installs it): {e}")
+            });
+        assert!(status.success(), "{compiler} {} failed", source.display());
+        objects.push(object);
+    }
+    // The archiver: the host's `ar`, or for the MSP430 the llvm-ar of the toolchain that
+    // builds this crate (rustup's llvm-tools, which verify/pil/install-tools.sh installs).
+    let archiver = if msp430 {
+        let rustc = env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+        let sysroot = std::process::Command::new(&rustc)
+            .args(["--print", "sysroot"])
+            .output()
+            .ok()
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+            .unwrap_or_default();
+        format!("{sysroot}/lib/rustlib/x86_64-unknown-linux-gnu/bin/llvm-ar")
+    } else {
+        "ar".to_string()
+    };
+    let library = out.join("libpil_c.a");
+    let _ = fs::remove_file(&library);
+    let status = std::process::Command::new(&archiver)
+        .arg("crs")
+        .arg(&library)
+        .args(&objects)
+        .status()
+        .unwrap_or_else(|e| panic!("cannot run {archiver}: {e}"));
+    assert!(status.success(), "{archiver} failed");
+    println!("cargo:rustc-link-search=native={}", out.display());
+    println!("cargo:rustc-link-lib=static=pil_c");
+}
+
+/// The C twins of the adapters (`src/generated_c.rs`'s macros), as Rust source.
+fn c_adapters(d: &Derived) -> String {
+    let mut s = String::new();
+    for m in &d.modules {
+        s.push_str(&format!(
+            "c_module_adapter! {{\n    /// The firmware's module `{name}`, its C build.\n    {camel}C = crate::generated::{camel}, \"{name}_c\", pil_c_{name}\n}}\n\n",
+            name = m.name,
+            camel = camel(&m.name),
+        ));
+    }
+    for law in &d.laws {
+        s.push_str(&format!(
+            "c_balancer_adapter! {{\n    /// The whole `Balancer` step with `PitchLaw::{law}`, its C build.\n    Balancer{law}C = crate::generated::Balancer{law}, \"balancer_{snake}_c\", crate::firmware::balancer::PitchLaw::{law}, true, Source::Random\n}}\n\n",
+            snake = snake(law)
+        ));
+    }
+    s.push_str("c_balancer_adapter! {\n    /// The `Balancer` on the recorded closed-loop stream, its C build.\n    BalancerReplayC = crate::generated::BalancerReplay, \"balancer_replay_c\", crate::generated::REPLAY_LAW, false, Source::Replay\n}\n");
+    s
 }
 
 /// The modules some baseline stands beside (each baseline requires its module).
@@ -289,8 +405,9 @@ fn snake(name: &str) -> String {
     out
 }
 
-/// The adapters, the replay law and the list, as Rust source.
-fn adapters(d: &Derived) -> String {
+/// The adapters, the replay law and the list (with the C twins when `with_c`), as Rust
+/// source.
+fn adapters(d: &Derived, with_c: bool) -> String {
     let mut s = String::new();
     let mut list = vec![
         "$crate::standin::Null".to_string(),
@@ -337,6 +454,15 @@ fn adapters(d: &Derived) -> String {
         "/// The pitch law of the closed-loop replay (the runner records the stream with it): backstepping when the firmware has it, else its first law.\npub const REPLAY_LAW: PitchLaw = PitchLaw::{replay};\n\n"
     ));
     list.push("$crate::generated::BalancerReplay".into());
+    if with_c {
+        for m in &d.modules {
+            list.push(format!("$crate::generated_c::{}C", camel(&m.name)));
+        }
+        for law in &d.laws {
+            list.push(format!("$crate::generated_c::Balancer{law}C"));
+        }
+        list.push("$crate::generated_c::BalancerReplayC".into());
+    }
     let baselines = [
         ("pole_placement", "PolePlacementF32"),
         ("pid", "PidF32"),

@@ -24,6 +24,8 @@
 
 pub mod baseline;
 pub mod generated;
+#[cfg(pil_c)]
+pub mod generated_c;
 pub mod selftest;
 pub mod standin;
 
@@ -55,6 +57,8 @@ pub enum Role {
     Harness,
     /// A module of the generated firmware, or the whole `Balancer`.
     Generated,
+    /// The C build of a module or of the `Balancer` (`<name>_c`, beside its Rust twin).
+    GeneratedC,
     /// A comparison: hand-written, f32 or `fixed`-crate version of a generated law.
     Baseline,
 }
@@ -68,10 +72,18 @@ pub mod image {
     pub const BALANCERS: u8 = 2;
     /// The f32 and `fixed`-crate baselines.
     pub const BASELINES: u8 = 4;
+    /// The C build's modules (`twsbr pil --lang c`).
+    pub const C_MODULES: u8 = 8;
+    /// The C build's `Balancer`, once per pitch law and on the recorded stream.
+    pub const C_BALANCERS: u8 = 16;
     /// Every image (the overhead-measuring `Null`, which each image needs).
-    pub const ALL: u8 = MODULES | BALANCERS | BASELINES;
+    pub const ALL: u8 = MODULES | BALANCERS | BASELINES | C_MODULES | C_BALANCERS;
     /// The images in the order the runner builds them.
-    pub const LIST: [u8; 3] = [MODULES, BALANCERS, BASELINES];
+    #[cfg(not(pil_c))]
+    pub const LIST: &[u8] = &[MODULES, BALANCERS, BASELINES];
+    /// The images in the order the runner builds them, the C build's last.
+    #[cfg(pil_c)]
+    pub const LIST: &[u8] = &[MODULES, BALANCERS, BASELINES, C_MODULES, C_BALANCERS];
 }
 
 /// One controller as the harness sees it: `i16` words in, `i16` words out, one step

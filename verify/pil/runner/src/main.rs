@@ -432,17 +432,54 @@ fn addr_of(syms: &BTreeMap<String, elf::Symbol>, name: &str) -> Result<u32, Stri
         .ok_or(format!("symbol {name} not in the ELF"))
 }
 
+/// Code bytes of a C build: its `step_once` wrapper, its entry point in `pil_c.c`, and the
+/// C functions it calls (C symbols are not mangled: no `::`): a module's `<m>_step`; for
+/// the `Balancer` every C function of the firmware (`<robot>.c`; its image holds nothing
+/// else in C).
+fn c_text_bytes(c: &Ctrl, syms: &BTreeMap<String, elf::Symbol>) -> u32 {
+    let wrapper = format!("pil_firmware::step_once::<{}>", c.type_name);
+    let own = syms.get(&wrapper).map_or(0, |s| s.size);
+    let module = c.name.strip_suffix("_c").unwrap_or(c.name);
+    let called: u32 = if module.starts_with("balancer") {
+        syms.iter()
+            .filter(|(n, _)| {
+                !n.contains("::")
+                    && !n.starts_with("pil_c_")
+                    && !n.starts_with("__")
+                    && !n.starts_with("pil_")
+                    && n.as_str() != "done"
+            })
+            .map(|(_, s)| s.size)
+            .sum::<u32>()
+            + syms.get("pil_c_balancer").map_or(0, |s| s.size)
+    } else {
+        [
+            format!("pil_c_{module}"),
+            format!("{module}_step"),
+            format!("{module}_init"),
+        ]
+        .iter()
+        .filter_map(|n| syms.get(n))
+        .map(|s| s.size)
+        .sum()
+    };
+    own + called
+}
+
 /// Code bytes of a controller: its `step_once` wrapper (where its step is inlined) plus
 /// the out-of-line functions it calls: the generated module's own (`firmware::<name>::`),
 /// for a `Balancer` every generated function (`Balancer::step`, with the modules inlined).
 /// A baseline counts its wrapper only: the f32 helpers that stay out of line
 /// (`pitch_model`, `atan_unit`) are shared by several baselines.
 fn text_bytes(c: &Ctrl, syms: &BTreeMap<String, elf::Symbol>) -> u32 {
+    if c.role == Role::GeneratedC {
+        return c_text_bytes(c, syms);
+    }
     let is_balancer = c.name.starts_with("balancer");
     let callee = match c.role {
         _ if is_balancer => Some("pil_controllers::firmware::".to_string()),
         Role::Generated => Some(format!("pil_controllers::firmware::{}::", c.name)),
-        Role::Baseline | Role::Harness => None,
+        Role::GeneratedC | Role::Baseline | Role::Harness => None,
     };
     let wrapper = format!("pil_firmware::step_once::<{}>", c.type_name);
     // LLVM folds identical wrappers into one symbol (the four random-input Balancer
@@ -885,6 +922,8 @@ fn fmt_ratio_table(s: &mut String, ratios: &[Ratio]) {
 struct Report<'a> {
     args: &'a Args,
     ctrls: &'a [Ctrl],
+    /// Per controller: for a C build, whether its host outputs equal its Rust twin's.
+    c_host_equal: &'a [Option<bool>],
     results: &'a [VariantResult],
     ratios: &'a [Ratio],
     recording: &'a plant::Recording,
@@ -1060,15 +1099,18 @@ fn json(r: &Report) -> String {
             .ctrls
             .iter()
             .zip(&v.ctrls)
-            .map(|(c, cr)| {
+            .enumerate()
+            .map(|(ci, (c, cr))| {
                 format!(
                     "{{\"name\":{},\"role\":{},\"image\":{},\"vectors\":{},\"bit_exact\":{},\"mismatches\":{},\
                      \"cycles_per_step\":{},\"cycles_min\":{},\"cycles_max\":{},\"instructions_per_step\":{},\
-                     \"raw_cycles_per_step\":{},\"steps_measured\":{},\"text_bytes\":{},\"state_bytes\":{},\"stack_bytes\":{}}}",
+                     \"raw_cycles_per_step\":{},\"steps_measured\":{},\"text_bytes\":{},\"state_bytes\":{},\"stack_bytes\":{},\
+                     \"c_host_equals_rust\":{}}}",
                     js(c.name),
                     js(match c.role {
                         Role::Harness => "harness",
                         Role::Generated => "generated",
+                        Role::GeneratedC => "generated_c",
                         Role::Baseline => "baseline",
                     }),
                     cr.image,
@@ -1083,7 +1125,12 @@ fn json(r: &Report) -> String {
                     cr.cycles.n,
                     cr.text_bytes,
                     cr.state_bytes,
-                    cr.stack_bytes
+                    cr.stack_bytes,
+                    r.c_host_equal
+                        .get(ci)
+                        .copied()
+                        .flatten()
+                        .map_or("null".to_string(), |e| e.to_string())
                 )
             })
             .collect();
@@ -1203,11 +1250,38 @@ fn main() {
         }
     }
 
+    // The C build on the host against the Rust build on the host, output for output (the
+    // C on the MSP430 is then checked against the C on the host like every controller).
+    let c_host_equal: Vec<Option<bool>> = ctrls
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            if c.role != Role::GeneratedC {
+                return None;
+            }
+            let twin = ctrls
+                .iter()
+                .position(|d| Some(d.name) == c.name.strip_suffix("_c"))?;
+            Some(host[i].outputs == host[twin].outputs && host[i].inputs == host[twin].inputs)
+        })
+        .collect();
+    for (c, equal) in ctrls.iter().zip(&c_host_equal) {
+        if *equal == Some(false) {
+            errors.push(format!(
+                "{}: the C build on the host differs from its Rust twin",
+                c.name
+            ));
+        }
+        if c.role == Role::GeneratedC && equal.is_none() {
+            errors.push(format!("{}: a C build without a Rust twin", c.name));
+        }
+    }
+
     // Builds first (cargo serializes them anyway), then the simulations in parallel.
     let mut elfs: Vec<(Variant, Vec<BuiltImage>)> = Vec::new();
     for &variant in &args.variants {
         let mut list = Vec::new();
-        for im in image::LIST {
+        for &im in image::LIST {
             let b = Build {
                 variant,
                 image: im,
@@ -1271,6 +1345,7 @@ fn main() {
         args: &args,
         ctrls: &ctrls,
         results: &results,
+        c_host_equal: &c_host_equal,
         ratios: &ratios,
         recording: &recording,
         perturbation: perturbation.as_ref(),
