@@ -4,8 +4,8 @@
 //! exit 2: every output bit-exact and the perturbation caught, the cost targets whatever
 //! they measure (at 200 vectors per controller, to keep the simulations short, about 2
 //! minutes once built; the full 10 000-vector run on the bundled spec is `.ci/run`'s `pil`
-//! step), with the firmware's C beside it (`--lang c`: bit-exact with the Rust on the host and
-//! on the MSP430); an invalid spec is a diagnostic (exit 2).
+//! step), with the firmware's C beside it (`--lang c`: bit-exact with the Rust on the host, on
+//! the MSP430 and on the AVR); an invalid spec is a diagnostic (exit 2).
 
 use std::path::Path;
 use std::process::{Command, Output};

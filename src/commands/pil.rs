@@ -276,8 +276,7 @@ fn c_columns(runner: &Value, name: &str, rust: &Value) -> Value {
         "c_bit_exact": {
             "host": soft["c_host_equals_rust"].as_bool(),
             "msp430_clang": on_msp430,
-            // simavr runs the C on its own vectors (scripts/c-checks.sh), not the PIL's.
-            "avr_gcc": Value::Null,
+            "avr_gcc": soft["c_avr_equals_rust"].as_bool(),
         },
         "c_cycles_per_step": soft["cycles_per_step"],
         "c_cycles_per_step_hwmult": hw.map_or(Value::Null, |h| h["cycles_per_step"].clone()),
@@ -550,6 +549,8 @@ pub fn run(
                     Some(format!("{name}: the C on the host differs from the Rust"))
                 } else if exact["msp430_clang"].as_bool() != Some(true) {
                     Some(format!("{name}: the C on the MSP430 differs from the host"))
+                } else if exact["avr_gcc"].as_bool() != Some(true) {
+                    Some(format!("{name}: the C on the AVR differs from the Rust"))
                 } else if ratio.is_none_or(|r| r > MAX_C_RATIO) {
                     Some(format!(
                         "{name}: the C takes {} times the Rust's MSP430 cycles (at most {MAX_C_RATIO})",
@@ -619,16 +620,17 @@ pub fn run(
                 "\n## The C build (clang --target=msp430 -O2, the same vectors in the same simulator)\n"
             );
             println!(
-                "| controller | C bit-exact: host / MSP430 | C cycles/step | Rust cycles/step | C / Rust | C text B | Rust text B |"
+                "| controller | C bit-exact: host / MSP430 / AVR | C cycles/step | Rust cycles/step | C / Rust | C text B | Rust text B |"
             );
             println!("|---|---|---:|---:|---:|---:|---:|");
             for c in &controllers {
                 let exact = &c["c_bit_exact"];
                 println!(
-                    "| {} | {} / {} | {} | {} | {} | {} | {} |",
+                    "| {} | {} / {} / {} | {} | {} | {} | {} | {} |",
                     c["name"].as_str().unwrap_or_default(),
                     exact["host"],
                     exact["msp430_clang"],
+                    exact["avr_gcc"],
                     c["c_cycles_per_step"],
                     c["cycles_per_step"],
                     c["c_cycles_ratio"]
@@ -643,7 +645,7 @@ pub fn run(
             }
             if c_failures.is_empty() {
                 println!(
-                    "C build: every module and law bit-exact with the Rust on the host and on the MSP430, within {MAX_C_RATIO}x of its cycles"
+                    "C build: every module and law bit-exact with the Rust on the host, on the MSP430 and on the AVR, within {MAX_C_RATIO}x of its cycles"
                 );
             }
         }

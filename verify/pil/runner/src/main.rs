@@ -193,6 +193,10 @@ struct Ctrl {
     role: Role,
     images: u8,
     n_out: usize,
+    /// The ranges of its input words.
+    inputs: &'static [pil_vectors::Range],
+    /// Where its vectors come from.
+    source: Source,
     /// Runs the controller natively, exactly as the firmware does.
     host: fn(&Inputs) -> Run,
 }
@@ -237,6 +241,8 @@ macro_rules! ctrl_list {
             role: <$c as Controller>::ROLE,
             images: <$c as Controller>::IMAGES,
             n_out: <$c as Controller>::N_OUT,
+            inputs: <$c as Controller>::INPUTS,
+            source: <$c as Controller>::SOURCE,
             host: host_run::<$c>,
         }),*]
     };
@@ -430,6 +436,181 @@ fn addr_of(syms: &BTreeMap<String, elf::Symbol>, name: &str) -> Result<u32, Stri
     syms.get(name)
         .map(|s| s.addr)
         .ok_or(format!("symbol {name} not in the ELF"))
+}
+
+/// The AVR the C build runs on: the ATmega1284, whose 16 KiB of RAM hold the `const`
+/// tables of every module (avr-gcc keeps them in `.data`).
+const AVR_MCU: &str = "atmega1284";
+
+/// Builds `avr/pil_avr.c` with the C build (`PIL_C`) and a table of every C twin for the
+/// AVR, runs it in simavr; per C twin its vectors and the Fletcher-32 of its outputs.
+fn avr_run(
+    ctrls: &[Ctrl],
+    args: &Args,
+    replay: &[[u16; 5]],
+) -> Result<BTreeMap<String, (usize, [u16; 2])>, String> {
+    let c_dir = std::env::var_os("PIL_C")
+        .map(PathBuf::from)
+        .ok_or("the C twins are listed but PIL_C is not set")?;
+    let dir = pil_root().join("target/pil/avr");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut table = String::from(
+        "/* The C twins the AVR runs (written by pil-runner). */\n\
+         void pil_c_balancer(uint16_t law, bool commands, bool reset, const int16_t x[], int16_t u[]);\n",
+    );
+    let mut entries = Vec::new();
+    for (k, c) in ctrls.iter().enumerate() {
+        if c.role != Role::GeneratedC {
+            continue;
+        }
+        let ranges: Vec<String> = c
+            .inputs
+            .iter()
+            .map(|r| format!("{{ {}L, {}L, {} }}", r.lo, r.hi, r.unsigned))
+            .collect();
+        let _ = writeln!(
+            table,
+            "static const pil_range ranges_{k}[] = {{ {} }};",
+            if ranges.is_empty() {
+                "{ 0L, 0L, false }".to_string()
+            } else {
+                ranges.join(", ")
+            }
+        );
+        let module = c.name.strip_suffix("_c").unwrap_or(c.name);
+        let entry = match module.strip_prefix("balancer_") {
+            // The laws' indices are the PIL adapters' (`PitchLaw as u16`).
+            Some(law) => {
+                let (index, commands) = if law == "replay" {
+                    (pil_controllers::generated::REPLAY_LAW as u16, false)
+                } else {
+                    let index = balancer_law_index(ctrls, law)
+                        .ok_or(format!("no pitch law {law} in the firmware"))?;
+                    (index, true)
+                };
+                let _ = writeln!(
+                    table,
+                    "static void entry_{k}(bool reset, const int16_t x[], int16_t u[]) {{ pil_c_balancer({index}u, {commands}, reset, x, u); }}"
+                );
+                format!("entry_{k}")
+            }
+            None => {
+                let _ = writeln!(
+                    table,
+                    "void pil_c_{module}(bool reset, const int16_t x[], int16_t u[]);"
+                );
+                format!("pil_c_{module}")
+            }
+        };
+        entries.push(format!(
+            "    {{ \"{}\", {entry}, {}u, ranges_{k}, {}u, {} }},",
+            c.name,
+            c.inputs.len(),
+            c.n_out,
+            c.source == Source::Replay
+        ));
+    }
+    let rows: Vec<String> = replay
+        .iter()
+        .map(|r| {
+            format!(
+                "    {{ {}u, {}u, {}u, {}u, {}u }},",
+                r[0], r[1], r[2], r[3], r[4]
+            )
+        })
+        .collect();
+    let _ = write!(
+        table,
+        "static const pil_controller pil_controllers[] = {{\n{}\n}};\n\
+         #define PIL_CONTROLLER_COUNT {}u\n#define PIL_COUNT {}UL\n#define PIL_SEED {}UL\n\
+         #define PIL_REPLAY_SAMPLES {}u\n\
+         static const uint16_t pil_replay[][5] PROGMEM = {{\n{}\n}};\n",
+        entries.join("\n"),
+        entries.len(),
+        args.count,
+        args.seed,
+        replay.len(),
+        if rows.is_empty() {
+            "    { 0u, 0u, 0u, 0u, 0u },".to_string()
+        } else {
+            rows.join("\n")
+        }
+    );
+    std::fs::write(dir.join("pil_avr_table.h"), table)
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    let elf = dir.join("pil_avr.elf");
+    let output = Command::new("avr-gcc")
+        .args([
+            &format!("-mmcu={AVR_MCU}"),
+            "-O2",
+            "-std=gnu99",
+            "-ffunction-sections",
+            "-fdata-sections",
+            "-Wl,--gc-sections",
+        ])
+        .arg("-I")
+        .arg(&dir)
+        .arg("-I")
+        .arg(&c_dir)
+        .arg(pil_root().join("avr/pil_avr.c"))
+        .arg(c_dir.join("pil_c.c"))
+        .arg("-o")
+        .arg(&elf)
+        .output()
+        .map_err(|e| format!("cannot run avr-gcc (scripts/install-c-tools.sh installs it): {e}"))?;
+    if !output.status.success() {
+        return Err(format!(
+            "avr-gcc failed:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        ));
+    }
+    let output = Command::new("simavr")
+        .args(["-m", AVR_MCU, "-f", "16000000"])
+        .arg(&elf)
+        .output()
+        .map_err(|e| format!("cannot run simavr (scripts/install-c-tools.sh installs it): {e}"))?;
+    // simavr prints the UART's lines (on stderr) in colour, each ending in '.'.
+    let text = String::from_utf8_lossy(&output.stderr).to_string()
+        + &String::from_utf8_lossy(&output.stdout);
+    let mut sums = BTreeMap::new();
+    let mut complete = false;
+    for line in text.lines() {
+        let line = line.replace("\u{1b}[32m", "").replace("\u{1b}[0m", "");
+        let line = line.trim().trim_end_matches('.');
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        match fields.as_slice() {
+            ["P", name, n, a, b] => {
+                let parse = |t: &str| {
+                    t.parse::<u64>()
+                        .map_err(|e| format!("simavr line {line:?}: {e}"))
+                };
+                sums.insert(
+                    (*name).to_string(),
+                    (parse(n)? as usize, [parse(a)? as u16, parse(b)? as u16]),
+                );
+            }
+            ["END"] => complete = true,
+            _ => {}
+        }
+    }
+    if !complete {
+        return Err(format!(
+            "simavr {}: incomplete report:\n{text}",
+            elf.display()
+        ));
+    }
+    Ok(sums)
+}
+
+/// The index of a pitch law (`pole_placement`) in the firmware's `PitchLaw`: the list
+/// has the `Balancer` adapters in the enum's order (`controllers/build.rs`).
+fn balancer_law_index(ctrls: &[Ctrl], law: &str) -> Option<u16> {
+    let index = ctrls
+        .iter()
+        .filter(|c| c.role == Role::Generated && c.name != "balancer_replay")
+        .filter_map(|c| c.name.strip_prefix("balancer_"))
+        .position(|l| l == law)?;
+    u16::try_from(index).ok()
 }
 
 /// Code bytes of a C build: its `step_once` wrapper, its entry point in `pil_c.c`, and the
@@ -924,6 +1105,9 @@ struct Report<'a> {
     ctrls: &'a [Ctrl],
     /// Per controller: for a C build, whether its host outputs equal its Rust twin's.
     c_host_equal: &'a [Option<bool>],
+    /// Per controller: for a C build, whether its outputs on the AVR (avr-gcc, simavr)
+    /// hash like its Rust twin's host outputs.
+    c_avr_equal: &'a [Option<bool>],
     results: &'a [VariantResult],
     ratios: &'a [Ratio],
     recording: &'a plant::Recording,
@@ -1105,7 +1289,7 @@ fn json(r: &Report) -> String {
                     "{{\"name\":{},\"role\":{},\"image\":{},\"vectors\":{},\"bit_exact\":{},\"mismatches\":{},\
                      \"cycles_per_step\":{},\"cycles_min\":{},\"cycles_max\":{},\"instructions_per_step\":{},\
                      \"raw_cycles_per_step\":{},\"steps_measured\":{},\"text_bytes\":{},\"state_bytes\":{},\"stack_bytes\":{},\
-                     \"c_host_equals_rust\":{}}}",
+                     \"c_host_equals_rust\":{},\"c_avr_equals_rust\":{}}}",
                     js(c.name),
                     js(match c.role {
                         Role::Harness => "harness",
@@ -1127,6 +1311,11 @@ fn json(r: &Report) -> String {
                     cr.state_bytes,
                     cr.stack_bytes,
                     r.c_host_equal
+                        .get(ci)
+                        .copied()
+                        .flatten()
+                        .map_or("null".to_string(), |e| e.to_string()),
+                    r.c_avr_equal
                         .get(ci)
                         .copied()
                         .flatten()
@@ -1277,6 +1466,35 @@ fn main() {
         }
     }
 
+    // The C build on an AVR, on the same vectors: avr-gcc and simavr, each C twin's
+    // Fletcher-32 of its outputs against its Rust twin's on the host.
+    let c_avr_equal: Vec<Option<bool>> = if ctrls.iter().any(|c| c.role == Role::GeneratedC) {
+        progress("running the C build on an AVR (avr-gcc, simavr)");
+        let sums = avr_run(&ctrls, &args, &recording.readings).unwrap_or_else(|e| fail(e));
+        ctrls
+            .iter()
+            .map(|c| {
+                let twin = ctrls
+                    .iter()
+                    .position(|d| Some(d.name) == c.name.strip_suffix("_c"))?;
+                let (n, sum) = sums.get(c.name)?;
+                let mut expected = Fletcher32::new();
+                expected.extend(&host[twin].outputs);
+                Some(*n == host[twin].vectors && *sum == expected.words())
+            })
+            .collect()
+    } else {
+        vec![None; ctrls.len()]
+    };
+    for (c, equal) in ctrls.iter().zip(&c_avr_equal) {
+        if c.role == Role::GeneratedC && *equal != Some(true) {
+            errors.push(format!(
+                "{}: the C build on the AVR differs from its Rust twin on the host",
+                c.name
+            ));
+        }
+    }
+
     // Builds first (cargo serializes them anyway), then the simulations in parallel.
     let mut elfs: Vec<(Variant, Vec<BuiltImage>)> = Vec::new();
     for &variant in &args.variants {
@@ -1346,6 +1564,7 @@ fn main() {
         ctrls: &ctrls,
         results: &results,
         c_host_equal: &c_host_equal,
+        c_avr_equal: &c_avr_equal,
         ratios: &ratios,
         recording: &recording,
         perturbation: perturbation.as_ref(),
