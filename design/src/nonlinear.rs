@@ -348,6 +348,22 @@ fn fmt_num(x: f64) -> String {
     }
 }
 
+/// Why no pitch law can be certified, if the torque does not act on the pitch at upright
+/// (g(0, 0) = ∂θ̈/∂C = 0, or not finite). Checked before the interval searches: with g = 0
+/// they would refine every cell to the depth limit at every level tried (a spec whose
+/// torque enters no dynamics took 54 s there).
+fn inert_torque(plant: &PitchPlant) -> Option<String> {
+    match plant.input_gain(0.0, 0.0) {
+        Ok(g) if g != 0.0 && g.is_finite() => None,
+        Ok(g) => Some(format!(
+            "The input gain g = ∂θ̈/∂C is {g} at upright: the torque does not act on the pitch there, so no law can be certified."
+        )),
+        Err(reason) => Some(format!(
+            "The input gain g = ∂θ̈/∂C cannot be evaluated at upright: {reason}."
+        )),
+    }
+}
+
 /// Certifies the backstepping law on the full nonlinear model under the torque limit: the
 /// largest sublevel set `Ω_c` of `V2 = c1/2·z1² + e1²/2 + e2²/2` inside the declared
 /// `(θ, θ̇)` ranges on which `V̇2 ≤ 0` (LaSalle then gives asymptotic stability), and the
@@ -376,6 +392,9 @@ pub fn check_backstepping_on(plant: &PitchPlant, gains: &Backstepping) -> Nonlin
                 "Backstepping gains k1 = {k1}, k2 = {k2}, c1 = {c1} are not usable (need finite gains, c1 ≥ 0)."
             ),
         );
+    }
+    if let Some(reason) = inert_torque(plant) {
+        return failed(name, reason);
     }
     let c_region = backstepping::region_limit(plant, gains);
     if c_region <= 0.0 || !c_region.is_finite() {
@@ -514,6 +533,9 @@ pub fn check_sliding_mode_on(plant: &PitchPlant, gains: &SlidingMode) -> Nonline
                 "Sliding-mode gains tau = {tau}, k = {k}, sat_limit = {sat_limit} are not usable (need tau > 0, sat_limit > 0)."
             ),
         );
+    }
+    if let Some(reason) = inert_torque(plant) {
+        return failed(name, reason);
     }
     let layer = sliding::layer_scale(plant, gains);
     let [t_lo, t_hi] = plant.theta_range();
