@@ -296,9 +296,15 @@ impl Wiring {
             .iter()
             .map(|s| format!("{}_state", s.name))
             .collect();
+        let law_type = n.item("pitch_law");
+        let command_type = n.item("command");
         let mut fields: Vec<(Vec<String>, &str, String)> = vec![
-            (line("The selected pitch law."), "", "law".into()),
-            (line("The operation in force."), "", "command".into()),
+            (line("The selected pitch law."), &law_type, "law".into()),
+            (
+                line("The operation in force."),
+                &command_type,
+                "command".into(),
+            ),
             (
                 line("False until the first sample has set the encoder baselines."),
                 "bool",
@@ -352,10 +358,6 @@ impl Wiring {
                 "delta_last".into(),
             ),
         ];
-        let law_type = n.item("pitch_law");
-        let command_type = n.item("command");
-        fields[0].1 = &law_type;
-        fields[1].1 = &command_type;
         for (state, ty) in self.states.iter().zip(&module_types) {
             fields.push((
                 line(&format!(

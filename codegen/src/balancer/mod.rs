@@ -388,11 +388,17 @@ impl Wiring {
             .as_ref()
             .is_some_and(|p| p.combine == PositionCombine::Additive);
 
+        let present: Vec<_> = LAWS
+            .iter()
+            .filter(|(_, module, _)| m.module(module).is_ok())
+            .collect();
+        let Some(&&(_, first, _)) = present.first() else {
+            return Err(WiringError::NoPitchLaw);
+        };
+        // Commands give the lean in the first law's format; every law reads it from there.
+        let lean = sixteen_bits("lean", m.input(first, "theta_ref")?)?;
         let mut laws = Vec::new();
-        for &(variant, module, doc) in LAWS {
-            if m.module(module).is_err() {
-                continue;
-            }
+        for &&(variant, module, doc) in &present {
             let position = if module == "pole_placement" {
                 Some((
                     Convert::new(wide(x), m.input(module, "x_error")?),
@@ -407,21 +413,10 @@ impl Wiring {
                 doc,
                 theta: Convert::new(theta, m.input(module, "theta")?),
                 theta_dot: Convert::new(theta_dot, m.input(module, "theta_dot")?),
-                // Every law reads the lean in the first law's format (filled below).
-                theta_ref: Convert::new(
-                    m.input(module, "theta_ref")?,
-                    m.input(module, "theta_ref")?,
-                ),
+                theta_ref: Convert::new(lean, m.input(module, "theta_ref")?),
                 torque: Convert::new(m.output(module, "torque")?, wide(total)),
                 position,
             });
-        }
-        let Some(first) = laws.first() else {
-            return Err(WiringError::NoPitchLaw);
-        };
-        let lean = sixteen_bits("lean", first.theta_ref.to)?;
-        for law in &mut laws {
-            law.theta_ref.from = lean;
         }
         let rate = sixteen_bits(
             "yaw-rate",

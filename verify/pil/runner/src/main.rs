@@ -438,6 +438,12 @@ fn addr_of(syms: &BTreeMap<String, elf::Symbol>, name: &str) -> Result<u32, Stri
         .ok_or(format!("symbol {name} not in the ELF"))
 }
 
+/// The index of a C build's Rust twin (`<name>` for `<name>_c`).
+fn rust_twin(ctrls: &[Ctrl], c: &Ctrl) -> Option<usize> {
+    let name = c.name.strip_suffix("_c")?;
+    ctrls.iter().position(|d| d.name == name)
+}
+
 /// The AVR the C build runs on: the ATmega1284, whose 16 KiB of RAM hold the `const`
 /// tables of every module (avr-gcc keeps them in `.data`).
 const AVR_MCU: &str = "atmega1284";
@@ -625,7 +631,6 @@ fn c_text_bytes(c: &Ctrl, syms: &BTreeMap<String, elf::Symbol>) -> u32 {
         syms.iter()
             .filter(|(n, _)| {
                 !n.contains("::")
-                    && !n.starts_with("pil_c_")
                     && !n.starts_with("__")
                     && !n.starts_with("pil_")
                     && n.as_str() != "done"
@@ -1448,9 +1453,7 @@ fn main() {
             if c.role != Role::GeneratedC {
                 return None;
             }
-            let twin = ctrls
-                .iter()
-                .position(|d| Some(d.name) == c.name.strip_suffix("_c"))?;
+            let twin = rust_twin(&ctrls, c)?;
             Some(host[i].outputs == host[twin].outputs && host[i].inputs == host[twin].inputs)
         })
         .collect();
@@ -1474,9 +1477,7 @@ fn main() {
         ctrls
             .iter()
             .map(|c| {
-                let twin = ctrls
-                    .iter()
-                    .position(|d| Some(d.name) == c.name.strip_suffix("_c"))?;
+                let twin = rust_twin(&ctrls, c)?;
                 let (n, sum) = sums.get(c.name)?;
                 let mut expected = Fletcher32::new();
                 expected.extend(&host[twin].outputs);
