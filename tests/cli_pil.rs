@@ -1,5 +1,5 @@
 //! End-to-end tests of `twsbr pil`: a copy of the bundled spec outside the repository with
-//! a mass changed runs through the whole PIL (its own firmware, generated into the cache;
+//! a mass and the sample time changed runs through the whole PIL (its own firmware, generated into the cache;
 //! its own plant, baselines and vector ranges) and passes or fails on its merits, never
 //! exit 2: every output bit-exact and the perturbation caught, the cost targets whatever
 //! they measure (at 200 vectors per controller, to keep the simulations short, about 2
@@ -38,14 +38,19 @@ fn bundled_text() -> String {
 }
 
 #[test]
-fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
+fn a_copy_of_the_bundled_spec_with_another_mass_and_rate_runs_its_own_firmware() {
     let text = bundled_text();
     // 7.5 kg, not a round 8: at this mass `K_THETA_DOT` is held with 31 fractional bits,
     // where a fixed 2^16 perturbation step changed no output and the check failed.
-    let heavier = text.replace("Mb = { value = 7.0,", "Mb = { value = 7.5,");
-    assert_ne!(
-        text, heavier,
-        "the bundled spec no longer has `Mb = {{ value = 7.0,`"
+    // At 4 ms the recorded replay is 1500 samples (15 000 bytes of flash), which at
+    // clang's `-O2` overflowed the MSP430 image of the C Balancer by 166 bytes.
+    let heavier = text
+        .replace("Mb = { value = 7.0,", "Mb = { value = 7.5,")
+        .replace("sample_time = 0.005 #", "sample_time = 0.004 #");
+    assert_eq!(
+        heavier.matches("7.5,").count() + heavier.matches("0.004 #").count(),
+        text.matches("7.5,").count() + text.matches("0.004 #").count() + 2,
+        "the bundled spec no longer has `Mb = {{ value = 7.0,` and `sample_time = 0.005 #`"
     );
     let spec = scratch_spec("heavy", &heavier);
     let output = twsbr(&[
@@ -96,6 +101,7 @@ fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
             controller["c_bit_exact"]["msp430_clang"], true,
             "{controller}"
         );
+        assert_eq!(controller["c_bit_exact"]["avr_gcc"], true, "{controller}");
         assert!(
             controller["c_cycles_per_step"]
                 .as_f64()
@@ -105,6 +111,14 @@ fn a_copy_of_the_bundled_spec_with_another_mass_runs_its_own_firmware() {
     }
     assert_eq!(report["runner"]["perturbation"]["detected"], true);
     assert_eq!(report["runner"]["replay"]["scenario"], "tilt_5deg");
+    // The scenario's 6 s at the copy's 4 ms: the longer replay is in the images.
+    assert!(
+        report["runner"]["replay"]["samples"]
+            .as_u64()
+            .is_some_and(|samples| samples >= 1500),
+        "{}",
+        report["runner"]["replay"]
+    );
     // The cost targets are the robot's merits: a failed run names only targets.
     let passed = report["passed"] == true;
     assert_eq!(passed, output.status.code() == Some(0), "stderr:\n{stderr}");

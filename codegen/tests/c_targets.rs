@@ -7,9 +7,9 @@
 //!   with the host's warning flags and link (with rust-lld, and EABI helpers written in
 //!   C) into an MSP430 image.
 //! - avr-gcc for the ATmega2560 (16-bit `int`, an 8-bit CPU), run in simavr: every module,
-//!   one image each (the tables of all of them exceed its 8 KiB of RAM), over its test
-//!   vectors, gives the interpreter's hash of every output and state word; a build with
-//!   one constant changed is caught there too.
+//!   one image each (the tables of all of them exceed its 8 KiB of RAM), over
+//!   [`AVR_MODULE_VECTORS`] test vectors, gives the interpreter's hash of every output and
+//!   state word; a build with one constant changed is caught there too.
 //! - The same for the `Balancer`: clang builds and links its harness for MSP430; avr-gcc
 //!   runs it in simavr on an ATmega1284 (the ATmega2560's RAM cannot hold the tables of
 //!   every module at once), under every pitch law, bit-exact with the Rust `Balancer`,
@@ -24,6 +24,11 @@ mod c_common;
 use std::path::Path;
 
 use c_common::*;
+
+/// Vectors per module on the AVR. The interpreter is the reference here; `twsbr pil --lang
+/// c` runs the same C on the same AVR over 10^4 of the PIL's vectors per module against the
+/// Rust firmware, so this check stays short (11 images per run, two runs).
+const AVR_MODULE_VECTORS: u32 = 1000;
 
 fn require_tools() {
     assert!(
@@ -262,10 +267,25 @@ fn the_c_balancer_is_bit_exact_on_avr_in_simavr_and_a_perturbed_build_is_caught(
 }
 
 /// Builds one AVR image per module (with `source` as the generated `.c`) and runs each in
-/// simavr; the parsed report of every module.
+/// simavr; the parsed report of every module. The library, the harness and the main are
+/// compiled once; each image adds its own vector table.
 fn avr_reports(directory: &Path, source: Option<&str>) -> Vec<ParsedModule> {
     let firmware = firmware();
     let stem = write_module_harness(directory, &firmware.modules, source);
+    let sections = ["-ffunction-sections", "-fdata-sections", "-DTWSBR_HARNESS"];
+    let shared = [
+        format!("{stem}.c"),
+        "module_harness.c".into(),
+        "avr_main.c".into(),
+    ];
+    let mut objects = Vec::new();
+    for file in &shared {
+        let object = format!("{file}.o");
+        let mut extra = sections.to_vec();
+        extra.extend(["-c", file, "-o", &object]);
+        compile(directory, "avr-gcc", AVR_FLAGS, &extra);
+        objects.push(object);
+    }
     let mut parsed = Vec::new();
     for (index, module) in firmware.modules.iter().enumerate() {
         let name = &module.program().name;
@@ -273,27 +293,14 @@ fn avr_reports(directory: &Path, source: Option<&str>) -> Vec<ParsedModule> {
         write(
             directory,
             &table,
-            &module_subset_table(&stem, &[(index, module)], vectors()),
+            &module_subset_table(&stem, &[(index, module)], AVR_MODULE_VECTORS),
         );
         let elf = format!("{name}.elf");
-        let library = format!("{stem}.c");
-        compile(
-            directory,
-            "avr-gcc",
-            AVR_FLAGS,
-            &[
-                "-ffunction-sections",
-                "-fdata-sections",
-                "-Wl,--gc-sections",
-                "-DTWSBR_HARNESS",
-                &library,
-                &table,
-                "module_harness.c",
-                "avr_main.c",
-                "-o",
-                &elf,
-            ],
-        );
+        let mut extra = sections.to_vec();
+        extra.push("-Wl,--gc-sections");
+        extra.extend(objects.iter().map(String::as_str));
+        extra.extend([table.as_str(), "-o", &elf]);
+        compile(directory, "avr-gcc", AVR_FLAGS, &extra);
         let console = simavr_console(directory, "atmega2560", &elf);
         match parse_report(&console) {
             Some(mut modules) => parsed.append(&mut modules),
@@ -311,7 +318,7 @@ fn the_c_modules_are_bit_exact_on_avr_in_simavr() {
     let directory = scratch("c_avr");
     require(&directory, "avr-gcc");
     let parsed = avr_reports(&directory, None);
-    let expected = expected_reports(&firmware.modules, vectors());
+    let expected = expected_reports(&firmware.modules, AVR_MODULE_VECTORS);
     let problems = compare(&expected, &parsed, false);
     assert!(
         problems.is_empty(),
@@ -353,7 +360,7 @@ fn a_c_build_with_one_constant_changed_is_caught_on_avr() {
     let perturbed = perturbed_c_source(&source);
     let directory = scratch("c_avr_perturbed");
     let parsed = avr_reports(&directory, Some(&perturbed));
-    let expected = expected_reports(&firmware.modules, vectors());
+    let expected = expected_reports(&firmware.modules, AVR_MODULE_VECTORS);
     let problems = compare(&expected, &parsed, false);
     println!("{}", problems.join("\n"));
     assert_eq!(

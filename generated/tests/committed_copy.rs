@@ -1,10 +1,10 @@
-//! The readable copy of the firmware committed in `generated/asac2011/` is what the
-//! pipeline generates from the bundled spec today, byte for byte; and generating twice gives
-//! the same bytes (determinism).
+//! The readable copies of the firmware committed in `generated/asac2011/` (Rust) and
+//! `generated/asac2011-c/` (C) are what the pipeline generates from the bundled spec today,
+//! byte for byte; and generating twice gives the same bytes (determinism).
 
 use std::path::Path;
 
-fn regenerate() -> (String, String) {
+fn firmware() -> codegen::generate::GeneratedFirmware {
     let spec = match model_spec::Spec::bundled() {
         Ok(spec) => spec,
         Err(diagnostics) => panic!("bundled spec:\n{diagnostics}"),
@@ -22,6 +22,11 @@ fn regenerate() -> (String, String) {
         ),
         None => panic!("no certificate for the firmware's quantized gains"),
     }
+    generated
+}
+
+fn regenerate() -> (String, String) {
+    let generated = firmware();
     let library = match generated.library_source() {
         Ok(source) => source,
         Err(error) => panic!("emit: {error}"),
@@ -39,6 +44,21 @@ fn the_committed_copy_is_up_to_date() {
         assert!(
             committed == *fresh,
             "generated/asac2011/{relative} is stale: refresh it with\n    cargo run --release -- generate --out generated/asac2011"
+        );
+    }
+}
+
+#[test]
+fn the_committed_c_copy_is_up_to_date() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("asac2011-c");
+    let sources = firmware().c_sources();
+    assert!(sources.len() >= 2, "{sources:?}");
+    for (relative, fresh) in &sources {
+        let path = root.join(relative);
+        let committed = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            committed == *fresh,
+            "generated/asac2011-c/{relative} is stale: refresh it with\n    cargo run --release -- generate --lang c --out generated/asac2011-c"
         );
     }
 }

@@ -24,11 +24,6 @@ use serde_json::{Value, json};
 
 use super::{Outcome, load_spec, print_json};
 
-/// The repository root (this crate's directory).
-fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 /// A command with the environment of an outer cargo or rustup removed, so that the PIL
 /// workspace picks its own toolchains.
 fn clean_command(program: &str, dir: &Path) -> Command {
@@ -352,7 +347,7 @@ pub fn run(
         Ok(spec) => spec,
         Err(outcome) => return outcome,
     };
-    let root = repo_root();
+    let root = crate::cache::workspace_root();
     let sha = codegen::generate::sha256_hex(&spec.source.text);
     let spec_path = match spec_file(path) {
         Ok(spec_path) => spec_path,
@@ -617,7 +612,7 @@ pub fn run(
         println!("\n{}", load.sentence(target));
         if c_dir.is_some() {
             println!(
-                "\n## The C build (clang --target=msp430 -O2, the same vectors in the same simulator)\n"
+                "\n## The C build (clang --target=msp430 -Os, the same vectors in the same simulator)\n"
             );
             println!(
                 "| controller | C bit-exact: host / MSP430 / AVR | C cycles/step | Rust cycles/step | C / Rust | C text B | Rust text B |"

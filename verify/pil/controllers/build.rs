@@ -18,7 +18,7 @@
 //! baselines of `m` require.
 //!
 //! With `PIL_C` (the directory `twsbr pil --lang c` writes the firmware's C and the C
-//! adapters `pil_c.c` into), it compiles both (clang `--target=msp430 -O2` for the
+//! adapters `pil_c.c` into), it compiles both (clang `--target=msp430 -Os` for the
 //! firmware, the host's `cc -O2` for the runner), links them in as `libpil_c.a`, sets
 //! `cfg(pil_c)` and writes the C twins of the adapters (`OUT_DIR/adapters_c.rs`, see
 //! `src/generated_c.rs`) and adds them to the list.
@@ -136,12 +136,14 @@ fn build_c(dir: &std::path::Path, out: &std::path::Path) {
         println!("cargo:rerun-if-changed={}", entry.path().display());
     }
     let sources = [harness];
+    // `-Os`, as the Rust firmware's `opt-level = "s"`: like for like, and at `-O2` the C
+    // Balancer with a 4 ms spec's 1500-sample replay overflowed the 55 KiB image.
     let (compiler, flags): (&str, &[&str]) = if msp430 {
         (
             "clang",
             &[
                 "--target=msp430",
-                "-O2",
+                "-Os",
                 "-ffreestanding",
                 "-ffunction-sections",
                 "-fdata-sections",

@@ -53,6 +53,8 @@ const INFO_PER_CTRL: usize = 5;
 const PHASE_BEGIN: u32 = 0;
 /// The firmware's stack window (bytes); a peak that reaches it is not a measurement.
 const STACK_WINDOW: u16 = 768;
+/// The flash region of firmware/link.x (`ROM`, 0x2200..0xFFDF), in bytes.
+const ROM_BYTES: u32 = 0xDDE0;
 /// Acceptance targets on the MSP430.
 const MIN_F32_RATIO: f64 = 10.0;
 const MAX_HANDWRITTEN_RATIO: f64 = 2.0;
@@ -343,6 +345,8 @@ struct Build<'a> {
     count: usize,
     perturb: Option<&'a str>,
     replay: &'a Path,
+    /// The replay's length, for the message when an image overflows the flash.
+    replay_samples: usize,
 }
 
 impl Build<'_> {
@@ -417,10 +421,24 @@ fn build_firmware(args: &Args, b: &Build) -> Result<PathBuf, String> {
             .map(|p| format!(", {p} perturbed"))
             .unwrap_or_default()
     );
-    let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
-    if !status.success() {
+    // cargo's messages are passed on as they are, and read for the one failure a spec
+    // can cause here: an image larger than the simulated MSP430's flash.
+    let output = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+    let messages = String::from_utf8_lossy(&output.stderr);
+    eprint!("{messages}");
+    if !output.status.success() {
+        let overflow = if messages.contains("will not fit in region 'ROM'") {
+            format!(
+                ": the image does not fit the {ROM_BYTES} bytes of flash of firmware/link.x \
+                 (its code and tables, plus the recorded replay's {} samples of 10 bytes when \
+                 the image runs it)",
+                b.replay_samples
+            )
+        } else {
+            String::new()
+        };
         return Err(format!(
-            "firmware build ({}, image {}) failed; see the cargo output above",
+            "firmware build ({}, image {}) failed{overflow}; see the cargo output above",
             b.variant.name(),
             b.image
         ));
@@ -622,15 +640,16 @@ fn balancer_law_index(ctrls: &[Ctrl], law: &str) -> Option<u16> {
 /// Code bytes of a C build: its `step_once` wrapper, its entry point in `pil_c.c`, and the
 /// C functions it calls (C symbols are not mangled: no `::`): a module's `<m>_step`; for
 /// the `Balancer` every C function of the firmware (`<robot>.c`; its image holds nothing
-/// else in C).
+/// else in C). Code only, as for the Rust: the `const` tables are data.
 fn c_text_bytes(c: &Ctrl, syms: &BTreeMap<String, elf::Symbol>) -> u32 {
     let wrapper = format!("pil_firmware::step_once::<{}>", c.type_name);
     let own = syms.get(&wrapper).map_or(0, |s| s.size);
     let module = c.name.strip_suffix("_c").unwrap_or(c.name);
     let called: u32 = if module.starts_with("balancer") {
         syms.iter()
-            .filter(|(n, _)| {
-                !n.contains("::")
+            .filter(|(n, s)| {
+                s.kind.eq_ignore_ascii_case(&'t')
+                    && !n.contains("::")
                     && !n.starts_with("__")
                     && !n.starts_with("pil_")
                     && n.as_str() != "done"
@@ -1030,6 +1049,7 @@ fn perturbation_check(
         count: args.perturb_count,
         perturb: Some(constant),
         replay,
+        replay_samples: host_inputs.replay.len(),
     };
     let elf = if args.build {
         build_firmware(args, &b)?
@@ -1507,6 +1527,7 @@ fn main() {
                 count: args.count,
                 perturb: None,
                 replay: &replay_path,
+                replay_samples: recording.readings.len(),
             };
             let t = Instant::now();
             let elf = if args.build {
