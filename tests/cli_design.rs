@@ -195,3 +195,115 @@ fn specs_that_cannot_be_designed_report_why_and_exit_1() {
         }
     }
 }
+
+/// The monic polynomial `[1, a_{n−1}, …, a_0]` of real poles and `[re, im]` conjugate pairs.
+fn polynomial_of(poles: &[serde_json::Value]) -> Vec<f64> {
+    let mut coefficients = vec![(1.0_f64, 0.0_f64)];
+    for pole in poles {
+        let (re, im) = (
+            pole["re"].as_f64().unwrap_or(f64::NAN),
+            pole["im"].as_f64().unwrap_or(f64::NAN),
+        );
+        let mut next = vec![(0.0, 0.0); coefficients.len() + 1];
+        for (i, &(cr, ci)) in coefficients.iter().enumerate() {
+            next[i].0 += cr;
+            next[i].1 += ci;
+            next[i + 1].0 -= re * cr - im * ci;
+            next[i + 1].1 -= re * ci + im * cr;
+        }
+        coefficients = next;
+    }
+    coefficients.iter().map(|c| c.0).collect()
+}
+
+#[test]
+fn the_second_robot_designs_its_gains_from_poles_and_they_place_them() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("model-spec/robots/pocket.toml");
+    let output = twsbr(&["design", &path.display().to_string(), "--json"]);
+    assert_eq!(
+        output.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let report: serde_json::Value = match serde_json::from_slice(&output.stdout) {
+        Ok(report) => report,
+        Err(error) => panic!("no JSON report: {error}"),
+    };
+    let synthesized = report["controllers"]["synthesized"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let by_name = |name: &str| {
+        synthesized
+            .iter()
+            .find(|s| s["controller"] == name)
+            .cloned()
+            .unwrap_or_else(|| panic!("no designed {name} gains in {synthesized:?}"))
+    };
+    let gain = |entry: &serde_json::Value, key: &str| {
+        entry["gains"]
+            .as_array()
+            .and_then(|gains| gains.iter().find(|g| g[0] == key))
+            .and_then(|g| g[1].as_f64())
+            .unwrap_or_else(|| panic!("no {key} in {entry}"))
+    };
+    let close = |got: f64, want: f64| (got - want).abs() <= 1e-9 * want.abs().max(1.0);
+    // Backstepping: s³ + (k1 + k2)s² + (k1·k2 + 1 + c1)s + c1·k2 is the poles' polynomial.
+    let backstepping = by_name("backstepping");
+    let (k1, k2, c1) = (
+        gain(&backstepping, "k1"),
+        gain(&backstepping, "k2"),
+        gain(&backstepping, "c1"),
+    );
+    let want = polynomial_of(backstepping["poles"].as_array().map_or(&[][..], |p| p));
+    let got = [1.0, k1 + k2, k1 * k2 + 1.0 + c1, c1 * k2];
+    assert!(
+        got.iter().zip(&want).all(|(g, w)| close(*g, *w)),
+        "{got:?} vs {want:?}"
+    );
+    // Sliding mode: (τs + 1)(s + k) = τ·(s² + (k + 1/τ)s + k/τ).
+    let sliding = by_name("sliding_mode");
+    let (tau, k) = (gain(&sliding, "tau"), gain(&sliding, "k"));
+    let want = polynomial_of(sliding["poles"].as_array().map_or(&[][..], |p| p));
+    let got = [1.0, k + 1.0 / tau, k / tau];
+    assert!(
+        got.iter().zip(&want).all(|(g, w)| close(*g, *w)),
+        "{got:?} vs {want:?}"
+    );
+    // Yaw: design's own analysis of the yaw PD (its closed loop from kp and kd) finds the
+    // poles asked for.
+    let yaw = by_name("yaw");
+    let achieved = report["controllers"]["yaw"]["closed_loop_poles"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let requested = yaw["poles"].as_array().cloned().unwrap_or_default();
+    assert_eq!(achieved.len(), requested.len(), "{achieved:?}");
+    for pole in &requested {
+        let (re, im) = (
+            pole["re"].as_f64().unwrap_or(f64::NAN),
+            pole["im"].as_f64().unwrap_or(f64::NAN),
+        );
+        assert!(
+            achieved
+                .iter()
+                .any(|a| (a[0].as_f64().unwrap_or(f64::NAN) - re).abs() < 1e-6
+                    && (a[1].as_f64().unwrap_or(f64::NAN).abs() - im.abs()).abs() < 1e-3),
+            "yaw pole {pole} not among {achieved:?}"
+        );
+    }
+    // The certificates are of these gains, and hold.
+    let lyapunov = report["certificates"]
+        .as_array()
+        .and_then(|list| list.iter().find(|c| c["name"] == "backstepping_lyapunov"))
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(lyapunov["holds"], true, "{lyapunov}");
+    assert!(
+        lyapunov["detail"]
+            .as_str()
+            .is_some_and(|d| d.contains(&format!("k1 = {k1}"))),
+        "{lyapunov}"
+    );
+}

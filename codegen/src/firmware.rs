@@ -978,12 +978,18 @@ impl Writer<'_> {
         }
     }
 
+    /// The spec entry of a law's gain, for its constant's documentation: the key, or the
+    /// `poles` it was designed from.
+    fn gain_source(&self, controller: &str, key: &str) -> String {
+        self.spec.controllers.gain_source(controller, key)
+    }
+
     fn backstepping(&self, gains: &Backstepping) -> Result<Program, FirmwareError> {
         let (f, g) = self.affine_pitch_dynamics("backstepping")?;
         let (k1, k2, c1) = (gains.k1, gains.k2, gains.c1);
         let mut c = Constants::default();
-        let k1_gain = c.add("K1", k1, "1/s", "controllers.backstepping.k1");
-        let c1_gain = c.add("C1", c1, "1/s^2", "controllers.backstepping.c1");
+        let k1_gain = c.add("K1", k1, "1/s", &self.gain_source("backstepping", "k1"));
+        let c1_gain = c.add("C1", c1, "1/s^2", &self.gain_source("backstepping", "c1"));
         let e1_gain = c.add(
             "K_E1",
             1.0 + c1 - k1 * k1,
@@ -1025,8 +1031,13 @@ impl Writer<'_> {
     fn sliding_mode(&self, gains: &SlidingMode) -> Result<Program, FirmwareError> {
         let (f, g) = self.affine_pitch_dynamics("sliding_mode")?;
         let mut c = Constants::default();
-        let tau = c.add("TAU", gains.tau, "s", "controllers.sliding_mode.tau");
-        let k = c.add("K", gains.k, "1/s", "controllers.sliding_mode.k");
+        let tau = c.add(
+            "TAU",
+            gains.tau,
+            "s",
+            &self.gain_source("sliding_mode", "tau"),
+        );
+        let k = c.add("K", gains.k, "1/s", &self.gain_source("sliding_mode", "k"));
         let sat_limit = c.add(
             "SAT_LIMIT",
             gains.sat_limit,
@@ -1067,8 +1078,8 @@ impl Writer<'_> {
         let limits = self.spec.commands;
         let cd = self.input_range("Cd");
         let mut c = Constants::default();
-        let kp = c.add("KP", gains.kp, "N*m/rad", "controllers.yaw.kp");
-        let kd = c.add("KD", gains.kd, "N*m*s/rad", "controllers.yaw.kd");
+        let kp = c.add("KP", gains.kp, "N*m/rad", &self.gain_source("yaw", "kp"));
+        let kd = c.add("KD", gains.kd, "N*m*s/rad", &self.gain_source("yaw", "kd"));
         let lo = c.add("CD_MIN", cd.lo, "N*m", "inputs.Cd.range[0]");
         let hi = c.add("CD_MAX", cd.hi, "N*m", "inputs.Cd.range[1]");
         Program {

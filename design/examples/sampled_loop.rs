@@ -18,7 +18,7 @@
 //! controller's model nominal), and the range of a loop-gain factor on the torque for which
 //! the nominal loop stays stable (the gain margin). The yaw PD gets the same treatment.
 //!
-//! This is an aid for hand-tuning (it is how `model-spec/robots/pocket.toml` got its gains),
+//! This is an aid for hand-tuning (it is how `model-spec/robots/pocket.toml` got its PID gains),
 //! not a certificate: `twsbr design`'s certificates are the proofs. `law.gain=value`
 //! arguments override a spec gain for a trial without editing the spec: `pid.kp`, `pid.ki`,
 //! `pid.kd`, `backstepping.k1`, `.k2`, `.c1`, `sliding_mode.tau`, `.k`, `position.kp`,

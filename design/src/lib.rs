@@ -175,6 +175,9 @@ pub struct ControllerDesigns {
     pub yaw: Option<YawDesign>,
     /// The position clamp on C_X, N·m.
     pub position_clamp_torque: Option<f64>,
+    /// The gains computed from the spec's `poles` (backstepping, sliding mode, yaw): the
+    /// spec's own record, shown in the report.
+    pub synthesized: Vec<model_spec::spec::GainSynthesis>,
 }
 
 /// Designs everything the spec declares and certifies it.
@@ -346,6 +349,7 @@ pub fn design(spec: &Spec) -> DesignReport {
             Err(error) => fail("yaw", error.to_string()),
         }
     }
+    controllers.synthesized = spec.controllers.synthesized.clone();
     controllers.position_clamp_torque = spec
         .controllers
         .position

@@ -99,6 +99,22 @@ pub fn render_text(report: &DesignReport) -> String {
             poles(&yaw.closed_loop_poles)
         );
     }
+    for synthesis in &controllers.synthesized {
+        let gains: Vec<String> = synthesis
+            .gains
+            .iter()
+            .map(|(key, value)| format!("{key} = {value:.6}"))
+            .collect();
+        let requested: Vec<PolePair> = synthesis.poles.iter().map(|p| [p.re, p.im]).collect();
+        let _ = writeln!(
+            out,
+            "  {:<15} {}  designed from the poles {}\n    ({})",
+            synthesis.controller.replace('_', " "),
+            gains.join(", "),
+            poles(&requested),
+            synthesis.method
+        );
+    }
     if let Some(clamp) = controllers.position_clamp_torque {
         let _ = writeln!(out, "  position PD     clamp |C_X| <= {clamp:.4} N*m");
     }

@@ -28,19 +28,19 @@ void accel_angle_init(accel_angle_state *state)
 void accel_angle_step(accel_angle_state *state, const accel_angle_inputs *inputs, accel_angle_outputs *outputs)
 {
     /**
-     * The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
+     * The constant 512 (from `ACCEL_MID` in `accel_x`; 2^(sensors.accelerometer.adc_bits - 1), the code that reads 0) as Q31.0 (i32): raw 512 = 512, exact.
      *
      * Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
      */
     static const int32_t ACCEL_ANGLE_ACCEL_MID = 512;
     /**
-     * The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
+     * The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`; sensors.accelerometer.full_scale / 2^(adc_bits - 1), one LSB) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
      *
      * Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
      */
     static const int16_t ACCEL_ANGLE_ACCEL_SCALE = 20070;
     /**
-     * The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_raw`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
+     * The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_raw`; estimator.accel_z_floor) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
      *
      * Q7.24 (i32): [-128, 128) in steps of 2^-24.
      */
@@ -149,19 +149,19 @@ void kalman_init_step(kalman_init_state *state, const kalman_init_inputs *inputs
      */
     static const int32_t KALMAN_INIT_THETA_ACC_K0 = 0;
     /**
-     * The constant 0.3328125 (from `CHORD_GAIN` in `theta_1`) as Q-1.16 (i16): raw 21811 ≈ 0.332809, error ≤ 3.052e-6.
+     * The constant 0.3328125 (from `CHORD_GAIN` in `theta_1`; 1/(1 - A41/g), A41 = d(x_ddot)/d(theta) at upright (the design's linearization)) as Q-1.16 (i16): raw 21811 ≈ 0.332809, error ≤ 3.052e-6.
      *
      * Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
      */
     static const int16_t KALMAN_INIT_CHORD_GAIN = 21811;
     /**
-     * The constant -0.6 (from `-THETA_LIMIT` in `theta_1`) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
+     * The constant -0.6 (from `-THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
      *
      * Q1.30 (i32): [-2, 2) in steps of 2^-30.
      */
     static const int32_t KALMAN_INIT_NEG_THETA_LIMIT = -644245094;
     /**
-     * The constant 0.6 (from `THETA_LIMIT` in `theta_1`) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
+     * The constant 0.6 (from `THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
      *
      * Q1.30 (i32): [-2, 2) in steps of 2^-30.
      */
@@ -197,19 +197,19 @@ void kalman_init_step(kalman_init_state *state, const kalman_init_inputs *inputs
      */
     static const int16_t KALMAN_INIT_X_DDOT_K4 = 32138;
     /**
-     * The constant 9.8 (from `G` in `theta_acc_0`) as Q4.11 (i16): raw 20070 ≈ 9.799805, error ≤ 1.954e-4.
+     * The constant 9.8 (from `G` in `theta_acc_0`; parameters.g (gravity)) as Q4.11 (i16): raw 20070 ≈ 9.799805, error ≤ 1.954e-4.
      *
      * Q4.11 (i16): [-16, 16) in steps of 2^-11.
      */
     static const int16_t KALMAN_INIT_G = 20070;
     /**
-     * The constant -0.6 (from `-THETA_LIMIT` in `theta_1`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
+     * The constant -0.6 (from `-THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
      *
      * Q0.31 (i32): [-1, 1) in steps of 2^-31.
      */
     static const int32_t KALMAN_INIT_NEG_THETA_LIMIT_2 = -1288490189;
     /**
-     * The constant 0.6 (from `THETA_LIMIT` in `theta_1`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
+     * The constant 0.6 (from `THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
      *
      * Q0.31 (i32): [-1, 1) in steps of 2^-31.
      */
@@ -536,31 +536,31 @@ void kalman_init(kalman_state *state)
 void kalman_step(kalman_state *state, const kalman_inputs *inputs, kalman_outputs *outputs)
 {
     /**
-     * The constant 512 (from `GYRO_MID` in `omega`) as Q31.0 (i32): raw 512 = 512, exact.
+     * The constant 512 (from `GYRO_MID` in `omega`; 2^(sensors.gyro.adc_bits - 1), the code that reads 0) as Q31.0 (i32): raw 512 = 512, exact.
      *
      * Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
      */
     static const int32_t KALMAN_GYRO_MID = 512;
     /**
-     * The constant 0.0102265625 (from `GYRO_SCALE` in `omega`) as Q-6.21 (i16): raw 21447 ≈ 0.010227, error ≤ 1.641e-7.
+     * The constant 0.0102265625 (from `GYRO_SCALE` in `omega`; sensors.gyro.full_scale / 2^(adc_bits - 1), one LSB) as Q-6.21 (i16): raw 21447 ≈ 0.010227, error ≤ 1.641e-7.
      *
      * Q-6.21 (i16): [-0.015625, 0.015625) in steps of 2^-21.
      */
     static const int16_t KALMAN_GYRO_SCALE = 21447;
     /**
-     * The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
+     * The constant 512 (from `ACCEL_MID` in `accel_x`; 2^(sensors.accelerometer.adc_bits - 1), the code that reads 0) as Q31.0 (i32): raw 512 = 512, exact.
      *
      * Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
      */
     static const int32_t KALMAN_ACCEL_MID = 512;
     /**
-     * The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
+     * The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`; sensors.accelerometer.full_scale / 2^(adc_bits - 1), one LSB) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
      *
      * Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
      */
     static const int16_t KALMAN_ACCEL_SCALE = 20070;
     /**
-     * The constant 0.005 (from `TS` in `theta_pred`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
+     * The constant 0.005 (from `TS` in `theta_pred`; target.sample_time) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
      *
      * Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
      */
@@ -614,43 +614,43 @@ void kalman_step(kalman_state *state, const kalman_inputs *inputs, kalman_output
      */
     static const int32_t KALMAN_X_DDOT_K7 = 958698057;
     /**
-     * The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_acc`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
+     * The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_acc`; estimator.accel_z_floor) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
      *
      * Q7.24 (i32): [-128, 128) in steps of 2^-24.
      */
     static const int32_t KALMAN_ACCEL_Z_FLOOR = 32883343;
     /**
-     * The constant 0.01956143781624 (from `L_THETA` in `theta_new`) as Q-5.20 (i16): raw 20512 ≈ 0.019562, error ≤ 3.298e-7.
+     * The constant 0.01956143781624 (from `L_THETA` in `theta_new`; the design's Kalman gain, kalman.gain[0]) as Q-5.20 (i16): raw 20512 ≈ 0.019562, error ≤ 3.298e-7.
      *
      * Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
      */
     static const int16_t KALMAN_L_THETA = 20512;
     /**
-     * The constant -0.02214089612215 (from `L_BIAS` in `bias_new`) as Q-5.20 (i16): raw -23216 ≈ -0.022141, error ≤ 3.932e-7.
+     * The constant -0.02214089612215 (from `L_BIAS` in `bias_new`; the design's Kalman gain, kalman.gain[1]) as Q-5.20 (i16): raw -23216 ≈ -0.022141, error ≤ 3.932e-7.
      *
      * Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
      */
     static const int16_t KALMAN_L_BIAS = -23216;
     /**
-     * The constant -0.6 (from `-THETA_LIMIT` in `theta`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
+     * The constant -0.6 (from `-THETA_LIMIT` in `theta`; states.theta.range (symmetric)) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
      *
      * Q0.31 (i32): [-1, 1) in steps of 2^-31.
      */
     static const int32_t KALMAN_NEG_THETA_LIMIT = -1288490189;
     /**
-     * The constant 0.6 (from `THETA_LIMIT` in `theta`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
+     * The constant 0.6 (from `THETA_LIMIT` in `theta`; states.theta.range (symmetric)) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
      *
      * Q0.31 (i32): [-1, 1) in steps of 2^-31.
      */
     static const int32_t KALMAN_THETA_LIMIT = 1288490189;
     /**
-     * The constant -6 (from `-THETA_DOT_LIMIT` in `theta_dot`) as Q3.28 (i32): raw -1610612736 = -6, exact.
+     * The constant -6 (from `-THETA_DOT_LIMIT` in `theta_dot`; states.theta_dot.range (symmetric)) as Q3.28 (i32): raw -1610612736 = -6, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
     static const int32_t KALMAN_NEG_THETA_DOT_LIMIT = -1610612736;
     /**
-     * The constant 6 (from `THETA_DOT_LIMIT` in `theta_dot`) as Q3.28 (i32): raw 1610612736 = 6, exact.
+     * The constant 6 (from `THETA_DOT_LIMIT` in `theta_dot`; states.theta_dot.range (symmetric)) as Q3.28 (i32): raw 1610612736 = 6, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
@@ -956,43 +956,43 @@ void odometry_init(odometry_state *state)
 void odometry_step(odometry_state *state, const odometry_inputs *inputs, odometry_outputs *outputs)
 {
     /**
-     * The constant 0.0001099557428756 (from `M_PER_COUNT` in `x_now`) as Q-13.44 (i32): raw 1934361885 ≈ 1.0996e-4, error ≤ 1.821e-14.
+     * The constant 0.0001099557428756 (from `M_PER_COUNT` in `x_now`; R·2π/counts_per_rev/2: one count of one wheel in the mean wheel travel) as Q-13.44 (i32): raw 1934361885 ≈ 1.0996e-4, error ≤ 1.821e-14.
      *
      * Q-13.44 (i32): [-1.2207e-4, 1.2207e-4) in steps of 2^-44.
      */
     static const int32_t ODOMETRY_M_PER_COUNT = 1934361885;
     /**
-     * The constant 0.07 (from `R` in `x_now`) as Q-3.34 (i32): raw 1202590843 ≈ 0.07, error ≤ 6.985e-12.
+     * The constant 0.07 (from `R` in `x_now`; parameters.R (wheel radius)) as Q-3.34 (i32): raw 1202590843 ≈ 0.07, error ≤ 6.985e-12.
      *
      * Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34.
      */
     static const int32_t ODOMETRY_R = 1202590843;
     /**
-     * The constant -5 (from `-X_LIMIT` in `x_now`) as Q3.28 (i32): raw -1342177280 = -5, exact.
+     * The constant -5 (from `-X_LIMIT` in `x_now`; states.x.range (symmetric)) as Q3.28 (i32): raw -1342177280 = -5, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
     static const int32_t ODOMETRY_NEG_X_LIMIT = -1342177280;
     /**
-     * The constant 5 (from `X_LIMIT` in `x_now`) as Q3.28 (i32): raw 1342177280 = 5, exact.
+     * The constant 5 (from `X_LIMIT` in `x_now`; states.x.range (symmetric)) as Q3.28 (i32): raw 1342177280 = 5, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
     static const int32_t ODOMETRY_X_LIMIT = 1342177280;
     /**
-     * The constant 0.000536369477442 (from `RAD_PER_COUNT` in `delta_now`) as Q-10.41 (i32): raw 1179488954 ≈ 5.3637e-4, error ≤ 2.109e-13.
+     * The constant 0.000536369477442 (from `RAD_PER_COUNT` in `delta_now`; R·2π/counts_per_rev/D: one count of one wheel in the heading) as Q-10.41 (i32): raw 1179488954 ≈ 5.3637e-4, error ≤ 2.109e-13.
      *
      * Q-10.41 (i32): [-9.7656e-4, 9.7656e-4) in steps of 2^-41.
      */
     static const int32_t ODOMETRY_RAD_PER_COUNT = 1179488954;
     /**
-     * The constant -6.3 (from `-DELTA_LIMIT` in `delta_now`) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
+     * The constant -6.3 (from `-DELTA_LIMIT` in `delta_now`; states.delta.range (symmetric)) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
      *
      * Q6.25 (i32): [-64, 64) in steps of 2^-25.
      */
     static const int32_t ODOMETRY_NEG_DELTA_LIMIT = -211392922;
     /**
-     * The constant 6.3 (from `DELTA_LIMIT` in `delta_now`) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
+     * The constant 6.3 (from `DELTA_LIMIT` in `delta_now`; states.delta.range (symmetric)) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
      *
      * Q6.25 (i32): [-64, 64) in steps of 2^-25.
      */
@@ -1010,7 +1010,7 @@ void odometry_step(odometry_state *state, const odometry_inputs *inputs, odometr
      */
     static const int32_t ODOMETRY_X_STEP_K1 = 2013266;
     /**
-     * The constant 200 (from `INV_TS` in `x_dot`) as Q8.7 (i16): raw 25600 = 200, exact.
+     * The constant 200 (from `INV_TS` in `x_dot`; 1/target.sample_time) as Q8.7 (i16): raw 25600 = 200, exact.
      *
      * Q8.7 (i16): [-256, 256) in steps of 2^-7.
      */
@@ -1073,49 +1073,49 @@ void pole_placement_init(pole_placement_state *state)
 void pole_placement_step(pole_placement_state *state, const pole_placement_inputs *inputs, pole_placement_outputs *outputs)
 {
     /**
-     * The constant -6.68231785714 (from `K_THETA` in `torque`) as Q3.28 (i32): raw -1793771041 ≈ -6.682318, error ≤ 4.437e-10.
+     * The constant -6.68231785714 (from `K_THETA` in `torque`; K[0], the design's pole-placement gain K (controllers.pole_placement)) as Q3.28 (i32): raw -1793771041 ≈ -6.682318, error ≤ 4.437e-10.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
     static const int32_t POLE_PLACEMENT_K_THETA = -1793771041;
     /**
-     * The constant -0.747013421053 (from `K_THETA_DOT` in `torque`) as Q0.31 (i32): raw -1604199107 ≈ -0.747013, error ≤ 2.110e-10.
+     * The constant -0.747013421053 (from `K_THETA_DOT` in `torque`; K[1], the design's pole-placement gain K (controllers.pole_placement)) as Q0.31 (i32): raw -1604199107 ≈ -0.747013, error ≤ 2.110e-10.
      *
      * Q0.31 (i32): [-1, 1) in steps of 2^-31.
      */
     static const int32_t POLE_PLACEMENT_K_THETA_DOT = -1604199107;
     /**
-     * The constant -0.304285714286 (from `K_X` in `torque`) as Q-1.32 (i32): raw -1306897191 ≈ -0.304286, error ≤ 1.158e-10.
+     * The constant -0.304285714286 (from `K_X` in `torque`; K[2], the design's pole-placement gain K (controllers.pole_placement)) as Q-1.32 (i32): raw -1306897191 ≈ -0.304286, error ≤ 1.158e-10.
      *
      * Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
      */
     static const int32_t POLE_PLACEMENT_K_X = -1306897191;
     /**
-     * The constant -0.426 (from `K_X_DOT` in `torque`) as Q-1.16 (i16): raw -27918 ≈ -0.425995, error ≤ 5.127e-6.
+     * The constant -0.426 (from `K_X_DOT` in `torque`; K[3], the design's pole-placement gain K (controllers.pole_placement)) as Q-1.16 (i16): raw -27918 ≈ -0.425995, error ≤ 5.127e-6.
      *
      * Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
      */
     static const int16_t POLE_PLACEMENT_K_X_DOT = -27918;
     /**
-     * The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
+     * The constant -0.75 (from `-POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw -201326592 = -0.75, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
     static const int32_t POLE_PLACEMENT_NEG_POSITION_CLAMP = -201326592;
     /**
-     * The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
+     * The constant 0.75 (from `POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw 201326592 = 0.75, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
     static const int32_t POLE_PLACEMENT_POSITION_CLAMP = 201326592;
     /**
-     * The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw -671088640 = -5, exact.
+     * The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q4.27 (i32): raw -671088640 = -5, exact.
      *
      * Q4.27 (i32): [-16, 16) in steps of 2^-27.
      */
     static const int32_t POLE_PLACEMENT_NEG_TORQUE_LIMIT = -671088640;
     /**
-     * The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw 671088640 = 5, exact.
+     * The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q4.27 (i32): raw 671088640 = 5, exact.
      *
      * Q4.27 (i32): [-16, 16) in steps of 2^-27.
      */
@@ -1169,25 +1169,25 @@ void position_init(position_state *state)
 void position_step(position_state *state, const position_inputs *inputs, position_outputs *outputs)
 {
     /**
-     * The constant 0.4371 (from `KP` in `torque`) as Q-1.32 (i32): raw 1877330205 ≈ 0.4371, error ≤ 1.900e-11.
+     * The constant 0.4371 (from `KP` in `torque`; controllers.position.kp) as Q-1.32 (i32): raw 1877330205 ≈ 0.4371, error ≤ 1.900e-11.
      *
      * Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
      */
     static const int32_t POSITION_KP = 1877330205;
     /**
-     * The constant 0.6119 (from `KD` in `torque`) as Q0.31 (i32): raw 1314045244 ≈ 0.6119, error ≤ 9.835e-11.
+     * The constant 0.6119 (from `KD` in `torque`; controllers.position.kd) as Q0.31 (i32): raw 1314045244 ≈ 0.6119, error ≤ 9.835e-11.
      *
      * Q0.31 (i32): [-1, 1) in steps of 2^-31.
      */
     static const int32_t POSITION_KD = 1314045244;
     /**
-     * The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
+     * The constant -0.75 (from `-POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw -201326592 = -0.75, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
     static const int32_t POSITION_NEG_POSITION_CLAMP = -201326592;
     /**
-     * The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
+     * The constant 0.75 (from `POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw 201326592 = 0.75, exact.
      *
      * Q3.28 (i32): [-8, 8) in steps of 2^-28.
      */
@@ -1237,37 +1237,37 @@ void pid_init(pid_state *state)
 void pid_step(pid_state *state, const pid_inputs *inputs, pid_outputs *outputs)
 {
     /**
-     * The constant 9.1 (from `KP` in `torque`) as Q4.11 (i16): raw 18637 ≈ 9.100098, error ≤ 9.766e-5.
+     * The constant 9.1 (from `KP` in `torque`; controllers.pid.kp) as Q4.11 (i16): raw 18637 ≈ 9.100098, error ≤ 9.766e-5.
      *
      * Q4.11 (i16): [-16, 16) in steps of 2^-11.
      */
     static const int16_t PID_KP = 18637;
     /**
-     * The constant 0.8 (from `KI` in `torque`) as Q0.15 (i16): raw 26214 ≈ 0.799988, error ≤ 1.221e-5.
+     * The constant 0.8 (from `KI` in `torque`; controllers.pid.ki) as Q0.15 (i16): raw 26214 ≈ 0.799988, error ≤ 1.221e-5.
      *
      * Q0.15 (i16): [-1, 1) in steps of 2^-15.
      */
     static const int16_t PID_KI = 26214;
     /**
-     * The constant 1.4 (from `KD` in `torque`) as Q1.14 (i16): raw 22938 ≈ 1.400024, error ≤ 2.442e-5.
+     * The constant 1.4 (from `KD` in `torque`; controllers.pid.kd) as Q1.14 (i16): raw 22938 ≈ 1.400024, error ≤ 2.442e-5.
      *
      * Q1.14 (i16): [-2, 2) in steps of 2^-14.
      */
     static const int16_t PID_KD = 22938;
     /**
-     * The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw -335544320 = -5, exact.
+     * The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q5.26 (i32): raw -335544320 = -5, exact.
      *
      * Q5.26 (i32): [-32, 32) in steps of 2^-26.
      */
     static const int32_t PID_NEG_TORQUE_LIMIT = -335544320;
     /**
-     * The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw 335544320 = 5, exact.
+     * The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q5.26 (i32): raw 335544320 = 5, exact.
      *
      * Q5.26 (i32): [-32, 32) in steps of 2^-26.
      */
     static const int32_t PID_TORQUE_LIMIT = 335544320;
     /**
-     * The constant 0.005 (from `TS` in `integral'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
+     * The constant 0.005 (from `TS` in `integral'`; target.sample_time) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
      *
      * Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
      */
@@ -1327,13 +1327,13 @@ void backstepping_init(backstepping_state *state)
 void backstepping_step(backstepping_state *state, const backstepping_inputs *inputs, backstepping_outputs *outputs)
 {
     /**
-     * The constant 17 (from `K1` in `e2`) as Q5.10 (i16): raw 17408 = 17, exact.
+     * The constant 17 (from `K1` in `e2`; controllers.backstepping.k1) as Q5.10 (i16): raw 17408 = 17, exact.
      *
      * Q5.10 (i16): [-32, 32) in steps of 2^-10.
      */
     static const int16_t BACKSTEPPING_K1 = 17408;
     /**
-     * The constant 10.1 (from `C1` in `e2`) as Q4.11 (i16): raw 20685 ≈ 10.100098, error ≤ 9.766e-5.
+     * The constant 10.1 (from `C1` in `e2`; controllers.backstepping.c1) as Q4.11 (i16): raw 20685 ≈ 10.100098, error ≤ 9.766e-5.
      *
      * Q4.11 (i16): [-16, 16) in steps of 2^-11.
      */
@@ -1399,37 +1399,37 @@ void backstepping_step(backstepping_state *state, const backstepping_inputs *inp
      */
     static const int32_t BACKSTEPPING_G_K2 = 159783010;
     /**
-     * The constant -277.9 (from `K_E1` in `torque`) as Q9.6 (i16): raw -17786 = -277.90625, error ≤ 6.251e-3.
+     * The constant -277.9 (from `K_E1` in `torque`; 1 + c1 − k1² (controllers.backstepping)) as Q9.6 (i16): raw -17786 = -277.90625, error ≤ 6.251e-3.
      *
      * Q9.6 (i16): [-512, 512) in steps of 2^-6.
      */
     static const int16_t BACKSTEPPING_K_E1 = -17786;
     /**
-     * The constant 20.8 (from `K_E2` in `torque`) as Q5.10 (i16): raw 21299 ≈ 20.799805, error ≤ 1.954e-4.
+     * The constant 20.8 (from `K_E2` in `torque`; k1 + k2 (controllers.backstepping)) as Q5.10 (i16): raw 21299 ≈ 20.799805, error ≤ 1.954e-4.
      *
      * Q5.10 (i16): [-32, 32) in steps of 2^-10.
      */
     static const int16_t BACKSTEPPING_K_E2 = 21299;
     /**
-     * The constant 171.7 (from `K_Z1` in `torque`) as Q8.7 (i16): raw 21978 = 171.703125, error ≤ 3.126e-3.
+     * The constant 171.7 (from `K_Z1` in `torque`; k1·c1 (controllers.backstepping)) as Q8.7 (i16): raw 21978 = 171.703125, error ≤ 3.126e-3.
      *
      * Q8.7 (i16): [-256, 256) in steps of 2^-7.
      */
     static const int16_t BACKSTEPPING_K_Z1 = 21978;
     /**
-     * The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
+     * The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw -20480 = -5, exact.
      *
      * Q3.12 (i16): [-8, 8) in steps of 2^-12.
      */
     static const int16_t BACKSTEPPING_NEG_TORQUE_LIMIT = -20480;
     /**
-     * The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
+     * The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw 20480 = 5, exact.
      *
      * Q3.12 (i16): [-8, 8) in steps of 2^-12.
      */
     static const int16_t BACKSTEPPING_TORQUE_LIMIT = 20480;
     /**
-     * The constant 0.005 (from `TS` in `z1'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
+     * The constant 0.005 (from `TS` in `z1'`; target.sample_time) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
      *
      * Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
      */
@@ -1671,7 +1671,7 @@ void sliding_mode_init(sliding_mode_state *state)
 void sliding_mode_step(sliding_mode_state *state, const sliding_mode_inputs *inputs, sliding_mode_outputs *outputs)
 {
     /**
-     * The constant 0.21 (from `TAU` in `surface`) as Q-2.17 (i16): raw 27525 ≈ 0.209999, error ≤ 9.156e-7.
+     * The constant 0.21 (from `TAU` in `surface`; controllers.sliding_mode.tau) as Q-2.17 (i16): raw 27525 ≈ 0.209999, error ≤ 9.156e-7.
      *
      * Q-2.17 (i16): [-0.25, 0.25) in steps of 2^-17.
      */
@@ -1737,37 +1737,37 @@ void sliding_mode_step(sliding_mode_state *state, const sliding_mode_inputs *inp
      */
     static const int32_t SLIDING_MODE_G_K2 = 159783010;
     /**
-     * The constant 9.7 (from `K` in `torque`) as Q4.11 (i16): raw 19866 ≈ 9.700195, error ≤ 1.954e-4.
+     * The constant 9.7 (from `K` in `torque`; controllers.sliding_mode.k) as Q4.11 (i16): raw 19866 ≈ 9.700195, error ≤ 1.954e-4.
      *
      * Q4.11 (i16): [-16, 16) in steps of 2^-11.
      */
     static const int16_t SLIDING_MODE_K = 19866;
     /**
-     * The constant -0.4 (from `sat(surface, SAT_LIMIT)` in `torque`) as Q2.29 (i32): raw -214748365 ≈ -0.4, error ≤ 3.726e-10.
+     * The constant -0.4 (from `sat(surface, SAT_LIMIT)` in `torque`; controllers.sliding_mode.sat_limit) as Q2.29 (i32): raw -214748365 ≈ -0.4, error ≤ 3.726e-10.
      *
      * Q2.29 (i32): [-4, 4) in steps of 2^-29.
      */
     static const int32_t SLIDING_MODE_NEG_SAT_LIMIT = -214748365;
     /**
-     * The constant 0.4 (from `SAT_LIMIT` in `torque`) as Q2.29 (i32): raw 214748365 ≈ 0.4, error ≤ 3.726e-10.
+     * The constant 0.4 (from `SAT_LIMIT` in `torque`; controllers.sliding_mode.sat_limit) as Q2.29 (i32): raw 214748365 ≈ 0.4, error ≤ 3.726e-10.
      *
      * Q2.29 (i32): [-4, 4) in steps of 2^-29.
      */
     static const int32_t SLIDING_MODE_SAT_LIMIT = 214748365;
     /**
-     * The constant 4.7619047619 (from `INV_TAU` in `torque`) as Q3.12 (i16): raw 19505 ≈ 4.761963, error ≤ 5.813e-5.
+     * The constant 4.7619047619 (from `INV_TAU` in `torque`; 1/controllers.sliding_mode.tau) as Q3.12 (i16): raw 19505 ≈ 4.761963, error ≤ 5.813e-5.
      *
      * Q3.12 (i16): [-8, 8) in steps of 2^-12.
      */
     static const int16_t SLIDING_MODE_INV_TAU = 19505;
     /**
-     * The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
+     * The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw -20480 = -5, exact.
      *
      * Q3.12 (i16): [-8, 8) in steps of 2^-12.
      */
     static const int16_t SLIDING_MODE_NEG_TORQUE_LIMIT = -20480;
     /**
-     * The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
+     * The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw 20480 = 5, exact.
      *
      * Q3.12 (i16): [-8, 8) in steps of 2^-12.
      */
@@ -1998,25 +1998,25 @@ void yaw_init(yaw_state *state)
 void yaw_step(yaw_state *state, const yaw_inputs *inputs, yaw_outputs *outputs)
 {
     /**
-     * The constant 0.8 (from `KP` in `torque`) as Q0.31 (i32): raw 1717986918 ≈ 0.8, error ≤ 1.863e-10.
+     * The constant 0.8 (from `KP` in `torque`; controllers.yaw.kp) as Q0.31 (i32): raw 1717986918 ≈ 0.8, error ≤ 1.863e-10.
      *
      * Q0.31 (i32): [-1, 1) in steps of 2^-31.
      */
     static const int32_t YAW_KP = 1717986918;
     /**
-     * The constant 0.4 (from `KD` in `torque`) as Q-1.32 (i32): raw 1717986918 ≈ 0.4, error ≤ 9.314e-11.
+     * The constant 0.4 (from `KD` in `torque`; controllers.yaw.kd) as Q-1.32 (i32): raw 1717986918 ≈ 0.4, error ≤ 9.314e-11.
      *
      * Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
      */
     static const int32_t YAW_KD = 1717986918;
     /**
-     * The constant -5 (from `CD_MIN` in `torque`) as Q2.29 (i32): raw -2147483648 = -4, error ≤ 1.001e0.
+     * The constant -5 (from `CD_MIN` in `torque`; inputs.Cd.range[0]) as Q2.29 (i32): raw -2147483648 = -4, error ≤ 1.001e0.
      *
      * Q2.29 (i32): [-4, 4) in steps of 2^-29.
      */
     static const int32_t YAW_CD_MIN = FX_INT32_MIN;
     /**
-     * The constant 5 (from `CD_MAX` in `torque`) as Q2.29 (i32): raw 2147483647 ≈ 4, error ≤ 1.001e0.
+     * The constant 5 (from `CD_MAX` in `torque`; inputs.Cd.range[1]) as Q2.29 (i32): raw 2147483647 ≈ 4, error ≤ 1.001e0.
      *
      * Q2.29 (i32): [-4, 4) in steps of 2^-29.
      */
@@ -2064,13 +2064,13 @@ void torque_split_init(torque_split_state *state)
 void torque_split_step(torque_split_state *state, const torque_split_inputs *inputs, torque_split_outputs *outputs)
 {
     /**
-     * The constant -2.5 (from `-WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw -20480 = -2.5, exact.
+     * The constant -2.5 (from `-WHEEL_TORQUE_LIMIT` in `left`; actuators.wheel.torque_limit) as Q18.13 (i32): raw -20480 = -2.5, exact.
      *
      * Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
      */
     static const int32_t TORQUE_SPLIT_NEG_WHEEL_TORQUE_LIMIT = -20480;
     /**
-     * The constant 2.5 (from `WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw 20480 = 2.5, exact.
+     * The constant 2.5 (from `WHEEL_TORQUE_LIMIT` in `left`; actuators.wheel.torque_limit) as Q18.13 (i32): raw 20480 = 2.5, exact.
      *
      * Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
      */

@@ -3,6 +3,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use codegen::emit::doc::number;
 use model_spec::{Linearization, Spec};
 use serde_json::json;
 
@@ -114,7 +115,10 @@ pub fn summary_text(spec: &Spec, linearization: &Linearization) -> String {
     let _ = writeln!(
         out,
         "command limits: lean {} rad, yaw rate {} rad/s, heading error {} rad",
-        limits.max_lean, limits.max_yaw_rate, limits.max_heading_error
+        // Derived limits print without float noise (0.6/6 as 0.1), as the firmware's docs.
+        number(limits.max_lean),
+        number(limits.max_yaw_rate),
+        number(limits.max_heading_error)
     );
     let _ = writeln!(
         out,

@@ -154,12 +154,13 @@ pub fn range(lo: f64, hi: f64) -> String {
     format!("`[{}, {}]`", directed(lo, false), directed(hi, true))
 }
 
-/// The documentation of a coefficient constant.
+/// The documentation of a coefficient constant; `entry` is the spec entry of a named one.
 pub fn coefficient(
     real: f64,
     radius: f64,
     origin: &str,
     item: &str,
+    entry: Option<&str>,
     format: Format,
     raw: i32,
 ) -> Vec<String> {
@@ -170,9 +171,10 @@ pub fn coefficient(
     } else {
         format!("error ≤ {}", bound_up(error))
     };
+    let entry = entry.map(|entry| format!("; {entry}")).unwrap_or_default();
     vec![
         format!(
-            "The constant {} (from `{}` in `{item}`) as {format}: raw {raw} {}, {error}.",
+            "The constant {} (from `{}` in `{item}`{entry}) as {format}: raw {raw} {}, {error}.",
             number(real),
             expression_text(origin),
             approx(held)

@@ -288,11 +288,25 @@ impl<'a> Plan<'a> {
             });
             let name = namer.name(&origin.item, role.as_deref());
             let (real, radius) = module.graph.as_const(value.node).unwrap_or((0.0, 0.0));
+            // The spec entry of a named constant (a gain, a limit): its program's record.
+            let entry = value.constant.as_ref().and_then(|named| {
+                let program = module.program();
+                let constant = program.constants.iter().find(|c| c.name == named.name)?;
+                Some(constant.origin.as_str())
+            });
             coefficients.push(Coefficient {
                 name: name.clone(),
                 format: value.format,
                 raw,
-                doc: doc::coefficient(real, radius, &origin.expr, &origin.item, value.format, raw),
+                doc: doc::coefficient(
+                    real,
+                    radius,
+                    &origin.expr,
+                    &origin.item,
+                    entry,
+                    value.format,
+                    raw,
+                ),
             });
             names[id] = Some(Name::Constant(name));
         }

@@ -393,15 +393,15 @@ pub mod accel_angle {
     pub const ACCEL_Z_CODE_MAX: u16 = 1023;
     /// Fraction bits of `Outputs::theta_raw`, Q1.14 (i16): [-2, 2) in steps of 2^-14: real = raw · 2^-14.
     pub const THETA_RAW_FRAC: i32 = 14;
-    /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
+    /// The constant 512 (from `ACCEL_MID` in `accel_x`; 2^(sensors.accelerometer.adc_bits - 1), the code that reads 0) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
     pub const ACCEL_MID: i32 = 512;
-    /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
+    /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`; sensors.accelerometer.full_scale / 2^(adc_bits - 1), one LSB) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
     ///
     /// Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
     pub const ACCEL_SCALE: i16 = 20070;
-    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_raw`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
+    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_raw`; estimator.accel_z_floor) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
     ///
     /// Q7.24 (i32): [-128, 128) in steps of 2^-24.
     pub const ACCEL_Z_FLOOR: i32 = 32883343;
@@ -561,15 +561,15 @@ pub mod kalman_init {
     ///
     /// Q17.14 (i32): [-131072, 131072) in steps of 2^-14.
     pub const THETA_ACC_K0: i32 = 0;
-    /// The constant 0.3328125 (from `CHORD_GAIN` in `theta_1`) as Q-1.16 (i16): raw 21811 ≈ 0.332809, error ≤ 3.052e-6.
+    /// The constant 0.3328125 (from `CHORD_GAIN` in `theta_1`; 1/(1 - A41/g), A41 = d(x_ddot)/d(theta) at upright (the design's linearization)) as Q-1.16 (i16): raw 21811 ≈ 0.332809, error ≤ 3.052e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
     pub const CHORD_GAIN: i16 = 21811;
-    /// The constant -0.6 (from `-THETA_LIMIT` in `theta_1`) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
+    /// The constant -0.6 (from `-THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q1.30 (i32): raw -644245094 ≈ -0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
     pub const NEG_THETA_LIMIT: i32 = -644245094;
-    /// The constant 0.6 (from `THETA_LIMIT` in `theta_1`) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
+    /// The constant 0.6 (from `THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q1.30 (i32): raw 644245094 ≈ 0.6, error ≤ 3.726e-10.
     ///
     /// Q1.30 (i32): [-2, 2) in steps of 2^-30.
     pub const THETA_LIMIT: i32 = 644245094;
@@ -593,15 +593,15 @@ pub mod kalman_init {
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const X_DDOT_K4: i16 = 32138;
-    /// The constant 9.8 (from `G` in `theta_acc_0`) as Q4.11 (i16): raw 20070 ≈ 9.799805, error ≤ 1.954e-4.
+    /// The constant 9.8 (from `G` in `theta_acc_0`; parameters.g (gravity)) as Q4.11 (i16): raw 20070 ≈ 9.799805, error ≤ 1.954e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const G: i16 = 20070;
-    /// The constant -0.6 (from `-THETA_LIMIT` in `theta_1`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
+    /// The constant -0.6 (from `-THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const NEG_THETA_LIMIT_2: i32 = -1288490189;
-    /// The constant 0.6 (from `THETA_LIMIT` in `theta_1`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
+    /// The constant 0.6 (from `THETA_LIMIT` in `theta_1`; states.theta.range (symmetric)) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const THETA_LIMIT_2: i32 = 1288490189;
@@ -1660,23 +1660,23 @@ pub mod kalman {
     pub const BIAS_MAX: i32 = 1717986918;
     /// Fraction bits of `Outputs::theta_dot`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const THETA_DOT_FRAC: i32 = 12;
-    /// The constant 512 (from `GYRO_MID` in `omega`) as Q31.0 (i32): raw 512 = 512, exact.
+    /// The constant 512 (from `GYRO_MID` in `omega`; 2^(sensors.gyro.adc_bits - 1), the code that reads 0) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
     pub const GYRO_MID: i32 = 512;
-    /// The constant 0.0102265625 (from `GYRO_SCALE` in `omega`) as Q-6.21 (i16): raw 21447 ≈ 0.010227, error ≤ 1.641e-7.
+    /// The constant 0.0102265625 (from `GYRO_SCALE` in `omega`; sensors.gyro.full_scale / 2^(adc_bits - 1), one LSB) as Q-6.21 (i16): raw 21447 ≈ 0.010227, error ≤ 1.641e-7.
     ///
     /// Q-6.21 (i16): [-0.015625, 0.015625) in steps of 2^-21.
     pub const GYRO_SCALE: i16 = 21447;
-    /// The constant 512 (from `ACCEL_MID` in `accel_x`) as Q31.0 (i32): raw 512 = 512, exact.
+    /// The constant 512 (from `ACCEL_MID` in `accel_x`; 2^(sensors.accelerometer.adc_bits - 1), the code that reads 0) as Q31.0 (i32): raw 512 = 512, exact.
     ///
     /// Q31.0 (i32): [-2.1475e9, 2.1475e9) in steps of 2^0.
     pub const ACCEL_MID: i32 = 512;
-    /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
+    /// The constant 0.03828125 (from `ACCEL_SCALE` in `accel_x`; sensors.accelerometer.full_scale / 2^(adc_bits - 1), one LSB) as Q-4.19 (i16): raw 20070 ≈ 0.03828, error ≤ 7.630e-7.
     ///
     /// Q-4.19 (i16): [-0.0625, 0.0625) in steps of 2^-19.
     pub const ACCEL_SCALE: i16 = 20070;
-    /// The constant 0.005 (from `TS` in `theta_pred`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
+    /// The constant 0.005 (from `TS` in `theta_pred`; target.sample_time) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
     pub const TS: i16 = 20972;
@@ -1712,31 +1712,31 @@ pub mod kalman {
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
     pub const X_DDOT_K7: i32 = 958698057;
-    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_acc`) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
+    /// The constant 1.96 (from `ACCEL_Z_FLOOR` in `theta_acc`; estimator.accel_z_floor) as Q7.24 (i32): raw 32883343 ≈ 1.96, error ≤ 2.146e-8.
     ///
     /// Q7.24 (i32): [-128, 128) in steps of 2^-24.
     pub const ACCEL_Z_FLOOR: i32 = 32883343;
-    /// The constant 0.01956143781624 (from `L_THETA` in `theta_new`) as Q-5.20 (i16): raw 20512 ≈ 0.019562, error ≤ 3.298e-7.
+    /// The constant 0.01956143781624 (from `L_THETA` in `theta_new`; the design's Kalman gain, kalman.gain[0]) as Q-5.20 (i16): raw 20512 ≈ 0.019562, error ≤ 3.298e-7.
     ///
     /// Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
     pub const L_THETA: i16 = 20512;
-    /// The constant -0.02214089612215 (from `L_BIAS` in `bias_new`) as Q-5.20 (i16): raw -23216 ≈ -0.022141, error ≤ 3.932e-7.
+    /// The constant -0.02214089612215 (from `L_BIAS` in `bias_new`; the design's Kalman gain, kalman.gain[1]) as Q-5.20 (i16): raw -23216 ≈ -0.022141, error ≤ 3.932e-7.
     ///
     /// Q-5.20 (i16): [-0.03125, 0.03125) in steps of 2^-20.
     pub const L_BIAS: i16 = -23216;
-    /// The constant -0.6 (from `-THETA_LIMIT` in `theta`) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
+    /// The constant -0.6 (from `-THETA_LIMIT` in `theta`; states.theta.range (symmetric)) as Q0.31 (i32): raw -1288490189 ≈ -0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const NEG_THETA_LIMIT: i32 = -1288490189;
-    /// The constant 0.6 (from `THETA_LIMIT` in `theta`) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
+    /// The constant 0.6 (from `THETA_LIMIT` in `theta`; states.theta.range (symmetric)) as Q0.31 (i32): raw 1288490189 ≈ 0.6, error ≤ 9.314e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const THETA_LIMIT: i32 = 1288490189;
-    /// The constant -6 (from `-THETA_DOT_LIMIT` in `theta_dot`) as Q3.28 (i32): raw -1610612736 = -6, exact.
+    /// The constant -6 (from `-THETA_DOT_LIMIT` in `theta_dot`; states.theta_dot.range (symmetric)) as Q3.28 (i32): raw -1610612736 = -6, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const NEG_THETA_DOT_LIMIT: i32 = -1610612736;
-    /// The constant 6 (from `THETA_DOT_LIMIT` in `theta_dot`) as Q3.28 (i32): raw 1610612736 = 6, exact.
+    /// The constant 6 (from `THETA_DOT_LIMIT` in `theta_dot`; states.theta_dot.range (symmetric)) as Q3.28 (i32): raw 1610612736 = 6, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const THETA_DOT_LIMIT: i32 = 1610612736;
@@ -2634,31 +2634,31 @@ pub mod odometry {
     pub const DELTA_FRAC: i32 = 12;
     /// Fraction bits of `Outputs::delta_dot`, Q2.13 (i16): [-4, 4) in steps of 2^-13: real = raw · 2^-13.
     pub const DELTA_DOT_FRAC: i32 = 13;
-    /// The constant 0.0001099557428756 (from `M_PER_COUNT` in `x_now`) as Q-13.44 (i32): raw 1934361885 ≈ 1.0996e-4, error ≤ 1.821e-14.
+    /// The constant 0.0001099557428756 (from `M_PER_COUNT` in `x_now`; R·2π/counts_per_rev/2: one count of one wheel in the mean wheel travel) as Q-13.44 (i32): raw 1934361885 ≈ 1.0996e-4, error ≤ 1.821e-14.
     ///
     /// Q-13.44 (i32): [-1.2207e-4, 1.2207e-4) in steps of 2^-44.
     pub const M_PER_COUNT: i32 = 1934361885;
-    /// The constant 0.07 (from `R` in `x_now`) as Q-3.34 (i32): raw 1202590843 ≈ 0.07, error ≤ 6.985e-12.
+    /// The constant 0.07 (from `R` in `x_now`; parameters.R (wheel radius)) as Q-3.34 (i32): raw 1202590843 ≈ 0.07, error ≤ 6.985e-12.
     ///
     /// Q-3.34 (i32): [-0.125, 0.125) in steps of 2^-34.
     pub const R: i32 = 1202590843;
-    /// The constant -5 (from `-X_LIMIT` in `x_now`) as Q3.28 (i32): raw -1342177280 = -5, exact.
+    /// The constant -5 (from `-X_LIMIT` in `x_now`; states.x.range (symmetric)) as Q3.28 (i32): raw -1342177280 = -5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const NEG_X_LIMIT: i32 = -1342177280;
-    /// The constant 5 (from `X_LIMIT` in `x_now`) as Q3.28 (i32): raw 1342177280 = 5, exact.
+    /// The constant 5 (from `X_LIMIT` in `x_now`; states.x.range (symmetric)) as Q3.28 (i32): raw 1342177280 = 5, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const X_LIMIT: i32 = 1342177280;
-    /// The constant 0.000536369477442 (from `RAD_PER_COUNT` in `delta_now`) as Q-10.41 (i32): raw 1179488954 ≈ 5.3637e-4, error ≤ 2.109e-13.
+    /// The constant 0.000536369477442 (from `RAD_PER_COUNT` in `delta_now`; R·2π/counts_per_rev/D: one count of one wheel in the heading) as Q-10.41 (i32): raw 1179488954 ≈ 5.3637e-4, error ≤ 2.109e-13.
     ///
     /// Q-10.41 (i32): [-9.7656e-4, 9.7656e-4) in steps of 2^-41.
     pub const RAD_PER_COUNT: i32 = 1179488954;
-    /// The constant -6.3 (from `-DELTA_LIMIT` in `delta_now`) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
+    /// The constant -6.3 (from `-DELTA_LIMIT` in `delta_now`; states.delta.range (symmetric)) as Q6.25 (i32): raw -211392922 ≈ -6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
     pub const NEG_DELTA_LIMIT: i32 = -211392922;
-    /// The constant 6.3 (from `DELTA_LIMIT` in `delta_now`) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
+    /// The constant 6.3 (from `DELTA_LIMIT` in `delta_now`; states.delta.range (symmetric)) as Q6.25 (i32): raw 211392922 ≈ 6.3, error ≤ 1.193e-8.
     ///
     /// Q6.25 (i32): [-64, 64) in steps of 2^-25.
     pub const DELTA_LIMIT: i32 = 211392922;
@@ -2670,7 +2670,7 @@ pub mod odometry {
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const X_STEP_K1: i32 = 2013266;
-    /// The constant 200 (from `INV_TS` in `x_dot`) as Q8.7 (i16): raw 25600 = 200, exact.
+    /// The constant 200 (from `INV_TS` in `x_dot`; 1/target.sample_time) as Q8.7 (i16): raw 25600 = 200, exact.
     ///
     /// Q8.7 (i16): [-256, 256) in steps of 2^-7.
     pub const INV_TS: i16 = 25600;
@@ -2899,35 +2899,35 @@ pub mod pole_placement {
     pub const X_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant -6.68231785714 (from `K_THETA` in `torque`) as Q3.28 (i32): raw -1793771041 ≈ -6.682318, error ≤ 4.437e-10.
+    /// The constant -6.68231785714 (from `K_THETA` in `torque`; K[0], the design's pole-placement gain K (controllers.pole_placement)) as Q3.28 (i32): raw -1793771041 ≈ -6.682318, error ≤ 4.437e-10.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const K_THETA: i32 = -1793771041;
-    /// The constant -0.747013421053 (from `K_THETA_DOT` in `torque`) as Q0.31 (i32): raw -1604199107 ≈ -0.747013, error ≤ 2.110e-10.
+    /// The constant -0.747013421053 (from `K_THETA_DOT` in `torque`; K[1], the design's pole-placement gain K (controllers.pole_placement)) as Q0.31 (i32): raw -1604199107 ≈ -0.747013, error ≤ 2.110e-10.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const K_THETA_DOT: i32 = -1604199107;
-    /// The constant -0.304285714286 (from `K_X` in `torque`) as Q-1.32 (i32): raw -1306897191 ≈ -0.304286, error ≤ 1.158e-10.
+    /// The constant -0.304285714286 (from `K_X` in `torque`; K[2], the design's pole-placement gain K (controllers.pole_placement)) as Q-1.32 (i32): raw -1306897191 ≈ -0.304286, error ≤ 1.158e-10.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
     pub const K_X: i32 = -1306897191;
-    /// The constant -0.426 (from `K_X_DOT` in `torque`) as Q-1.16 (i16): raw -27918 ≈ -0.425995, error ≤ 5.127e-6.
+    /// The constant -0.426 (from `K_X_DOT` in `torque`; K[3], the design's pole-placement gain K (controllers.pole_placement)) as Q-1.16 (i16): raw -27918 ≈ -0.425995, error ≤ 5.127e-6.
     ///
     /// Q-1.16 (i16): [-0.5, 0.5) in steps of 2^-16.
     pub const K_X_DOT: i16 = -27918;
-    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
+    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw -201326592 = -0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const NEG_POSITION_CLAMP: i32 = -201326592;
-    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
+    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw 201326592 = 0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const POSITION_CLAMP: i32 = 201326592;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw -671088640 = -5, exact.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q4.27 (i32): raw -671088640 = -5, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const NEG_TORQUE_LIMIT: i32 = -671088640;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q4.27 (i32): raw 671088640 = 5, exact.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q4.27 (i32): raw 671088640 = 5, exact.
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const TORQUE_LIMIT: i32 = 671088640;
@@ -3057,19 +3057,19 @@ pub mod position {
     pub const X_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Outputs::torque`, Q0.15 (i16): [-1, 1) in steps of 2^-15: real = raw · 2^-15.
     pub const TORQUE_FRAC: i32 = 15;
-    /// The constant 0.4371 (from `KP` in `torque`) as Q-1.32 (i32): raw 1877330205 ≈ 0.4371, error ≤ 1.900e-11.
+    /// The constant 0.4371 (from `KP` in `torque`; controllers.position.kp) as Q-1.32 (i32): raw 1877330205 ≈ 0.4371, error ≤ 1.900e-11.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
     pub const KP: i32 = 1877330205;
-    /// The constant 0.6119 (from `KD` in `torque`) as Q0.31 (i32): raw 1314045244 ≈ 0.6119, error ≤ 9.835e-11.
+    /// The constant 0.6119 (from `KD` in `torque`; controllers.position.kd) as Q0.31 (i32): raw 1314045244 ≈ 0.6119, error ≤ 9.835e-11.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const KD: i32 = 1314045244;
-    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw -201326592 = -0.75, exact.
+    /// The constant -0.75 (from `-POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw -201326592 = -0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const NEG_POSITION_CLAMP: i32 = -201326592;
-    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`) as Q3.28 (i32): raw 201326592 = 0.75, exact.
+    /// The constant 0.75 (from `POSITION_CLAMP` in `torque`; controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque) as Q3.28 (i32): raw 201326592 = 0.75, exact.
     ///
     /// Q3.28 (i32): [-8, 8) in steps of 2^-28.
     pub const POSITION_CLAMP: i32 = 201326592;
@@ -3188,27 +3188,27 @@ pub mod pid {
     pub const INTEGRAL_MAX: i32 = 1073741824;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant 9.1 (from `KP` in `torque`) as Q4.11 (i16): raw 18637 ≈ 9.100098, error ≤ 9.766e-5.
+    /// The constant 9.1 (from `KP` in `torque`; controllers.pid.kp) as Q4.11 (i16): raw 18637 ≈ 9.100098, error ≤ 9.766e-5.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const KP: i16 = 18637;
-    /// The constant 0.8 (from `KI` in `torque`) as Q0.15 (i16): raw 26214 ≈ 0.799988, error ≤ 1.221e-5.
+    /// The constant 0.8 (from `KI` in `torque`; controllers.pid.ki) as Q0.15 (i16): raw 26214 ≈ 0.799988, error ≤ 1.221e-5.
     ///
     /// Q0.15 (i16): [-1, 1) in steps of 2^-15.
     pub const KI: i16 = 26214;
-    /// The constant 1.4 (from `KD` in `torque`) as Q1.14 (i16): raw 22938 ≈ 1.400024, error ≤ 2.442e-5.
+    /// The constant 1.4 (from `KD` in `torque`; controllers.pid.kd) as Q1.14 (i16): raw 22938 ≈ 1.400024, error ≤ 2.442e-5.
     ///
     /// Q1.14 (i16): [-2, 2) in steps of 2^-14.
     pub const KD: i16 = 22938;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw -335544320 = -5, exact.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q5.26 (i32): raw -335544320 = -5, exact.
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
     pub const NEG_TORQUE_LIMIT: i32 = -335544320;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q5.26 (i32): raw 335544320 = 5, exact.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q5.26 (i32): raw 335544320 = 5, exact.
     ///
     /// Q5.26 (i32): [-32, 32) in steps of 2^-26.
     pub const TORQUE_LIMIT: i32 = 335544320;
-    /// The constant 0.005 (from `TS` in `integral'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
+    /// The constant 0.005 (from `TS` in `integral'`; target.sample_time) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
     pub const TS: i16 = 20972;
@@ -3367,11 +3367,11 @@ pub mod backstepping {
     pub const Z1_MAX: i32 = 1073741824;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant 17 (from `K1` in `e2`) as Q5.10 (i16): raw 17408 = 17, exact.
+    /// The constant 17 (from `K1` in `e2`; controllers.backstepping.k1) as Q5.10 (i16): raw 17408 = 17, exact.
     ///
     /// Q5.10 (i16): [-32, 32) in steps of 2^-10.
     pub const K1: i16 = 17408;
-    /// The constant 10.1 (from `C1` in `e2`) as Q4.11 (i16): raw 20685 ≈ 10.100098, error ≤ 9.766e-5.
+    /// The constant 10.1 (from `C1` in `e2`; controllers.backstepping.c1) as Q4.11 (i16): raw 20685 ≈ 10.100098, error ≤ 9.766e-5.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const C1: i16 = 20685;
@@ -3415,27 +3415,27 @@ pub mod backstepping {
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const G_K2: i32 = 159783010;
-    /// The constant -277.9 (from `K_E1` in `torque`) as Q9.6 (i16): raw -17786 = -277.90625, error ≤ 6.251e-3.
+    /// The constant -277.9 (from `K_E1` in `torque`; 1 + c1 − k1² (controllers.backstepping)) as Q9.6 (i16): raw -17786 = -277.90625, error ≤ 6.251e-3.
     ///
     /// Q9.6 (i16): [-512, 512) in steps of 2^-6.
     pub const K_E1: i16 = -17786;
-    /// The constant 20.8 (from `K_E2` in `torque`) as Q5.10 (i16): raw 21299 ≈ 20.799805, error ≤ 1.954e-4.
+    /// The constant 20.8 (from `K_E2` in `torque`; k1 + k2 (controllers.backstepping)) as Q5.10 (i16): raw 21299 ≈ 20.799805, error ≤ 1.954e-4.
     ///
     /// Q5.10 (i16): [-32, 32) in steps of 2^-10.
     pub const K_E2: i16 = 21299;
-    /// The constant 171.7 (from `K_Z1` in `torque`) as Q8.7 (i16): raw 21978 = 171.703125, error ≤ 3.126e-3.
+    /// The constant 171.7 (from `K_Z1` in `torque`; k1·c1 (controllers.backstepping)) as Q8.7 (i16): raw 21978 = 171.703125, error ≤ 3.126e-3.
     ///
     /// Q8.7 (i16): [-256, 256) in steps of 2^-7.
     pub const K_Z1: i16 = 21978;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw -20480 = -5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const NEG_TORQUE_LIMIT: i16 = -20480;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw 20480 = 5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const TORQUE_LIMIT: i16 = 20480;
-    /// The constant 0.005 (from `TS` in `z1'`) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
+    /// The constant 0.005 (from `TS` in `z1'`; target.sample_time) as Q-7.22 (i16): raw 20972 ≈ 0.005, error ≤ 1.145e-7.
     ///
     /// Q-7.22 (i16): [-0.007812, 0.007812) in steps of 2^-22.
     pub const TS: i16 = 20972;
@@ -4182,7 +4182,7 @@ pub mod sliding_mode {
     pub const THETA_REF_MAX: i16 = 26214;
     /// Fraction bits of `Outputs::torque`, Q3.12 (i16): [-8, 8) in steps of 2^-12: real = raw · 2^-12.
     pub const TORQUE_FRAC: i32 = 12;
-    /// The constant 0.21 (from `TAU` in `surface`) as Q-2.17 (i16): raw 27525 ≈ 0.209999, error ≤ 9.156e-7.
+    /// The constant 0.21 (from `TAU` in `surface`; controllers.sliding_mode.tau) as Q-2.17 (i16): raw 27525 ≈ 0.209999, error ≤ 9.156e-7.
     ///
     /// Q-2.17 (i16): [-0.25, 0.25) in steps of 2^-17.
     pub const TAU: i16 = 27525;
@@ -4226,27 +4226,27 @@ pub mod sliding_mode {
     ///
     /// Q4.27 (i32): [-16, 16) in steps of 2^-27.
     pub const G_K2: i32 = 159783010;
-    /// The constant 9.7 (from `K` in `torque`) as Q4.11 (i16): raw 19866 ≈ 9.700195, error ≤ 1.954e-4.
+    /// The constant 9.7 (from `K` in `torque`; controllers.sliding_mode.k) as Q4.11 (i16): raw 19866 ≈ 9.700195, error ≤ 1.954e-4.
     ///
     /// Q4.11 (i16): [-16, 16) in steps of 2^-11.
     pub const K: i16 = 19866;
-    /// The constant -0.4 (from `sat(surface, SAT_LIMIT)` in `torque`) as Q2.29 (i32): raw -214748365 ≈ -0.4, error ≤ 3.726e-10.
+    /// The constant -0.4 (from `sat(surface, SAT_LIMIT)` in `torque`; controllers.sliding_mode.sat_limit) as Q2.29 (i32): raw -214748365 ≈ -0.4, error ≤ 3.726e-10.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const NEG_SAT_LIMIT: i32 = -214748365;
-    /// The constant 0.4 (from `SAT_LIMIT` in `torque`) as Q2.29 (i32): raw 214748365 ≈ 0.4, error ≤ 3.726e-10.
+    /// The constant 0.4 (from `SAT_LIMIT` in `torque`; controllers.sliding_mode.sat_limit) as Q2.29 (i32): raw 214748365 ≈ 0.4, error ≤ 3.726e-10.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const SAT_LIMIT: i32 = 214748365;
-    /// The constant 4.7619047619 (from `INV_TAU` in `torque`) as Q3.12 (i16): raw 19505 ≈ 4.761963, error ≤ 5.813e-5.
+    /// The constant 4.7619047619 (from `INV_TAU` in `torque`; 1/controllers.sliding_mode.tau) as Q3.12 (i16): raw 19505 ≈ 4.761963, error ≤ 5.813e-5.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const INV_TAU: i16 = 19505;
-    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw -20480 = -5, exact.
+    /// The constant -5 (from `-TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw -20480 = -5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const NEG_TORQUE_LIMIT: i16 = -20480;
-    /// The constant 5 (from `TORQUE_LIMIT` in `torque`) as Q3.12 (i16): raw 20480 = 5, exact.
+    /// The constant 5 (from `TORQUE_LIMIT` in `torque`; inputs.C.range (symmetric): the limit of the total torque) as Q3.12 (i16): raw 20480 = 5, exact.
     ///
     /// Q3.12 (i16): [-8, 8) in steps of 2^-12.
     pub const TORQUE_LIMIT: i16 = 20480;
@@ -4982,19 +4982,19 @@ pub mod yaw {
     pub const DELTA_DOT_MAX: i16 = 24576;
     /// Fraction bits of `Outputs::torque`, Q2.13 (i16): [-4, 4) in steps of 2^-13: real = raw · 2^-13.
     pub const TORQUE_FRAC: i32 = 13;
-    /// The constant 0.8 (from `KP` in `torque`) as Q0.31 (i32): raw 1717986918 ≈ 0.8, error ≤ 1.863e-10.
+    /// The constant 0.8 (from `KP` in `torque`; controllers.yaw.kp) as Q0.31 (i32): raw 1717986918 ≈ 0.8, error ≤ 1.863e-10.
     ///
     /// Q0.31 (i32): [-1, 1) in steps of 2^-31.
     pub const KP: i32 = 1717986918;
-    /// The constant 0.4 (from `KD` in `torque`) as Q-1.32 (i32): raw 1717986918 ≈ 0.4, error ≤ 9.314e-11.
+    /// The constant 0.4 (from `KD` in `torque`; controllers.yaw.kd) as Q-1.32 (i32): raw 1717986918 ≈ 0.4, error ≤ 9.314e-11.
     ///
     /// Q-1.32 (i32): [-0.5, 0.5) in steps of 2^-32.
     pub const KD: i32 = 1717986918;
-    /// The constant -5 (from `CD_MIN` in `torque`) as Q2.29 (i32): raw -2147483648 = -4, error ≤ 1.001e0.
+    /// The constant -5 (from `CD_MIN` in `torque`; inputs.Cd.range[0]) as Q2.29 (i32): raw -2147483648 = -4, error ≤ 1.001e0.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const CD_MIN: i32 = -2147483648;
-    /// The constant 5 (from `CD_MAX` in `torque`) as Q2.29 (i32): raw 2147483647 ≈ 4, error ≤ 1.001e0.
+    /// The constant 5 (from `CD_MAX` in `torque`; inputs.Cd.range[1]) as Q2.29 (i32): raw 2147483647 ≈ 4, error ≤ 1.001e0.
     ///
     /// Q2.29 (i32): [-4, 4) in steps of 2^-29.
     pub const CD_MAX: i32 = 2147483647;
@@ -5115,11 +5115,11 @@ pub mod torque_split {
     pub const LEFT_FRAC: i32 = 13;
     /// Fraction bits of `Outputs::right`, Q2.13 (i16): [-4, 4) in steps of 2^-13: real = raw · 2^-13.
     pub const RIGHT_FRAC: i32 = 13;
-    /// The constant -2.5 (from `-WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw -20480 = -2.5, exact.
+    /// The constant -2.5 (from `-WHEEL_TORQUE_LIMIT` in `left`; actuators.wheel.torque_limit) as Q18.13 (i32): raw -20480 = -2.5, exact.
     ///
     /// Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
     pub const NEG_WHEEL_TORQUE_LIMIT: i32 = -20480;
-    /// The constant 2.5 (from `WHEEL_TORQUE_LIMIT` in `left`) as Q18.13 (i32): raw 20480 = 2.5, exact.
+    /// The constant 2.5 (from `WHEEL_TORQUE_LIMIT` in `left`; actuators.wheel.torque_limit) as Q18.13 (i32): raw 20480 = 2.5, exact.
     ///
     /// Q18.13 (i32): [-262144, 262144) in steps of 2^-13.
     pub const WHEEL_TORQUE_LIMIT: i32 = 20480;

@@ -8,6 +8,7 @@
 mod decode;
 pub mod defaults;
 pub(crate) mod raw;
+pub mod synthesis;
 mod validate;
 
 use std::ops::Range;
@@ -18,6 +19,7 @@ use serde::Serialize;
 use crate::diagnostic::{Diagnostics, SourceFile};
 use crate::expr::Expr;
 use crate::units::Dimension;
+pub use synthesis::GainSynthesis;
 
 /// The path of the bundled spec inside the workspace, relative to the `model-spec` crate.
 pub const BUNDLED_SPEC_RELATIVE_PATH: &str = "robots/asac2011.toml";
@@ -262,6 +264,23 @@ pub struct Controllers {
     pub position: Option<PositionLoop>,
     /// The yaw PD.
     pub yaw: Option<YawLoop>,
+    /// The gains computed from the spec's `poles`, one entry per controller so given.
+    pub synthesized: Vec<GainSynthesis>,
+}
+
+impl Controllers {
+    /// The spec entry a gain came from: `controllers.<controller>.<key>` as written, or
+    /// the `poles` it was designed from.
+    pub fn gain_source(&self, controller: &str, key: &str) -> String {
+        match self
+            .synthesized
+            .iter()
+            .find(|s| s.controller == controller && s.gain(key).is_some())
+        {
+            Some(_) => format!("controllers.{controller}.poles (`{key}` designed from them)"),
+            None => format!("controllers.{controller}.{key}"),
+        }
+    }
 }
 
 /// A subsystem a linear controller acts on: states and one input, by index.

@@ -163,9 +163,15 @@ pub(crate) struct RawPid {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawBackstepping {
-    pub k1: Spanned<f64>,
-    pub k2: Spanned<f64>,
-    pub c1: Spanned<f64>,
+    #[serde(default)]
+    pub k1: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub k2: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub c1: Option<Spanned<f64>>,
+    /// The error poles, instead of `k1`, `k2` and `c1` (see `synthesis`).
+    #[serde(default)]
+    pub poles: Option<Spanned<Vec<Spanned<Pair>>>>,
     #[serde(default)]
     pub integral_limit: Option<Spanned<f64>>,
 }
@@ -174,8 +180,13 @@ pub(crate) struct RawBackstepping {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSlidingMode {
-    pub tau: Spanned<f64>,
-    pub k: Spanned<f64>,
+    #[serde(default)]
+    pub tau: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub k: Option<Spanned<f64>>,
+    /// The error poles, instead of `tau` and `k` (see `synthesis`).
+    #[serde(default)]
+    pub poles: Option<Spanned<Vec<Spanned<Pair>>>>,
     pub sat_limit: Spanned<f64>,
 }
 
@@ -193,8 +204,13 @@ pub(crate) struct RawPosition {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawYaw {
-    pub kp: Spanned<f64>,
-    pub kd: Spanned<f64>,
+    #[serde(default)]
+    pub kp: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub kd: Option<Spanned<f64>>,
+    /// The yaw poles, instead of `kp` and `kd` (see `synthesis`).
+    #[serde(default)]
+    pub poles: Option<Spanned<Vec<Spanned<Pair>>>>,
 }
 
 /// `[estimator]`.

@@ -117,6 +117,13 @@ impl SymbolKind {
     }
 }
 
+/// A law's gains as the spec gives them: the values, or the poles to design them from
+/// (with the span of the list).
+enum GainsOrPoles<'k> {
+    Gains(Vec<&'k Spanned<f64>>),
+    Poles(Vec<Pole>, Range<usize>),
+}
+
 struct Checker<'c, 's, 'r> {
     c: &'c mut Collector<'s>,
     raw: &'r RawSpec,
@@ -191,6 +198,7 @@ impl Checker<'_, '_, '_> {
             self.check_linearization(&spec);
         }
         if self.c.count() == 0 {
+            self.fill_yaw_gains(&mut spec);
             self.fill_backstepping_integral_limit(&mut spec);
             self.check_counter_width(&spec);
         }
@@ -1167,19 +1175,39 @@ impl Checker<'_, '_, '_> {
         if let Some(entry) = &raw.backstepping {
             let bs = entry.get_ref();
             let path = "controllers.backstepping";
-            let fine = [
-                self.require_positive(&bs.k1, &format!("{path}.k1")),
-                self.require_positive(&bs.k2, &format!("{path}.k2")),
-                self.require_non_negative(&bs.c1, &format!("{path}.c1")),
-            ];
+            let keys = [("k1", &bs.k1), ("k2", &bs.k2), ("c1", &bs.c1)];
+            let gains = match self.gains_or_poles(entry.span(), path, &keys, &bs.poles) {
+                Some(GainsOrPoles::Gains(given)) => {
+                    let fine = [
+                        self.require_positive(given[0], &format!("{path}.k1")),
+                        self.require_positive(given[1], &format!("{path}.k2")),
+                        self.require_non_negative(given[2], &format!("{path}.c1")),
+                    ];
+                    (!fine.contains(&false)).then(|| [0, 1, 2].map(|i| *given[i].get_ref()))
+                }
+                Some(GainsOrPoles::Poles(poles, span)) => {
+                    let designed =
+                        synthesis::backstepping_from_poles(&poles).map(|(k1, k2, c1)| [k1, k2, c1]);
+                    self.designed(span, path, designed).inspect(|&gains| {
+                        controllers.synthesized.push(GainSynthesis::new(
+                            "backstepping",
+                            poles,
+                            ["k1", "k2", "c1"],
+                            gains,
+                            "the error polynomial s^3 + (k1 + k2)s^2 + (k1*k2 + 1 + c1)s + c1*k2 of the poles; of its solutions, the one with the largest min(k1, k2) (the fastest decay of V2)",
+                        ));
+                    })
+                }
+                None => None,
+            };
             let limit =
                 self.optional_positive(&bs.integral_limit, &format!("{path}.integral_limit"));
-            match limit {
-                Some(limit) if !fine.contains(&false) => {
+            match (limit, gains) {
+                (Some(limit), Some([k1, k2, c1])) => {
                     controllers.backstepping = Some(Backstepping {
-                        k1: *bs.k1.get_ref(),
-                        k2: *bs.k2.get_ref(),
-                        c1: *bs.c1.get_ref(),
+                        k1,
+                        k2,
+                        c1,
                         // Without an explicit limit, the default needs g1 at upright, which
                         // `fill_backstepping_integral_limit` computes once the dynamics are
                         // known to linearize; 0 until then.
@@ -1193,19 +1221,40 @@ impl Checker<'_, '_, '_> {
         if let Some(entry) = &raw.sliding_mode {
             let sm = entry.get_ref();
             let path = "controllers.sliding_mode";
-            let fine = [
-                self.require_positive(&sm.tau, &format!("{path}.tau")),
-                self.require_positive(&sm.k, &format!("{path}.k")),
-                self.require_positive(&sm.sat_limit, &format!("{path}.sat_limit")),
-            ];
-            if fine.contains(&false) {
-                ok = false;
-            } else {
-                controllers.sliding_mode = Some(SlidingMode {
-                    tau: *sm.tau.get_ref(),
-                    k: *sm.k.get_ref(),
-                    sat_limit: *sm.sat_limit.get_ref(),
-                });
+            let keys = [("tau", &sm.tau), ("k", &sm.k)];
+            let gains = match self.gains_or_poles(entry.span(), path, &keys, &sm.poles) {
+                Some(GainsOrPoles::Gains(given)) => {
+                    let fine = [
+                        self.require_positive(given[0], &format!("{path}.tau")),
+                        self.require_positive(given[1], &format!("{path}.k")),
+                    ];
+                    (!fine.contains(&false)).then(|| [*given[0].get_ref(), *given[1].get_ref()])
+                }
+                Some(GainsOrPoles::Poles(poles, span)) => {
+                    let designed =
+                        synthesis::sliding_mode_from_poles(&poles).map(|(tau, k)| [tau, k]);
+                    self.designed(span, path, designed).inspect(|&gains| {
+                        controllers.synthesized.push(GainSynthesis::new(
+                            "sliding_mode",
+                            poles,
+                            ["tau", "k"],
+                            gains,
+                            "the error obeys (tau*s + 1)(s + k) = 0 inside the boundary layer: k from the faster pole, 1/tau from the slower",
+                        ));
+                    })
+                }
+                None => None,
+            };
+            let layer = self.require_positive(&sm.sat_limit, &format!("{path}.sat_limit"));
+            match gains {
+                Some([tau, k]) if layer => {
+                    controllers.sliding_mode = Some(SlidingMode {
+                        tau,
+                        k,
+                        sat_limit: *sm.sat_limit.get_ref(),
+                    });
+                }
+                _ => ok = false,
             }
         }
 
@@ -1267,10 +1316,28 @@ impl Checker<'_, '_, '_> {
         if let Some(entry) = &raw.yaw {
             let yaw = entry.get_ref();
             let path = "controllers.yaw";
-            let fine = [
-                self.require_non_negative(&yaw.kp, &format!("{path}.kp")),
-                self.require_non_negative(&yaw.kd, &format!("{path}.kd")),
-            ];
+            let keys = [("kp", &yaw.kp), ("kd", &yaw.kd)];
+            // Poles are designed on the linearized yaw block once the dynamics are known
+            // to linearize (`fill_yaw_gains`); 0 until then.
+            let gains = match self.gains_or_poles(entry.span(), path, &keys, &yaw.poles) {
+                Some(GainsOrPoles::Gains(given)) => {
+                    let fine = [
+                        self.require_non_negative(given[0], &format!("{path}.kp")),
+                        self.require_non_negative(given[1], &format!("{path}.kd")),
+                    ];
+                    (!fine.contains(&false)).then(|| [*given[0].get_ref(), *given[1].get_ref()])
+                }
+                Some(GainsOrPoles::Poles(poles, _)) => {
+                    controllers.synthesized.push(GainSynthesis {
+                        controller: "yaw".into(),
+                        poles,
+                        gains: Vec::new(),
+                        method: String::new(),
+                    });
+                    Some([0.0, 0.0])
+                }
+                None => None,
+            };
             let missing: Vec<&str> = YAW_STATES
                 .iter()
                 .copied()
@@ -1287,13 +1354,10 @@ impl Checker<'_, '_, '_> {
                     format!("the yaw loop needs the states `delta`, `delta_dot` and the input `Cd`; missing: {}", missing.join(", ")),
                 );
                 ok = false;
-            } else if fine.contains(&false) {
-                ok = false;
+            } else if let Some([kp, kd]) = gains {
+                controllers.yaw = Some(YawLoop { kp, kd });
             } else {
-                controllers.yaw = Some(YawLoop {
-                    kp: *yaw.kp.get_ref(),
-                    kd: *yaw.kd.get_ref(),
-                });
+                ok = false;
             }
         }
         self.check_pitch_law_declared();
@@ -1326,6 +1390,72 @@ impl Checker<'_, '_, '_> {
                 laws.join(", ")
             ),
         );
+    }
+
+    /// A law's gains as written, or its `poles` instead: exactly one of the two, each gain
+    /// of `keys` present when there are no poles.
+    fn gains_or_poles<'k>(
+        &mut self,
+        table: Range<usize>,
+        path: &str,
+        keys: &[(&str, &'k Option<Spanned<f64>>)],
+        poles: &Option<Spanned<Vec<Spanned<Pair>>>>,
+    ) -> Option<GainsOrPoles<'k>> {
+        let names: Vec<&str> = keys.iter().map(|(key, _)| *key).collect();
+        let given: Vec<&str> = keys
+            .iter()
+            .filter(|(_, value)| value.is_some())
+            .map(|(key, _)| *key)
+            .collect();
+        if let Some(poles) = poles {
+            if !given.is_empty() {
+                self.c.error(
+                    poles.span(),
+                    format!("{path}.poles"),
+                    format!(
+                        "give either the gains ({}) or poles, not both (the table also sets {})",
+                        names.join(", "),
+                        given.join(", ")
+                    ),
+                );
+                return None;
+            }
+            let span = poles.span();
+            return self
+                .check_poles(poles, &format!("{path}.poles"))
+                .map(|list| GainsOrPoles::Poles(list, span));
+        }
+        let mut values = Vec::new();
+        for (key, value) in keys {
+            match value {
+                Some(value) => values.push(value),
+                None => {
+                    self.c.error(
+                        table.clone(),
+                        format!("{path}.{key}"),
+                        format!(
+                            "missing: give the gains ({}), or poles to design them from",
+                            names.join(", ")
+                        ),
+                    );
+                    return None;
+                }
+            }
+        }
+        Some(GainsOrPoles::Gains(values))
+    }
+
+    /// Gains designed from a law's poles, or the reason they cannot be, reported at the
+    /// `poles` entry.
+    fn designed<const N: usize>(
+        &mut self,
+        span: Range<usize>,
+        path: &str,
+        designed: Result<[f64; N], String>,
+    ) -> Option<[f64; N]> {
+        designed
+            .map_err(|reason| self.c.error(span, format!("{path}.poles"), reason))
+            .ok()
     }
 
     /// Poles: finite, strictly in the left half plane, and closed under conjugation.
@@ -1521,6 +1651,65 @@ impl Checker<'_, '_, '_> {
                 })
             }),
         })
+    }
+
+    /// The yaw PD from the spec's `controllers.yaw.poles`, on the linearized block of
+    /// `delta`, `delta_dot` and `Cd` at upright ([`synthesis::pd_from_poles`]). Runs on a
+    /// spec whose dynamics linearize.
+    fn fill_yaw_gains(&mut self, spec: &mut Spec) {
+        let Some(index) = spec
+            .controllers
+            .synthesized
+            .iter()
+            .position(|s| s.controller == "yaw")
+        else {
+            return;
+        };
+        let span = self
+            .raw
+            .controllers
+            .yaw
+            .as_ref()
+            .and_then(|yaw| yaw.get_ref().poles.as_ref().map(Spanned::span))
+            .unwrap_or(0..0);
+        let rows = YAW_STATES.map(|name| spec.state_index(name));
+        let column = spec.input_index(TORQUE_DIFFERENCE_INPUT);
+        let block = match (spec.linearize_upright(), rows, column) {
+            (Ok(l), [Some(r0), Some(r1)], Some(c)) => Some((
+                [[l.a[r0][r0], l.a[r0][r1]], [l.a[r1][r0], l.a[r1][r1]]],
+                [l.b[r0][c], l.b[r1][c]],
+            )),
+            _ => None,
+        };
+        let Some((a, b)) = block else {
+            self.c.error(
+                span,
+                "controllers.yaw.poles",
+                "cannot linearize the yaw block (delta, delta_dot, Cd) at upright; give kp and kd",
+            );
+            return;
+        };
+        let synthesis = &mut spec.controllers.synthesized[index];
+        match synthesis::pd_from_poles(a, b, &synthesis.poles) {
+            Ok((kp, kd)) if kp >= 0.0 && kd >= 0.0 => {
+                synthesis.gains = vec![("kp".into(), kp), ("kd".into(), kd)];
+                synthesis.method = format!(
+                    "Cd = -kp*delta - kd*delta_dot places the poles of the yaw block linearized at upright (A = {a:?}, b = {b:?}), by Ackermann's formula"
+                );
+                if let Some(yaw) = &mut spec.controllers.yaw {
+                    yaw.kp = kp;
+                    yaw.kd = kd;
+                }
+            }
+            Ok((kp, kd)) => self.c.error(
+                span,
+                "controllers.yaw.poles",
+                format!(
+                    "these poles need kp = {kp:.6}, kd = {kd:.6}, and the yaw PD takes gains >= 0: move them left of the open-loop yaw poles"
+                ),
+            ),
+            Err(reason) => self.c.error(span, "controllers.yaw.poles", reason),
+        }
     }
 
     /// The backstepping integral limit when the spec leaves it out:
