@@ -34,6 +34,7 @@ use model_spec::spec::{
     Backstepping, GRAVITY, Pid, PositionLoop, SlidingMode, TRACK_WIDTH, WHEEL_RADIUS, YawLoop,
 };
 
+use crate::emit::doc::number;
 use crate::program::{
     Binding, Constant, InputKind, InputSignal, Output, Program, StateUpdate, StateVariable,
 };
@@ -293,7 +294,8 @@ impl Writer<'_> {
                 symmetric(lean),
                 "rad",
                 &format!(
-                    "pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = {lean} rad"
+                    "pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = {} rad",
+                    number(lean)
                 ),
             ),
         ]
@@ -602,7 +604,10 @@ impl Writer<'_> {
                     initial: 0.0,
                     bits: 32,
                     unit: "rad/s".into(),
-                    doc: format!("gyro bias estimate b̂, held within ±{bias_limit} rad/s (estimator.bias_limit)"),
+                    doc: format!(
+                        "gyro bias estimate b̂, held within ±{} rad/s (estimator.bias_limit)",
+                        number(bias_limit)
+                    ),
                 },
             ],
             bindings,
@@ -969,7 +974,10 @@ impl Writer<'_> {
                 initial: 0.0,
                 bits: 32,
                 unit: "rad*s".into(),
-                doc: format!("integral z of the pitch error, held within ±{limit} rad·s (controllers.pid.integral_limit, anti-windup)"),
+                doc: format!(
+                    "integral z of the pitch error, held within ±{} rad·s (controllers.pid.integral_limit, anti-windup)",
+                    number(limit)
+                ),
             }],
             bindings: vec![binding("error", var("theta_ref") - var("theta"), "rad", "pitch error e = θ_ref − θ")],
             outputs: vec![output("torque", torque, "N*m", "pitch torque C_T")],
@@ -1014,7 +1022,10 @@ impl Writer<'_> {
                 initial: 0.0,
                 bits: 32,
                 unit: "rad*s".into(),
-                doc: format!("integral of e1, held within ±{limit} rad·s (controllers.backstepping.integral_limit, anti-windup)"),
+                doc: format!(
+                    "integral of e1, held within ±{} rad·s (controllers.backstepping.integral_limit, anti-windup)",
+                    number(limit)
+                ),
             }],
             bindings: vec![
                 binding("e1", var("theta_ref") - var("theta"), "rad", "pitch error e1"),
@@ -1094,7 +1105,7 @@ impl Writer<'_> {
                     "rad",
                     &format!(
                         "δ_ref − δ (the Balancer holds it within commands.max_heading_error = ±{} rad)",
-                        limits.max_heading_error
+                        number(limits.max_heading_error)
                     ),
                 ),
                 quantity(
@@ -1103,7 +1114,7 @@ impl Writer<'_> {
                     "rad/s",
                     &format!(
                         "yaw-rate reference: ± for turning, 0 otherwise (within commands.max_yaw_rate = {} rad/s)",
-                        limits.max_yaw_rate
+                        number(limits.max_yaw_rate)
                     ),
                 ),
                 quantity(

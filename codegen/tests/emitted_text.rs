@@ -2,7 +2,8 @@
 //! printed error bound is at least the proven one (bounds are rounded up) and close to it;
 //! no expression nests deeper than `emit::MAX_DEPTH` calls and no local is a pure alias;
 //! the C uses exact-width integer types only (no floats, no 64-bit types, no heap, no
-//! loops, no mutable globals), and documents every item.
+//! loops, no mutable globals), and documents every item; and no number in either robot's
+//! Rust or C carries float noise.
 
 mod c_common;
 
@@ -364,5 +365,53 @@ fn fallback_names_follow_the_item_family_and_clamp_bounds_their_state() {
             names.iter().any(|n| n == expected),
             "{expected} not in {names:?}"
         );
+    }
+}
+
+/// The decimal numbers of `text` (a `.` between digits) with more significant digits than
+/// `doc::number` prints (13: the shortest form within 1e-12): float noise such as
+/// `0.09999999999999999` from a value printed with `{}`.
+fn noisy_numbers(text: &str) -> Vec<String> {
+    text.split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .filter(|token| {
+            let parts: Vec<&str> = token.split('.').collect();
+            parts.len() == 2 && !parts[0].is_empty() && !parts[1].is_empty()
+        })
+        .filter(|token| {
+            let digits: String = token.chars().filter(char::is_ascii_digit).collect();
+            digits.trim_start_matches('0').trim_end_matches('0').len() > 13
+        })
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn no_printed_number_carries_float_noise_for_either_robot() {
+    assert_eq!(
+        noisy_numbers("x 0.09999999999999999 rad"),
+        ["0.09999999999999999"]
+    );
+    assert!(noisy_numbers("1.190476190476 and 2066091627 and v1.2").is_empty());
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for robot in ["asac2011", "pocket"] {
+        let path = root.join(format!("model-spec/robots/{robot}.toml"));
+        let spec = match model_spec::Spec::load(&path) {
+            Ok(spec) => spec,
+            Err(diagnostics) => panic!("{robot}:\n{diagnostics}"),
+        };
+        let generated = match codegen::generate::generate(&spec) {
+            Ok(generated) => generated,
+            Err(error) => panic!("{robot}: {error}"),
+        };
+        let rust = match generated.library_source() {
+            Ok(source) => source,
+            Err(error) => panic!("{robot}: {error}"),
+        };
+        let mut texts = vec![("lib.rs".to_string(), rust)];
+        texts.extend(generated.c_sources());
+        for (file, text) in &texts {
+            let noisy = noisy_numbers(text);
+            assert!(noisy.is_empty(), "{robot} {file}: {noisy:?}");
+        }
     }
 }

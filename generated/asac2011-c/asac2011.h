@@ -808,7 +808,7 @@ typedef struct {
      */
     int16_t theta_dot;
     /**
-     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
      *
      * Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `pole_placement_step` clamps the raw value to `POLE_PLACEMENT_THETA_REF_MIN..=POLE_PLACEMENT_THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
      */
@@ -1076,7 +1076,7 @@ typedef struct {
      */
     int16_t theta_dot;
     /**
-     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
      *
      * Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `pid_step` clamps the raw value to `PID_THETA_REF_MIN..=PID_THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
      */
@@ -1231,7 +1231,7 @@ typedef struct {
      */
     int16_t theta_dot;
     /**
-     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
      *
      * Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `backstepping_step` clamps the raw value to `BACKSTEPPING_THETA_REF_MIN..=BACKSTEPPING_THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
      */
@@ -1372,7 +1372,7 @@ typedef struct {
      */
     int16_t theta_dot;
     /**
-     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+     * `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
      *
      * Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `sliding_mode_step` clamps the raw value to `SLIDING_MODE_THETA_REF_MIN..=SLIDING_MODE_THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
      */
@@ -1695,7 +1695,7 @@ void torque_split_step_words(int32_t state[], const int32_t inputs[], int32_t ou
 #define ASAC2011_POSITION_FRAC 12
 
 /**
- * Lean format: `value = raw / 2^18` rad (Q-3.18 (i16)); commands are clamped to ±0.09999999999999999 rad (commands.max_lean).
+ * Lean format: `value = raw / 2^18` rad (Q-3.18 (i16)); commands are clamped to ±0.1 rad (commands.max_lean).
  */
 #define ASAC2011_LEAN_FRAC 18
 

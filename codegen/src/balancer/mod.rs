@@ -33,6 +33,7 @@ pub use rust::balancer_module;
 use model_spec::Spec;
 use model_spec::spec::PositionCombine;
 
+use crate::emit::doc::number;
 use crate::fixed::{CompiledModule, Format};
 
 /// Why the `Balancer` cannot be wired from the compiled modules. Validation rejects the
@@ -478,15 +479,18 @@ impl Wiring {
             position: format!("Position format: `value = raw / 2^{}` m ({x}).", x.frac),
             lean: format!(
                 "Lean format: `value = raw / 2^{}` rad ({lean}); commands are clamped to ±{} rad (commands.max_lean).",
-                lean.frac, limits.max_lean
+                lean.frac,
+                number(limits.max_lean)
             ),
             rate: format!(
                 "Yaw-rate format: `value = raw / 2^{}` rad/s ({rate}); commands are clamped to ±{} rad/s (commands.max_yaw_rate).",
-                rate.frac, limits.max_yaw_rate
+                rate.frac,
+                number(limits.max_yaw_rate)
             ),
             torque: format!(
                 "Wheel-torque format: `value = raw / 2^{}` N·m ({wheel}), within ±{} N·m (actuators.wheel.torque_limit).",
-                wheel.frac, spec.actuators.wheel.torque_limit
+                wheel.frac,
+                number(spec.actuators.wheel.torque_limit)
             ),
             wheel_limit: format!(
                 "The accumulated wheel counts saturate at ±{wheel_count_limit} (odometry's declared range)."

@@ -2942,7 +2942,7 @@ pub mod pole_placement {
         ///
         /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Declared range `[-6, 6]`; `step` clamps the raw value to `THETA_DOT_MIN..=THETA_DOT_MAX`; quantize the real value by rounding to nearest (error ≤ 1.221e-4).
         pub theta_dot: i16,
-        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
         ///
         /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
@@ -3223,7 +3223,7 @@ pub mod pid {
         ///
         /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Declared range `[-6, 6]`; `step` clamps the raw value to `THETA_DOT_MIN..=THETA_DOT_MAX`; quantize the real value by rounding to nearest (error ≤ 1.221e-4).
         pub theta_dot: i16,
-        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
         ///
         /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
@@ -3992,7 +3992,7 @@ pub mod backstepping {
         ///
         /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Declared range `[-6, 6]`; `step` clamps the raw value to `THETA_DOT_MIN..=THETA_DOT_MAX`; quantize the real value by rounding to nearest (error ≤ 1.221e-4).
         pub theta_dot: i16,
-        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
         ///
         /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
@@ -4803,7 +4803,7 @@ pub mod sliding_mode {
         ///
         /// Q3.12 (i16): [-8, 8) in steps of 2^-12. Declared range `[-6, 6]`; `step` clamps the raw value to `THETA_DOT_MIN..=THETA_DOT_MAX`; quantize the real value by rounding to nearest (error ≤ 1.221e-4).
         pub theta_dot: i16,
-        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.09999999999999999 rad
+        /// `theta_ref` [rad]: pitch reference: 0 to balance, +-lean to move forward or backward, within commands.max_lean = 0.1 rad
         ///
         /// Q-3.18 (i16): [-0.125, 0.125) in steps of 2^-18. Declared range `[-0.1, 0.1]`; `step` clamps the raw value to `THETA_REF_MIN..=THETA_REF_MAX`; quantize the real value by rounding to nearest (error ≤ 1.908e-6).
         pub theta_ref: i16,
@@ -5212,7 +5212,7 @@ pub mod balancer {
     use super::*;
     ///Position format: `value = raw / 2^12` m (Q3.12 (i16)).
     pub const POSITION_FRAC: i32 = 12i32;
-    ///Lean format: `value = raw / 2^18` rad (Q-3.18 (i16)); commands are clamped to ±0.09999999999999999 rad (commands.max_lean).
+    ///Lean format: `value = raw / 2^18` rad (Q-3.18 (i16)); commands are clamped to ±0.1 rad (commands.max_lean).
     pub const LEAN_FRAC: i32 = 18i32;
     ///Yaw-rate format: `value = raw / 2^13` rad/s (Q2.13 (i16)); commands are clamped to ±2 rad/s (commands.max_yaw_rate).
     pub const RATE_FRAC: i32 = 13i32;
