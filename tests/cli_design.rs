@@ -7,6 +7,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use model_spec::spec::Pole;
+use model_spec::spec::synthesis::monic_coefficients;
+
 fn twsbr(arguments: &[&str]) -> Output {
     match Command::new(env!("CARGO_BIN_EXE_twsbr"))
         .args(arguments)
@@ -196,24 +199,18 @@ fn specs_that_cannot_be_designed_report_why_and_exit_1() {
     }
 }
 
-/// The monic polynomial `[1, a_{n−1}, …, a_0]` of real poles and `[re, im]` conjugate pairs.
+/// The monic polynomial `[1, a_{n−1}, …, a_0]` of poles given as `{re, im}` in the report.
 fn polynomial_of(poles: &[serde_json::Value]) -> Vec<f64> {
-    let mut coefficients = vec![(1.0_f64, 0.0_f64)];
-    for pole in poles {
-        let (re, im) = (
-            pole["re"].as_f64().unwrap_or(f64::NAN),
-            pole["im"].as_f64().unwrap_or(f64::NAN),
-        );
-        let mut next = vec![(0.0, 0.0); coefficients.len() + 1];
-        for (i, &(cr, ci)) in coefficients.iter().enumerate() {
-            next[i].0 += cr;
-            next[i].1 += ci;
-            next[i + 1].0 -= re * cr - im * ci;
-            next[i + 1].1 -= re * ci + im * cr;
-        }
-        coefficients = next;
-    }
-    coefficients.iter().map(|c| c.0).collect()
+    let poles: Vec<Pole> = poles
+        .iter()
+        .map(|pole| Pole {
+            re: pole["re"].as_f64().unwrap_or(f64::NAN),
+            im: pole["im"].as_f64().unwrap_or(f64::NAN),
+        })
+        .collect();
+    std::iter::once(1.0)
+        .chain(monic_coefficients(&poles))
+        .collect()
 }
 
 #[test]

@@ -30,6 +30,8 @@
 //! `k×k` Jordan block, and any perturbation of size `δ` (rounding included) moves its
 //! eigenvalues by `O(δ^{1/k})`, even though the gain itself is accurate.
 
+use model_spec::spec::Pole;
+use model_spec::spec::synthesis::monic_coefficients;
 use nalgebra::{Complex, DMatrix};
 
 use super::checks;
@@ -108,7 +110,10 @@ pub fn ackermann(
     let ctrb = super::controllability_matrix(a, b_col)?;
 
     // φ(A) by Horner: ((A + c_{n−1}I)A + c_{n−2}I)A + … + c₀I.
-    let coeffs = real_char_poly(poles); // [c₀, …, c_{n−1}], monic implied
+    // [c₀, …, c_{n−1}] of the monic Π (s − pᵢ): the spec's own expansion, lowest power first.
+    let spec_poles: Vec<Pole> = poles.iter().map(|p| Pole { re: p.re, im: p.im }).collect();
+    let mut coeffs = monic_coefficients(&spec_poles);
+    coeffs.reverse();
     let ident = DMatrix::<f64>::identity(n, n);
     let mut phi = a.clone();
     for (i, c) in coeffs.iter().enumerate().rev() {
@@ -184,27 +189,4 @@ fn conjugate_mismatch(poles: &[Complex<f64>]) -> f64 {
         })
         .collect();
     bottleneck_assignment(&cost, poles.len()).unwrap_or(f64::INFINITY)
-}
-
-/// Real coefficients `[c₀, …, c_{n−1}]` of the monic polynomial `Π (s − pᵢ)`.
-///
-/// The product is formed in complex arithmetic; for a conjugate-closed set the imaginary
-/// parts are rounding noise and are dropped.
-pub(crate) fn real_char_poly(poles: &[Complex<f64>]) -> Vec<f64> {
-    // coeffs[i] is the coefficient of s^i; start with the constant polynomial 1.
-    let mut coeffs: Vec<Complex<f64>> = vec![Complex::new(1.0, 0.0)];
-    for p in poles {
-        let mut next = vec![Complex::new(0.0, 0.0); coeffs.len() + 1];
-        for (i, c) in coeffs.iter().enumerate() {
-            if let Some(slot) = next.get_mut(i + 1) {
-                *slot += c;
-            }
-            if let Some(slot) = next.get_mut(i) {
-                *slot -= c * p;
-            }
-        }
-        coeffs = next;
-    }
-    coeffs.pop(); // the leading 1
-    coeffs.iter().map(|c| c.re).collect()
 }

@@ -296,6 +296,14 @@ mod tests {
             Err(error) => panic!("{error}"),
         };
         let a = monic_coefficients(&poles);
+        // The expansion of the roots found by bisection is the paper's polynomial.
+        let paper = [17.0 + 3.8, 17.0 * 3.8 + 1.0 + 10.1, 10.1 * 3.8];
+        assert!(
+            a.iter()
+                .zip(paper)
+                .all(|(got, want)| (got - want).abs() < 1e-6 * want),
+            "{a:?}"
+        );
         assert!((k1 + k2 - a[0]).abs() < 1e-9);
         assert!((k1 * k2 + 1.0 + c1 - a[1]).abs() < 1e-9);
         assert!((c1 * k2 - a[2]).abs() < 1e-9);
