@@ -44,14 +44,17 @@ fn a_copy_of_the_bundled_spec_with_another_mass_and_rate_runs_its_own_firmware()
     // where a fixed 2^16 perturbation step changed no output and the check failed.
     // At 4 ms the recorded replay is 1500 samples (15 000 bytes of flash), which at
     // clang's `-O2` overflowed the MSP430 image of the C Balancer by 166 bytes.
-    let heavier = text
-        .replace("Mb = { value = 7.0,", "Mb = { value = 7.5,")
-        .replace("sample_time = 0.005 #", "sample_time = 0.004 #");
-    assert_eq!(
-        heavier.matches("7.5,").count() + heavier.matches("0.004 #").count(),
-        text.matches("7.5,").count() + text.matches("0.004 #").count() + 2,
-        "the bundled spec no longer has `Mb = {{ value = 7.0,` and `sample_time = 0.005 #`"
-    );
+    let mut heavier = text.clone();
+    for (bundled, copy) in [
+        ("Mb = { value = 7.0,", "Mb = { value = 7.5,"),
+        ("sample_time = 0.005 #", "sample_time = 0.004 #"),
+    ] {
+        assert!(
+            text.contains(bundled),
+            "the bundled spec no longer has `{bundled}`"
+        );
+        heavier = heavier.replace(bundled, copy);
+    }
     let spec = scratch_spec("heavy", &heavier);
     let output = twsbr(&[
         "pil",
