@@ -290,6 +290,65 @@ fn the_second_robot_designs_its_gains_from_poles_and_they_place_them() {
             "yaw pole {pole} not among {achieved:?}"
         );
     }
+    // PID: design's loop runs the designed kp, kd and the PID's own position gains (with
+    // the ki given), and its sampled closed loop has poles near the four asked for (the
+    // zero-order hold moves them a little) and the conserved one at 0.
+    let pid = by_name("pid");
+    let loop_gain: Vec<f64> = report["controllers"]["pid"]["K"]
+        .as_array()
+        .map(|k| k.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
+        .unwrap_or_default();
+    let designed = [
+        -gain(&pid, "kp"),
+        -gain(&pid, "kd"),
+        -gain(&pid, "position.kp"),
+        -gain(&pid, "position.kd"),
+    ];
+    assert!(
+        loop_gain.len() == 5 && designed.iter().zip(&loop_gain).all(|(d, k)| close(*d, *k)),
+        "{loop_gain:?} vs {designed:?}"
+    );
+    let achieved = report["controllers"]["pid"]["closed_loop_poles"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let pole_of = |p: &serde_json::Value| {
+        (
+            p[0].as_f64().unwrap_or(f64::NAN),
+            p[1].as_f64().unwrap_or(f64::NAN),
+        )
+    };
+    let mut wanted: Vec<(f64, f64)> = pid["poles"]
+        .as_array()
+        .map(|poles| {
+            poles
+                .iter()
+                .map(|p| {
+                    (
+                        p["re"].as_f64().unwrap_or(f64::NAN),
+                        p["im"].as_f64().unwrap_or(f64::NAN),
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    wanted.push((0.0, 0.0));
+    for (re, im) in &wanted {
+        let size = re.hypot(*im).max(1.0);
+        assert!(
+            achieved
+                .iter()
+                .map(pole_of)
+                .any(|(a, b)| (a - re).hypot(b - im) <= 0.1 * size),
+            "PID pole {re}{im:+}j not among {achieved:?}"
+        );
+    }
+    // Position: backstepping and sliding mode each got their own designed gains.
+    let position = by_name("position");
+    for law in ["backstepping", "sliding_mode"] {
+        assert!(gain(&position, &format!("{law}.kp")) > 0.0, "{position}");
+        assert!(gain(&position, &format!("{law}.kd")) > 0.0, "{position}");
+    }
     // The certificates are of these gains, and hold.
     let lyapunov = report["certificates"]
         .as_array()

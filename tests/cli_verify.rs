@@ -296,3 +296,61 @@ fn two_runs_on_one_new_spec_at_once_share_one_runner() {
     assert_eq!(runners[0], runners[1], "one entry for one spec");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn the_small_robot_with_designed_gains_passes_design_and_verify() {
+    // Issue 12: with the paper's gains this robot fails at design (its fixture in
+    // tests/fixtures/design/ and verify/tests/small_robot.rs); with the gains design
+    // computes from poles, design certifies both laws' implemented loops and the firmware
+    // passes verify.
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/robots/small_robot_designed_gains.toml");
+    let path = fixture.to_str().expect("utf-8 path");
+    let design = twsbr(&["design", path, "--json"]);
+    let (code, stderr) = code_and_stderr(&design);
+    assert_eq!(code, Some(0), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&design.stdout).expect("the design as JSON");
+    for law in ["backstepping", "sliding_mode"] {
+        let name = format!("{law}.implemented.decay");
+        let certificate = report["certificates"]
+            .as_array()
+            .and_then(|list| list.iter().find(|c| c["name"] == name.as_str()))
+            .unwrap_or_else(|| panic!("no {name}"));
+        assert_eq!(certificate["holds"], true, "{certificate}");
+        let designed = report["controllers"]["synthesized"]
+            .as_array()
+            .and_then(|list| list.iter().find(|s| s["controller"] == "position"))
+            .unwrap_or_else(|| panic!("no designed position gains"));
+        let has_gain = |key: String| {
+            designed["gains"]
+                .as_array()
+                .is_some_and(|gains| gains.iter().any(|g| g[0] == key.as_str()))
+        };
+        assert!(
+            has_gain(format!("{law}.kp")) && has_gain(format!("{law}.kd")),
+            "{designed}"
+        );
+    }
+    let root = scratch("small-designed");
+    let report = root.join("report");
+    let verify = twsbr(&[
+        "verify",
+        path,
+        "--report",
+        report.to_str().expect("utf-8 path"),
+        "--monte-carlo",
+        "100",
+        "--json",
+    ]);
+    let (code, stderr) = code_and_stderr(&verify);
+    assert_eq!(code, Some(0), "{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&verify.stdout).expect("the result as JSON");
+    assert_eq!(json["passed"], true, "{json}");
+    let upright = json["monte_carlo"]["upright_fraction"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no upright fraction in {}", json["monte_carlo"]));
+    assert!(upright >= 0.99, "{upright}");
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -31,7 +31,8 @@ use model_spec::Spec;
 use model_spec::expr::Expr;
 use model_spec::interval::Interval;
 use model_spec::spec::{
-    Backstepping, GRAVITY, Pid, PositionLoop, SlidingMode, TRACK_WIDTH, WHEEL_RADIUS, YawLoop,
+    Backstepping, GRAVITY, Pid, PositionGains, PositionLoop, SlidingMode, TRACK_WIDTH,
+    WHEEL_RADIUS, YawLoop,
 };
 
 use crate::emit::doc::number;
@@ -94,6 +95,19 @@ pub struct Firmware {
     pub programs: Vec<Program>,
 }
 
+/// The pitch laws that run inside the shared position module unless they have their own
+/// position gains (pole placement has its K3, K4).
+const SHARED_POSITION_LAWS: &[&str] = &["pid", "backstepping", "sliding_mode"];
+
+/// The sentence a law's doc gains when it runs its own position PD.
+fn own_position_doc(own_position: &Option<Expr>) -> &'static str {
+    if own_position.is_some() {
+        " Its own position PD C_X = kp·(x − x_ref) + kd·ẋ, designed for this law and clamped like the shared one, is added to C_T."
+    } else {
+        ""
+    }
+}
+
 /// Writes every module of the firmware for a spec and its design.
 pub fn firmware(spec: &Spec, design: &DesignReport) -> Result<Firmware, FirmwareError> {
     let writer = Writer { spec, design };
@@ -107,8 +121,15 @@ pub fn firmware(spec: &Spec, design: &DesignReport) -> Result<Firmware, Firmware
     if controllers.pole_placement.is_some() {
         programs.push(writer.pole_placement()?);
     }
-    if let Some(position) = &controllers.position {
-        programs.push(writer.position(position));
+    if let Some((position, shared)) = controllers
+        .position
+        .as_ref()
+        .and_then(|p| p.shared.map(|shared| (p, shared)))
+        && SHARED_POSITION_LAWS
+            .iter()
+            .any(|law| writer.declares(law) && position.own_gains(law).is_none())
+    {
+        programs.push(writer.position(position, shared));
     }
     if let Some(pid) = &controllers.pid {
         programs.push(writer.pid(pid));
@@ -865,18 +886,7 @@ impl Writer<'_> {
             }
         };
         let mut inputs = self.pitch_inputs("controllers.pole_placement");
-        inputs.push(quantity(
-            "x_error",
-            symmetric(2.0 * self.state_range("x").mag()),
-            "m",
-            "x − x_ref; 0 while the position loop is off",
-        ));
-        inputs.push(quantity(
-            "x_dot",
-            self.state_range("x_dot"),
-            "m/s",
-            "velocity; 0 while the position loop is off",
-        ));
+        inputs.extend(self.position_inputs());
         let mut c = Constants::default();
         let origin = "the design's pole-placement gain K (controllers.pole_placement)";
         let k_theta = c.add("K_THETA", k0, "N*m/rad", &format!("K[0], {origin}"));
@@ -919,13 +929,88 @@ impl Writer<'_> {
         })
     }
 
-    fn position(&self, gains: &PositionLoop) -> Program {
+    /// Whether the spec declares the pitch law `law`.
+    fn declares(&self, law: &str) -> bool {
+        let c = &self.spec.controllers;
+        match law {
+            "pid" => c.pid.is_some(),
+            "backstepping" => c.backstepping.is_some(),
+            "sliding_mode" => c.sliding_mode.is_some(),
+            _ => false,
+        }
+    }
+
+    /// The position inputs of a program that runs a position PD: `x_error`, `x_dot`.
+    fn position_inputs(&self) -> [InputSignal; 2] {
+        [
+            quantity(
+                "x_error",
+                symmetric(2.0 * self.state_range("x").mag()),
+                "m",
+                "x − x_ref; 0 while the position loop is off",
+            ),
+            quantity(
+                "x_dot",
+                self.state_range("x_dot"),
+                "m/s",
+                "velocity; 0 while the position loop is off",
+            ),
+        ]
+    }
+
+    /// The position PD designed for `law` alone, run inside it: its inputs are added to
+    /// `inputs`, and the clamped torque `kp·x_error + kd·x_dot` returned, to be added to the
+    /// law's clamped pitch torque as the Balancer adds the shared module's. `None` when
+    /// the law runs inside the shared position module.
+    fn own_position(
+        &self,
+        law: &str,
+        c: &mut Constants,
+        inputs: &mut Vec<InputSignal>,
+    ) -> Option<Expr> {
+        let position = self.spec.controllers.position.as_ref()?;
+        let gains = position.own_gains(law)?;
+        // From the PID's own poles, or from controllers.position.poles for this law.
+        let source =
+            |key: &str| {
+                let from_pid =
+                    self.spec.controllers.synthesized.iter().any(|s| {
+                        s.controller == "pid" && s.gain(&format!("position.{key}")).is_some()
+                    });
+                if law == "pid" && from_pid {
+                    self.gain_source("pid", &format!("position.{key}"))
+                } else {
+                    self.gain_source("position", &format!("{law}.{key}"))
+                }
+            };
+        let kp = c.add("POSITION_KP", gains.kp, "N*m/m", &source("kp"));
+        let kd = c.add("POSITION_KD", gains.kd, "N*m*s/m", &source("kd"));
+        let clamp = self.position_clamp(c)?;
+        inputs.extend(self.position_inputs());
+        Some((kp * var("x_error") + kd * var("x_dot")).clamp(-clamp.clone(), clamp))
+    }
+
+    /// A law's torque output: its clamped pitch torque, plus its own position PD when it
+    /// has one.
+    fn law_torque(pitch: Expr, own_position: Option<Expr>) -> Output {
+        match own_position {
+            Some(position) => output(
+                "torque",
+                pitch + position,
+                "N*m",
+                "pitch torque C_T plus this law's own position torque C_X",
+            ),
+            None => output("torque", pitch, "N*m", "pitch torque C_T"),
+        }
+    }
+
+    fn position(&self, position: &PositionLoop, gains: PositionGains) -> Program {
         let mut c = Constants::default();
         let kp = c.add("KP", gains.kp, "N*m/m", "controllers.position.kp");
         let kd = c.add("KD", gains.kd, "N*m*s/m", "controllers.position.kd");
         let clamp = c.add(
             "POSITION_CLAMP",
-            gains.clamp_torque(&self.spec.actuators),
+            position.clamp_torque(&self.spec.actuators),
             "N*m",
             "controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque",
         );
@@ -934,10 +1019,7 @@ impl Writer<'_> {
             doc: "Position PD C_X = −(kp·(x_ref − x) + kd·(0 − ẋ)), clamped to ±clamp_pct of the rated torque (the paper's \"wrong-way\" signs).".into(),
             origin: "controllers.position".into(),
             constants: c.0,
-            inputs: vec![
-                quantity("x_error", symmetric(2.0 * self.state_range("x").mag()), "m", "x − x_ref"),
-                quantity("x_dot", self.state_range("x_dot"), "m/s", "velocity"),
-            ],
+            inputs: self.position_inputs().to_vec(),
             states: Vec::new(),
             bindings: Vec::new(),
             outputs: vec![output(
@@ -953,21 +1035,24 @@ impl Writer<'_> {
 
     fn pid(&self, gains: &Pid) -> Program {
         let mut c = Constants::default();
-        let kp = c.add("KP", gains.kp, "N*m/rad", "controllers.pid.kp");
+        let kp = c.add("KP", gains.kp, "N*m/rad", &self.gain_source("pid", "kp"));
         let ki = c.add("KI", gains.ki, "N*m/(rad*s)", "controllers.pid.ki");
-        let kd = c.add("KD", gains.kd, "N*m*s/rad", "controllers.pid.kd");
+        let kd = c.add("KD", gains.kd, "N*m*s/rad", &self.gain_source("pid", "kd"));
         let ts = c.add("TS", self.ts(), "s", "target.sample_time");
         let torque = self.clamp_torque(
             &mut c,
             -(kp * var("error") + ki * var("integral") - kd * var("theta_dot")),
         );
         let limit = gains.integral_limit;
+        let mut inputs = self.pitch_inputs("controllers.pid");
+        let own_position = self.own_position("pid", &mut c, &mut inputs);
+        let doc = own_position_doc(&own_position);
         Program {
             name: "pid".into(),
-            doc: "Pitch PID of the multi-loop controller: C_T = −(kp·e + ki·z + kd·ė) with e = θ_ref − θ, ė = −θ̇ (derivative on the measured rate), z⁺ = z + Ts·e, clamped (anti-windup).".into(),
+            doc: "Pitch PID of the multi-loop controller: C_T = −(kp·e + ki·z + kd·ė) with e = θ_ref − θ, ė = −θ̇ (derivative on the measured rate), z⁺ = z + Ts·e, clamped (anti-windup).".to_string() + doc,
             origin: "controllers.pid".into(),
             constants: c.0,
-            inputs: self.pitch_inputs("controllers.pid"),
+            inputs,
             states: vec![StateVariable {
                 name: "integral".into(),
                 range: symmetric(limit),
@@ -980,7 +1065,7 @@ impl Writer<'_> {
                 ),
             }],
             bindings: vec![binding("error", var("theta_ref") - var("theta"), "rad", "pitch error e = θ_ref − θ")],
-            outputs: vec![output("torque", torque, "N*m", "pitch torque C_T")],
+            outputs: vec![Self::law_torque(torque, own_position)],
             updates: vec![update("integral", var("integral") + ts * var("error"))],
             splits: Vec::new(),
         }
@@ -1010,12 +1095,15 @@ impl Writer<'_> {
         let numerator = e1_gain * var("e1") + e2_gain * var("e2") - z1_gain * var("z1") - var("f");
         let torque = self.clamped_quotient(&mut c, numerator, var("g"));
         let limit = gains.integral_limit;
+        let mut inputs = self.pitch_inputs("controllers.backstepping");
+        let own_position = self.own_position("backstepping", &mut c, &mut inputs);
+        let doc = own_position_doc(&own_position);
         Ok(Program {
             name: "backstepping".into(),
-            doc: "PD-backstepping: e1 = θ_ref − θ, z1 = ∫e1, α = k1·e1 + c1·z1, e2 = α − θ̇, C_T = [(1 + c1 − k1²)·e1 + (k1 + k2)·e2 − k1·c1·z1 − f1 − f2]/g1 with f1 + f2 and g1 from the spec's dynamics, evaluated on the target.".into(),
+            doc: "PD-backstepping: e1 = θ_ref − θ, z1 = ∫e1, α = k1·e1 + c1·z1, e2 = α − θ̇, C_T = [(1 + c1 − k1²)·e1 + (k1 + k2)·e2 − k1·c1·z1 − f1 − f2]/g1 with f1 + f2 and g1 from the spec's dynamics, evaluated on the target.".to_string() + doc,
             origin: "controllers.backstepping, dynamics.theta_dot".into(),
             constants: c.0,
-            inputs: self.pitch_inputs("controllers.backstepping"),
+            inputs,
             states: vec![StateVariable {
                 name: "z1".into(),
                 range: symmetric(limit),
@@ -1033,7 +1121,7 @@ impl Writer<'_> {
                 binding("f", f, "rad/s^2", "f1 + f2: θ̈ at zero torque (dynamics.theta_dot with C = 0)"),
                 binding("g", g, "rad/(N*m*s^2)", "g1 = dθ̈/dC (dynamics.theta_dot)"),
             ],
-            outputs: vec![output("torque", torque, "N*m", "pitch torque C_T")],
+            outputs: vec![Self::law_torque(torque, own_position)],
             updates: vec![update("z1", var("z1") + ts * var("e1"))],
             splits: vec![("theta".into(), PITCH_SPLITS)],
         })
@@ -1064,12 +1152,15 @@ impl Writer<'_> {
         let numerator =
             (k * var("surface").sat(sat_limit) - var("theta_dot")) * inverse_tau - var("f");
         let torque = self.clamped_quotient(&mut c, numerator, var("g"));
+        let mut inputs = self.pitch_inputs("controllers.sliding_mode");
+        let own_position = self.own_position("sliding_mode", &mut c, &mut inputs);
+        let doc = own_position_doc(&own_position);
         Ok(Program {
             name: "sliding_mode".into(),
-            doc: "PD-sliding mode: e = θ_ref − θ, S = τ·ė + e, C_T = [−f1 − f2 + (K·sat(S) + ė)/τ]/g1, which imposes dS/dt = −K·sat(S); f1 + f2 and g1 from the spec's dynamics.".into(),
+            doc: "PD-sliding mode: e = θ_ref − θ, S = τ·ė + e, C_T = [−f1 − f2 + (K·sat(S) + ė)/τ]/g1, which imposes dS/dt = −K·sat(S); f1 + f2 and g1 from the spec's dynamics.".to_string() + doc,
             origin: "controllers.sliding_mode, dynamics.theta_dot".into(),
             constants: c.0,
-            inputs: self.pitch_inputs("controllers.sliding_mode"),
+            inputs,
             states: Vec::new(),
             bindings: vec![
                 binding("error", var("theta_ref") - var("theta"), "rad", "pitch error e"),
@@ -1077,7 +1168,7 @@ impl Writer<'_> {
                 binding("f", f, "rad/s^2", "f1 + f2: θ̈ at zero torque (dynamics.theta_dot with C = 0)"),
                 binding("g", g, "rad/(N*m*s^2)", "g1 = dθ̈/dC (dynamics.theta_dot)"),
             ],
-            outputs: vec![output("torque", torque, "N*m", "pitch torque C_T")],
+            outputs: vec![Self::law_torque(torque, own_position)],
             updates: Vec::new(),
             splits: vec![("theta".into(), PITCH_SPLITS), ("theta_dot".into(), RATE_SPLITS)],
         })

@@ -248,6 +248,16 @@ fn balance(spec: &Spec, parameter: &dyn Fn(&str) -> Option<f64>) -> (DMatrix<f64
 
 fn gains_of(spec: &Spec, overrides: &[(String, f64)]) -> Gains {
     let report = design::design(spec);
+    if spec
+        .controllers
+        .position
+        .as_ref()
+        .is_some_and(|p| !p.own.is_empty())
+    {
+        eprintln!(
+            "note: some laws have position gains of their own; this example runs every law with the shared ones (0 when there are none)"
+        );
+    }
     let four = |k: &[f64]| <[f64; 4]>::try_from(k).ok();
     let c = &spec.controllers;
     let mut gains = Gains {
@@ -264,7 +274,13 @@ fn gains_of(spec: &Spec, overrides: &[(String, f64)]) -> Gains {
         pid: c.pid.as_ref().map(|p| [p.kp, p.ki, p.kd]),
         backstepping: c.backstepping.as_ref().map(|b| [b.k1, b.k2, b.c1]),
         sliding_mode: c.sliding_mode.as_ref().map(|s| [s.tau, s.k]),
-        position: c.position.as_ref().map_or([0.0, 0.0], |p| [p.kp, p.kd]),
+        // One position PD for every law: the shared gains (this example predates laws with
+        // position gains of their own, and says so below when the spec has them).
+        position: c
+            .position
+            .as_ref()
+            .and_then(|p| p.shared)
+            .map_or([0.0, 0.0], |g| [g.kp, g.kd]),
         combine: c
             .position
             .as_ref()

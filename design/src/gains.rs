@@ -204,7 +204,7 @@ pub struct PidDesign {
 /// firmware runs it.
 pub fn pid_loop(spec: &Spec, balance: &DiscretePlant) -> Option<DiscreteLoop> {
     let pid = spec.controllers.pid.as_ref()?;
-    let position = spec.controllers.position.as_ref()?;
+    let position = spec.controllers.position.as_ref()?.gains("pid")?;
     let n = balance.ad.nrows();
     let mut a = DMatrix::zeros(n + 1, n + 1);
     a.view_mut((0, 0), (n, n)).copy_from(&balance.ad);

@@ -924,13 +924,13 @@ void pole_placement_step_words(int32_t state[], const int32_t inputs[], int32_t 
  */
 typedef struct {
     /**
-     * `x_error` [m]: x − x_ref
+     * `x_error` [m]: x − x_ref; 0 while the position loop is off
      *
      * Q4.11 (i16): [-16, 16) in steps of 2^-11. Declared range `[-10, 10]`; `position_step` clamps the raw value to `POSITION_X_ERROR_MIN..=POSITION_X_ERROR_MAX`; quantize the real value by rounding to nearest (error ≤ 2.442e-4).
      */
     int16_t x_error;
     /**
-     * `x_dot` [m/s]: velocity
+     * `x_dot` [m/s]: velocity; 0 while the position loop is off
      *
      * Q2.13 (i16): [-4, 4) in steps of 2^-13. Declared range `[-3, 3]`; `position_step` clamps the raw value to `POSITION_X_DOT_MIN..=POSITION_X_DOT_MAX`; quantize the real value by rounding to nearest (error ≤ 6.104e-5).
      */

@@ -168,8 +168,11 @@ pub fn run(firmware: &dyn Firmware, path: &Path, options: &Options) -> Exit {
     }
     // The scenarios, the claims and erratum 1 run first, then Monte Carlo: the message
     // names the phase the bar is in.
-    let scenario_runs =
-        run_count(&spec, &suite_options) - crate::monte_carlo::run_count(suite_options.monte_carlo);
+    let scenario_runs = run_count(&spec, &suite_options)
+        - crate::monte_carlo::run_count(
+            crate::ControllerKind::declared(&spec).len(),
+            suite_options.monte_carlo,
+        );
     bar.set_message("verify: scenarios");
     let monte_carlo_message = format!("verify: Monte Carlo ({} draws)", options.monte_carlo);
     let result = run_suite(firmware, &spec, &design, &suite_options, &|| {

@@ -191,13 +191,8 @@ macro_rules! firmware_adapter {
                     kind: $crate::ControllerKind,
                 ) -> ::std::option::Option<::std::boxed::Box<dyn $crate::fixed::Balancer>> {
                     use $($root)::+::balancer::{Balancer, PitchLaw};
-                    let law = match kind {
-                        $crate::ControllerKind::PolePlacement => PitchLaw::PolePlacement,
-                        $crate::ControllerKind::Pid => PitchLaw::Pid,
-                        $crate::ControllerKind::Backstepping => PitchLaw::Backstepping,
-                        $crate::ControllerKind::SlidingMode => PitchLaw::SlidingMode,
-                        $crate::ControllerKind::Lqr => return ::std::option::Option::None,
-                    };
+                    // By name: the firmware has only the laws its spec declares (and no LQR).
+                    let law = PitchLaw::from_spec_name(kind.name())?;
                     ::std::option::Option::Some(::std::boxed::Box::new(Instance(Balancer::new(law))))
                 }
             }

@@ -92,6 +92,22 @@ impl ControllerKind {
         ControllerKind::SlidingMode,
     ];
 
+    /// The paper's controllers that `spec` declares, in [`ControllerKind::PAPER`] order: the
+    /// firmware has only these laws, so the suite runs only these.
+    pub fn declared(spec: &Spec) -> Vec<ControllerKind> {
+        let c = &spec.controllers;
+        ControllerKind::PAPER
+            .into_iter()
+            .filter(|kind| match kind {
+                ControllerKind::PolePlacement => c.pole_placement.is_some(),
+                ControllerKind::Lqr => c.lqr.is_some(),
+                ControllerKind::Pid => c.pid.is_some(),
+                ControllerKind::Backstepping => c.backstepping.is_some(),
+                ControllerKind::SlidingMode => c.sliding_mode.is_some(),
+            })
+            .collect()
+    }
+
     /// Every kind.
     pub const ALL: [ControllerKind; 5] = [
         ControllerKind::PolePlacement,
@@ -380,10 +396,23 @@ impl FloatController {
                     .position_clamp_torque
                     .unwrap_or_else(|| position.clamp_torque(&spec.actuators))
                     .abs();
-                finite(&[position.kp, position.kd, clamp], "the position loop")?;
+                // The law's own gains, or the shared ones; the full-state laws use only the
+                // clamp (their position part is K3, K4).
+                let gains = match kind {
+                    ControllerKind::PolePlacement | ControllerKind::Lqr => position
+                        .gains(kind.name())
+                        .unwrap_or(model_spec::spec::PositionGains { kp: 0.0, kd: 0.0 }),
+                    _ => position.gains(kind.name()).ok_or_else(|| {
+                        VerifyError::Design(format!(
+                            "the spec has no position gains for {}",
+                            kind.name()
+                        ))
+                    })?,
+                };
+                finite(&[gains.kp, gains.kd, clamp], "the position loop")?;
                 Some(PositionGains {
-                    kp: position.kp,
-                    kd: position.kd,
+                    kp: gains.kp,
+                    kd: gains.kd,
                     clamp,
                     combine: position.combine,
                 })

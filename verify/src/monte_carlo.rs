@@ -243,9 +243,9 @@ pub struct MonteCarlo {
     pub failures: Vec<String>,
 }
 
-/// The runs of `draws` draws (for a progress bar).
-pub fn run_count(draws: usize) -> u64 {
-    (draws * ControllerKind::PAPER.len() * 2) as u64
+/// The runs of `draws` draws of `laws` controllers (for a progress bar).
+pub fn run_count(laws: usize, draws: usize) -> u64 {
+    (draws * laws * 2) as u64
 }
 
 fn stats(draws: &[Draw], outcomes: Vec<Outcome>) -> SideStats {
@@ -303,7 +303,8 @@ pub fn run(
     let mut per_controller = Vec::new();
     let mut failures = Vec::new();
     let mut fixed_upright = 0usize;
-    for kind in ControllerKind::PAPER {
+    let laws = ControllerKind::declared(spec);
+    for &kind in &laws {
         let pairs: Vec<(Outcome, Outcome)> = all
             .par_iter()
             .map(|draw| {
@@ -338,7 +339,7 @@ pub fn run(
             passed,
         });
     }
-    let total = (draws * ControllerKind::PAPER.len()).max(1) as f64;
+    let total = (draws * laws.len()).max(1) as f64;
     Ok(MonteCarlo {
         runs: draws,
         base_seed,

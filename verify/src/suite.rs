@@ -277,9 +277,9 @@ pub fn back_to_back_all(
     options: &RunOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<BackToBack>, VerifyError> {
-    let cases: Vec<(ControllerKind, &Scenario)> = ControllerKind::PAPER
-        .iter()
-        .flat_map(|&kind| spec.scenarios.iter().map(move |s| (kind, s)))
+    let cases: Vec<(ControllerKind, &Scenario)> = ControllerKind::declared(spec)
+        .into_iter()
+        .flat_map(|kind| spec.scenarios.iter().map(move |s| (kind, s)))
         .collect();
     cases
         .par_iter()
@@ -294,8 +294,9 @@ pub fn back_to_back_all(
 
 /// The runs the suite makes (for a progress bar).
 pub fn run_count(spec: &Spec, options: &SuiteOptions) -> u64 {
-    let pairs = (ControllerKind::PAPER.len() * spec.scenarios.len() * 2) as u64;
-    pairs + claim_run_count() + ERRATUM_RUNS + monte_carlo::run_count(options.monte_carlo)
+    let laws = ControllerKind::declared(spec).len();
+    let pairs = (laws * spec.scenarios.len() * 2) as u64;
+    pairs + claim_run_count() + ERRATUM_RUNS + monte_carlo::run_count(laws, options.monte_carlo)
 }
 
 /// The erratum-1 demonstration runs.
@@ -312,7 +313,8 @@ pub const CLAIM_SCENARIOS: [&str; 3] = ["tilt_5deg", "tilt_20deg", "goto_3m"];
 
 /// The paper's claims on the float reference, as results; none when the spec does not
 /// declare every one of [`CLAIM_SCENARIOS`] (another robot's spec, such as
-/// `model-spec/robots/pocket.toml`, sizes its scenarios to itself).
+/// `model-spec/robots/pocket.toml`, sizes its scenarios to itself) or not all four of the
+/// paper's laws (the claims compare them).
 pub fn claims(
     spec: &Spec,
     design: &DesignReport,
@@ -320,7 +322,8 @@ pub fn claims(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<ClaimResult>, VerifyError> {
     let declared = |name: &&str| spec.scenarios.iter().any(|s| s.name == *name);
-    if !CLAIM_SCENARIOS.iter().all(declared) {
+    let every_law = ControllerKind::declared(spec).len() == ControllerKind::PAPER.len();
+    if !CLAIM_SCENARIOS.iter().all(declared) || !every_law {
         for _ in 0..claim_run_count() {
             progress();
         }
@@ -444,7 +447,7 @@ pub fn claims(
 
 /// The erratum-1 demonstration runs: backstepping and sliding mode on `goto_3m`, with the
 /// additive and with the printed position loop, on ideal sensors (empty when the spec has
-/// no `goto_3m`).
+/// no `goto_3m`; only the laws the spec declares).
 pub fn erratum_runs(
     spec: &Spec,
     design: &DesignReport,
@@ -461,6 +464,10 @@ pub fn erratum_runs(
     let mut runs = Vec::new();
     for combine in [PositionCombine::Additive, PositionCombine::Printed] {
         for kind in [ControllerKind::Backstepping, ControllerKind::SlidingMode] {
+            if !ControllerKind::declared(spec).contains(&kind) {
+                progress();
+                continue;
+            }
             let setup = ControllerSetup {
                 combine: Some(combine),
                 ..ControllerSetup::nominal(kind)

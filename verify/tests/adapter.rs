@@ -27,6 +27,18 @@ macro_rules! echo_firmware {
                     SlidingMode = 4,
                 }
 
+                impl PitchLaw {
+                    pub fn from_spec_name(name: &str) -> Option<PitchLaw> {
+                        match name {
+                            "pole_placement" => Some(PitchLaw::PolePlacement),
+                            "pid" => Some(PitchLaw::Pid),
+                            "backstepping" => Some(PitchLaw::Backstepping),
+                            "sliding_mode" => Some(PitchLaw::SlidingMode),
+                            _ => None,
+                        }
+                    }
+                }
+
                 pub enum Command {
                     Balance,
                     Forward { lean: i16 },

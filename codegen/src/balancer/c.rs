@@ -750,6 +750,9 @@ impl Wiring {
                     position.torque.c("outputs.torque")
                 );
             }
+            None if self.additive => {
+                text += "    /* Every law runs a position PD of its own (designed for it): no shared one adds here. */\n    (void)uses_position_pd;\n    position_torque = 0;\n";
+            }
             None => {
                 text += "    /* \"printed\": C_T = [...]/g1 - C_X, so C = C_X + C_T does not depend on C_X. */\n    (void)uses_position_pd;\n    position_torque = 0;\n";
             }

@@ -140,8 +140,9 @@ pub struct LawWiring {
     pub theta_ref: Convert,
     /// The law's torque out, into the 32-bit sum of torques.
     pub torque: Convert,
-    /// Pole placement's own position inputs (`x_error`, `x_dot`); `None` for the laws
-    /// inside the position PD.
+    /// The law's own position inputs (`x_error`, `x_dot`): pole placement's, or a law's
+    /// with position gains designed for it; `None` for the laws inside the shared position
+    /// module.
     pub position: Option<(Convert, Convert)>,
 }
 
@@ -400,7 +401,14 @@ impl Wiring {
         let lean = sixteen_bits("lean", m.input(first, "theta_ref")?)?;
         let mut laws = Vec::new();
         for &&(variant, module, doc) in &present {
-            let position = if module == "pole_placement" {
+            // Pole placement, and a law with position gains of its own, take the position
+            // inputs themselves instead of running inside the shared position module.
+            let own_position = m
+                .module(module)?
+                .inputs()
+                .iter()
+                .any(|i| i.name == "x_error");
+            let position = if own_position {
                 Some((
                     Convert::new(wide(x), m.input(module, "x_error")?),
                     Convert::new(x_dot, m.input(module, "x_dot")?),

@@ -126,7 +126,8 @@ impl Wiring {
                     }
                 }
             }
-            // "printed": C_T = [...]/g1 − C_X, so C = C_X + C_T does not depend on C_X.
+            // "printed": C_T = [...]/g1 − C_X, so C = C_X + C_T does not depend on C_X; or
+            // every law runs a position PD of its own.
             None => quote! { { let _ = uses_position_pd; 0 } },
         };
 
@@ -171,6 +172,15 @@ impl Wiring {
                 let variant = ident(law.variant);
                 let text = law.doc;
                 quote! { #[doc = #text] #variant, }
+            })
+            .collect();
+        let law_names: Vec<TokenStream> = self
+            .laws
+            .iter()
+            .map(|law| {
+                let variant = ident(law.variant);
+                let name = &law.module;
+                quote! { #name => ::core::option::Option::Some(PitchLaw::#variant), }
             })
             .collect();
         let first_variant = ident(self.default_law().variant);
@@ -233,6 +243,18 @@ impl Wiring {
                 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
                 pub enum PitchLaw {
                     #(#law_variants)*
+                }
+
+                impl PitchLaw {
+                    /// The law of a spec section (`controllers.<name>`), when this firmware
+                    /// has it: a harness can then ask for any law without knowing which the
+                    /// spec declares.
+                    pub fn from_spec_name(name: &str) -> ::core::option::Option<PitchLaw> {
+                        match name {
+                            #(#law_names)*
+                            _ => ::core::option::Option::None,
+                        }
+                    }
                 }
 
                 /// The robot's operations, with their arguments in the formats above.

@@ -731,9 +731,17 @@ pub fn program(
         (PitchLaw::PolePlacement, _, _) | (_, None, _) => pitch_torque,
         (_, Some(_), _) if !additive => pitch_torque,
         (_, Some(position), clamp) => {
+            // The law's own gains when it has them (the firmware runs those inside the
+            // law, with the same clamp and the same sum), else the shared ones.
+            let gains = position.gains(law.name()).ok_or_else(|| {
+                ImplementedError::MissingGain(format!(
+                    "no position gains for {} (the design of controllers.position.poles failed)",
+                    law.name()
+                ))
+            })?;
             let position_torque = w.signal(
                 "@position_torque",
-                add(scaled(position.kp, x_now), scaled(position.kd, x_dot_est)),
+                add(scaled(gains.kp, x_now), scaled(gains.kd, x_dot_est)),
                 clamp.and_then(|c| saturation(-c, c, "position clamp")),
                 "position PD C_X = kp·(x̂ − x_ref) + kd·ẋ̂, clamped",
             );

@@ -3076,11 +3076,11 @@ pub mod position {
     /// Inputs of `position::step`, raw fixed-point values (formats below).
     #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
     pub struct Inputs {
-        /// `x_error` [m]: x − x_ref
+        /// `x_error` [m]: x − x_ref; 0 while the position loop is off
         ///
         /// Q4.11 (i16): [-16, 16) in steps of 2^-11. Declared range `[-10, 10]`; `step` clamps the raw value to `X_ERROR_MIN..=X_ERROR_MAX`; quantize the real value by rounding to nearest (error ≤ 2.442e-4).
         pub x_error: i16,
-        /// `x_dot` [m/s]: velocity
+        /// `x_dot` [m/s]: velocity; 0 while the position loop is off
         ///
         /// Q2.13 (i16): [-4, 4) in steps of 2^-13. Declared range `[-3, 3]`; `step` clamps the raw value to `X_DOT_MIN..=X_DOT_MAX`; quantize the real value by rounding to nearest (error ≤ 6.104e-5).
         pub x_dot: i16,
@@ -5239,6 +5239,20 @@ pub mod balancer {
         Backstepping,
         ///PD-sliding mode inside the position PD (controllers.sliding_mode).
         SlidingMode,
+    }
+    impl PitchLaw {
+        /// The law of a spec section (`controllers.<name>`), when this firmware
+        /// has it: a harness can then ask for any law without knowing which the
+        /// spec declares.
+        pub fn from_spec_name(name: &str) -> ::core::option::Option<PitchLaw> {
+            match name {
+                "pole_placement" => ::core::option::Option::Some(PitchLaw::PolePlacement),
+                "pid" => ::core::option::Option::Some(PitchLaw::Pid),
+                "backstepping" => ::core::option::Option::Some(PitchLaw::Backstepping),
+                "sliding_mode" => ::core::option::Option::Some(PitchLaw::SlidingMode),
+                _ => ::core::option::Option::None,
+            }
+        }
     }
     /// The robot's operations, with their arguments in the formats above.
     #[derive(Clone, Copy, Debug, PartialEq, Eq)]

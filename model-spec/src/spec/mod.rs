@@ -269,6 +269,13 @@ pub struct Controllers {
 }
 
 impl Controllers {
+    /// The index of `controller`'s record among [`Controllers::synthesized`].
+    pub fn synthesis_index(&self, controller: &str) -> Option<usize> {
+        self.synthesized
+            .iter()
+            .position(|s| s.controller == controller)
+    }
+
     /// The spec entry a gain came from: `controllers.<controller>.<key>` as written, or
     /// the `poles` it was designed from.
     pub fn gain_source(&self, controller: &str, key: &str) -> String {
@@ -379,20 +386,46 @@ pub enum PositionCombine {
 /// The position PD.
 #[derive(Clone, Debug, Serialize)]
 pub struct PositionLoop {
-    /// Proportional gain, N*m/m.
-    pub kp: f64,
-    /// Derivative gain, N*m*s/m.
-    pub kd: f64,
+    /// The gains `[controllers.position]` gives every law without its own; `None` when it
+    /// gives `poles` instead.
+    pub shared: Option<PositionGains>,
+    /// Gains a law takes instead of the shared ones, by law (`pid`, `backstepping`,
+    /// `sliding_mode`): designed from the PID's `poles`, or for each law from
+    /// `[controllers.position].poles`. The firmware runs them inside that law.
+    pub own: Vec<(String, PositionGains)>,
     /// Clamp on C_X, percent of the rated torque of both wheels.
     pub clamp_pct: f64,
     /// How C_X enters the total torque.
     pub combine: PositionCombine,
 }
 
+/// The position PD's gains: `C_X = kp·(x − x_ref) + kd·ẋ` (the paper's
+/// `−(kp·(x_ref − x) + kd·(0 − ẋ))`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PositionGains {
+    /// Proportional gain, N*m/m.
+    pub kp: f64,
+    /// Derivative gain, N*m*s/m.
+    pub kd: f64,
+}
+
 impl PositionLoop {
     /// The clamp on C_X in N*m, given the actuators.
     pub fn clamp_torque(&self, actuators: &Actuators) -> f64 {
         self.clamp_pct / 100.0 * 2.0 * actuators.wheel.rated_torque
+    }
+
+    /// The gains `law` runs with: its own, or the shared ones.
+    pub fn gains(&self, law: &str) -> Option<PositionGains> {
+        self.own_gains(law).or(self.shared)
+    }
+
+    /// The gains designed for `law` alone, when it has them.
+    pub fn own_gains(&self, law: &str) -> Option<PositionGains> {
+        self.own
+            .iter()
+            .find(|(name, _)| name == law)
+            .map(|(_, gains)| *gains)
     }
 }
 

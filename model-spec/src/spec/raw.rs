@@ -152,9 +152,16 @@ pub(crate) struct RawLqr {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPid {
-    pub kp: Spanned<f64>,
-    pub ki: Spanned<f64>,
-    pub kd: Spanned<f64>,
+    #[serde(default)]
+    pub kp: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub ki: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub kd: Option<Spanned<f64>>,
+    /// Four poles of the PID with its position PD, instead of `kp` and `kd` (`ki` is still
+    /// given; see `synthesis`): they set this law's position gains too.
+    #[serde(default)]
+    pub poles: Option<Spanned<Vec<Spanned<Pair>>>>,
     #[serde(default)]
     pub integral_limit: Option<Spanned<f64>>,
 }
@@ -194,8 +201,14 @@ pub(crate) struct RawSlidingMode {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawPosition {
-    pub kp: Spanned<f64>,
-    pub kd: Spanned<f64>,
+    #[serde(default)]
+    pub kp: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub kd: Option<Spanned<f64>>,
+    /// Two position poles, instead of `kp` and `kd`: each pitch law's position PD is
+    /// designed for them on that law's loop (see `synthesis`).
+    #[serde(default)]
+    pub poles: Option<Spanned<Vec<Spanned<Pair>>>>,
     pub clamp_pct: Spanned<f64>,
     pub combine: Spanned<String>,
 }

@@ -1,5 +1,5 @@
-//! Gains from desired closed-loop poles (issue 12, point 3), for the laws whose
-//! closed-loop error dynamics their structure fixes:
+//! Gains from desired closed-loop poles (issue 12, point 3). Where a law's structure fixes
+//! its error dynamics, by formula:
 //!
 //! - **sliding mode**: inside the boundary layer `Ṡ = −k·S` with `S = τ·ė + e`, so the error
 //!   obeys `(τ·s + 1)(s + k) = 0`: two real poles, `−1/τ` and `−k`. The faster becomes `k`
@@ -10,16 +10,25 @@
 //!   (so the same linear loop); they differ in `V2 = c1/2·z1² + e1²/2 + e2²/2`, whose decay
 //!   `V̇2 = −k1·e1² − k2·e2²` the certificates use. The set with the largest `min(k1, k2)`
 //!   is taken: the strongest decay of that Lyapunov function.
-//! - **yaw**: `Cd = −kp·δ − kd·δ̇` on the spec's linearized yaw block (any `2 × 2` block
-//!   with an input that reaches it), by Ackermann's formula.
 //!
-//! The pitch PID with the position PD needs fixed-structure assignment on the whole loop
-//! and per-law position gains in the firmware; it is not here yet.
+//! Elsewhere by fixed-structure pole assignment ([`place_poles`]): the feedback has rank one,
+//! so the closed loop's characteristic polynomial is affine in the gains and each requested
+//! pole is a linear equation in them.
+//!
+//! - **yaw**: `Cd = −kp·δ − kd·δ̇` on the spec's linearized yaw block, full state.
+//! - **PID with its position PD**: `kp`, `kd` and the position `kp`, `kd` for a given `ki`,
+//!   four poles of the balance plant with the integral ([`pid_from_poles`]).
+//! - **a law's position PD**: two poles among those of the law's loop linearized at upright
+//!   with ideal state feedback ([`PitchLoop`]). A model-inverting law imposes its error
+//!   polynomial on `θ̈`, and `C_X` enters after the inversion, so the pitch loop sees it
+//!   through `1/g1`: a model-inverting law and a torque-space law need different position
+//!   gains.
 //!
 //! These run at validation, as the derived defaults do, so that every consumer (design,
 //! codegen, verify, the PIL) reads one set of gains; [`GainSynthesis`] records where they
 //! came from, for the design report and the firmware's documentation.
 
+use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
 
 use super::Pole;
@@ -51,6 +60,17 @@ impl GainSynthesis {
             poles,
             gains: keys.iter().map(|k| k.to_string()).zip(gains).collect(),
             method: method.into(),
+        }
+    }
+
+    /// The record of `controller`'s poles whose gains the validation designs once the
+    /// dynamics are known to linearize.
+    pub fn pending(controller: &str, poles: Vec<Pole>) -> GainSynthesis {
+        GainSynthesis {
+            controller: controller.into(),
+            poles,
+            gains: Vec::new(),
+            method: String::new(),
         }
     }
 
@@ -209,40 +229,262 @@ fn bisect_root(f: &dyn Fn(f64) -> f64, low: f64, high: f64) -> Option<f64> {
     Some(0.5 * (low + high))
 }
 
-/// `(kp, kd)` with `u = −kp·x0 − kd·x1` placing the two `poles` of the block `ẋ = A·x + b·u`
-/// (Ackermann: `K = [0 1]·[b, A·b]⁻¹·φ(A)`).
-pub fn pd_from_poles(a: [[f64; 2]; 2], b: [f64; 2], poles: &[Pole]) -> Result<(f64, f64), String> {
-    if poles.len() != 2 {
+/// Gains `g`, one per row of `e`, with which the loop `ẋ = A·x + b·u`, `u = gᵀ·E·x`, has
+/// `poles` among its closed-loop poles: fixed-structure pole assignment. The feedback has
+/// rank one, so the closed loop's characteristic polynomial `p(s) = p₀(s) + Σ gⱼ·qⱼ(s)` is
+/// affine in `g`, and each requested pole `λ` of multiplicity `r` gives the linear
+/// equations `p⁽ᵈ⁾(λ) = 0`, `d < r` (a complex pair one complex equation, so two real
+/// ones). With as many gains as states (`E = I`) that is full-state pole placement; with
+/// fewer, the other poles go where the structure puts them, and the caller's analysis of
+/// the whole loop says whether that is good.
+pub fn place_poles(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    e: &DMatrix<f64>,
+    poles: &[Pole],
+) -> Result<Vec<f64>, String> {
+    let n = a.nrows();
+    let m = e.nrows();
+    if poles.len() != m {
         return Err(format!(
-            "takes 2 poles (the block is second order), got {}",
+            "takes {m} poles (one per gain: {m} gains), got {}",
             poles.len()
         ));
     }
-    let c = monic_coefficients(poles);
-    let ab = [
-        a[0][0] * b[0] + a[0][1] * b[1],
-        a[1][0] * b[0] + a[1][1] * b[1],
-    ];
-    // The controllability matrix [b, A·b] and the last row of its inverse.
-    let det = b[0] * ab[1] - ab[0] * b[1];
-    let scale = b[0].abs().max(b[1].abs()) * ab[0].abs().max(ab[1].abs());
-    if det.abs() <= 1e-12 * scale || det == 0.0 {
-        return Err("the input does not reach the block at upright ([b, A*b] is singular)".into());
-    }
-    let last_row = [-b[1] / det, b[0] / det];
-    // φ(A) = A² + c0·A + c1·I.
-    let mut phi = [[0.0; 2]; 2];
-    for (i, row) in phi.iter_mut().enumerate() {
-        for (j, entry) in row.iter_mut().enumerate() {
-            let square = a[i][0] * a[0][j] + a[i][1] * a[1][j];
-            let identity = if i == j { 1.0 } else { 0.0 };
-            *entry = square + c[0] * a[i][j] + c[1] * identity;
+    let open = characteristic_polynomial(a);
+    let columns: Vec<Vec<f64>> = (0..m)
+        .map(|j| {
+            let closed = characteristic_polynomial(&(a + b * e.row(j)));
+            closed.iter().zip(&open).map(|(c, o)| c - o).collect()
+        })
+        .collect();
+    // Distinct poles of the upper half plane, with their multiplicities.
+    let mut distinct: Vec<(Complex<f64>, usize)> = Vec::new();
+    for pole in poles.iter().filter(|p| p.im >= 0.0) {
+        let lambda = Complex::new(pole.re, pole.im);
+        let scale = lambda.norm().max(1.0);
+        match distinct
+            .iter_mut()
+            .find(|(other, _)| (other - lambda).norm() <= 1e-9 * scale)
+        {
+            Some((_, count)) => *count += 1,
+            None => distinct.push((lambda, 1)),
         }
     }
-    let kp = last_row[0] * phi[0][0] + last_row[1] * phi[1][0];
-    let kd = last_row[0] * phi[0][1] + last_row[1] * phi[1][1];
-    finite_gains(&[("kp", kp), ("kd", kd)])?;
-    Ok((kp, kd))
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut rhs: Vec<f64> = Vec::new();
+    for &(lambda, multiplicity) in &distinct {
+        // Each equation scaled by |λ|^(n − d), the size of its leading term.
+        let scale = lambda.norm().max(1.0);
+        for d in 0..multiplicity {
+            let weight = scale.powi(i32::try_from(n - d.min(n)).unwrap_or(0));
+            let value = |poly: &[f64]| derivative_at(poly, d, lambda) / weight;
+            let q: Vec<Complex<f64>> = columns.iter().map(|c| value(c)).collect();
+            let p0 = value(&open);
+            rows.push(q.iter().map(|c| c.re).collect());
+            rhs.push(-p0.re);
+            if lambda.im != 0.0 {
+                rows.push(q.iter().map(|c| c.im).collect());
+                rhs.push(-p0.im);
+            }
+        }
+    }
+    if rows.len() != m {
+        return Err(format!(
+            "the poles are not closed under conjugation ({} equations for {m} gains)",
+            rows.len()
+        ));
+    }
+    let matrix = DMatrix::from_fn(m, m, |i, j| rows[i][j]);
+    let singular = || {
+        "these gains cannot place these poles: the loop's characteristic polynomial does not depend on them independently there (the input does not reach the modes, or a pole is asked twice of a structure that cannot repeat it)".to_string()
+    };
+    let gains = matrix
+        .clone()
+        .lu()
+        .solve(&DVector::from_vec(rhs.clone()))
+        .ok_or_else(singular)?;
+    let names: Vec<String> = (0..m).map(|j| format!("gain {j}")).collect();
+    let named: Vec<(&str, f64)> = names
+        .iter()
+        .map(String::as_str)
+        .zip(gains.iter().copied())
+        .collect();
+    finite_gains(&named)?;
+    // Re-check: every equation holds to a few ulps of its largest term.
+    let residual = (&matrix * &gains - DVector::from_vec(rhs.clone())).amax();
+    let size = matrix.amax() * gains.amax().max(1.0) + DVector::from_vec(rhs).amax();
+    if residual > 1e-8 * size {
+        return Err(singular());
+    }
+    Ok(gains.iter().copied().collect())
+}
+
+/// The characteristic polynomial `det(s·I − A)`, coefficients from `s⁰` up (the last is 1),
+/// by the Faddeev–LeVerrier recursion (exact in real arithmetic; the loops here have at
+/// most a handful of states).
+fn characteristic_polynomial(a: &DMatrix<f64>) -> Vec<f64> {
+    let n = a.nrows();
+    let mut coefficients = vec![0.0; n + 1];
+    coefficients[n] = 1.0;
+    let mut m = DMatrix::<f64>::zeros(n, n);
+    let identity = DMatrix::<f64>::identity(n, n);
+    for k in 1..=n {
+        m = a * &m + &identity * coefficients[n - k + 1];
+        let trace = (a * &m).trace();
+        coefficients[n - k] = -trace / k as f64;
+    }
+    coefficients
+}
+
+/// The `d`-th derivative at `s` of the polynomial with these coefficients (from `s⁰` up).
+fn derivative_at(coefficients: &[f64], d: usize, s: Complex<f64>) -> Complex<f64> {
+    let mut value = Complex::new(0.0, 0.0);
+    for (power, &c) in coefficients.iter().enumerate().skip(d).rev() {
+        // d/ds^d of s^power = power!/(power − d)! · s^(power − d).
+        let falling: f64 = (power - d + 1..=power).map(|f| f as f64).product();
+        value = value * s + Complex::new(c * falling, 0.0);
+    }
+    value
+}
+
+/// The linear design model of a pitch law with the position PD around it, at upright with
+/// ideal state feedback: `ξ̇ = A·ξ + b·C_X` on `[θ, θ̇, x, ẋ]` and, when the law integrates
+/// the pitch error, `z = ∫(θ_ref − θ)` last. `C_X = kp·x + kd·ẋ` (the firmware's
+/// `kp·(x − x_ref) + kd·ẋ` at `x_ref = 0`) is the gain [`place_poles`] then assigns, on
+/// the rows `x` and `ẋ`.
+#[derive(Clone, Debug)]
+pub struct PitchLoop {
+    /// The loop with the law closed and the position PD open.
+    pub a: DMatrix<f64>,
+    /// Where the torque enters (the plant's `∂f/∂C`, and 0 on the integral).
+    pub b: DVector<f64>,
+}
+
+/// The balance plant linearized at upright, on `[θ, θ̇, x, ẋ]` and the torque sum `C`.
+#[derive(Clone, Copy, Debug)]
+pub struct BalancePlant {
+    /// `∂f/∂ξ`.
+    pub a: [[f64; 4]; 4],
+    /// `∂f/∂C`.
+    pub b: [f64; 4],
+}
+
+/// The pitch law a [`PitchLoop`] closes, with its linear gains.
+#[derive(Clone, Debug)]
+pub enum LinearLaw {
+    /// Torque-space: `C_T = kp·θ + kd·θ̇ − ki·z` (the PID at `θ_ref = 0`).
+    Torque {
+        /// Gain on `[θ, θ̇, x, ẋ, z]`.
+        gain: [f64; 5],
+    },
+    /// Model-inverting: `C_T = (v − a_θ̇·ξ)/b_θ̇`, imposing `θ̈ = v` with `v` from the error
+    /// polynomial `sⁿ + c₁·sⁿ⁻¹ + … + cₙ` (`[c₁, …]`): `θ̈ = −c₂·θ − c₁·θ̇` for sliding
+    /// mode inside its layer, `θ̈ = −c₂·θ − c₁·θ̇ + c₃·z` for backstepping.
+    Inverting {
+        /// The error polynomial's coefficients after the leading 1.
+        error_polynomial: Vec<f64>,
+    },
+}
+
+impl PitchLoop {
+    /// The open plant on `[θ, θ̇, x, ẋ]`, with the integral `ż = −θ` when `integral`.
+    pub fn open(plant: &BalancePlant, integral: bool) -> PitchLoop {
+        let n = if integral { 5 } else { 4 };
+        let mut a = DMatrix::zeros(n, n);
+        let mut b = DVector::zeros(n);
+        for i in 0..4 {
+            for j in 0..4 {
+                a[(i, j)] = plant.a[i][j];
+            }
+            b[i] = plant.b[i];
+        }
+        if integral {
+            a[(4, 0)] = -1.0;
+        }
+        PitchLoop { a, b }
+    }
+
+    /// The loop of `law` on `plant`.
+    pub fn new(plant: &BalancePlant, law: &LinearLaw) -> Result<PitchLoop, String> {
+        let integral = match law {
+            LinearLaw::Torque { gain } => gain[4] != 0.0,
+            LinearLaw::Inverting { error_polynomial } => error_polynomial.len() == 3,
+        };
+        let PitchLoop { mut a, b } = PitchLoop::open(plant, integral);
+        let n = a.nrows();
+        // The law's torque C_T = t·ξ.
+        let mut t = DVector::zeros(n);
+        match law {
+            LinearLaw::Torque { gain } => {
+                for (i, g) in gain.iter().take(n).enumerate() {
+                    t[i] = *g;
+                }
+            }
+            LinearLaw::Inverting { error_polynomial } => {
+                let b_pitch = plant.b[1];
+                if b_pitch == 0.0 || !b_pitch.is_finite() {
+                    return Err("the torque does not reach theta_ddot at upright".into());
+                }
+                // θ̈ = v·ξ.
+                let mut v = DVector::zeros(n);
+                match error_polynomial.as_slice() {
+                    [c1, c2] => {
+                        v[0] = -c2;
+                        v[1] = -c1;
+                    }
+                    [c1, c2, c3] => {
+                        v[0] = -c2;
+                        v[1] = -c1;
+                        v[4] = *c3;
+                    }
+                    other => {
+                        return Err(format!("an error polynomial of degree {}", other.len()));
+                    }
+                }
+                for j in 0..n {
+                    let plant_row = if j < 4 { plant.a[1][j] } else { 0.0 };
+                    t[j] = (v[j] - plant_row) / b_pitch;
+                }
+            }
+        }
+        a += &b * t.transpose();
+        Ok(PitchLoop { a, b })
+    }
+
+    /// The position PD `(kp, kd)` placing `poles` (two) among this loop's poles.
+    pub fn position_gains(&self, poles: &[Pole]) -> Result<(f64, f64), String> {
+        let n = self.a.nrows();
+        let mut e = DMatrix::zeros(2, n);
+        e[(0, 2)] = 1.0;
+        e[(1, 3)] = 1.0;
+        match place_poles(&self.a, &self.b, &e, poles)?.as_slice() {
+            &[kp, kd] => Ok((kp, kd)),
+            _ => Err("expected two position gains".into()),
+        }
+    }
+}
+
+/// The PID with its position PD, `[kp, kd, position kp, position kd]` for a given `ki`,
+/// placing the four `poles` of the loop on `[θ, θ̇, x, ẋ, z]`: fixed-structure
+/// assignment, `ki` fixed. The integral's own mode is not among them: where the pitch
+/// and position rows depend on θ and C alone (the bundled robots), a combination of
+/// `θ̇`, `ẋ` and `z` is conserved whatever the gains (the line of equilibria the
+/// certificates speak of), so no gain moves that pole from 0, and `ki` only trades `z`
+/// against the other states on the line.
+pub fn pid_from_poles(plant: &BalancePlant, ki: f64, poles: &[Pole]) -> Result<[f64; 4], String> {
+    let open = PitchLoop::new(
+        plant,
+        &LinearLaw::Torque {
+            gain: [0.0, 0.0, 0.0, 0.0, -ki],
+        },
+    )?;
+    let n = open.a.nrows();
+    let e = DMatrix::from_fn(4, n, |i, j| if i == j { 1.0 } else { 0.0 });
+    match place_poles(&open.a, &open.b, &e, poles)?.as_slice() {
+        &[kp, kd, kpx, kdx] => Ok([kp, kd, kpx, kdx]),
+        _ => Err("expected four gains".into()),
+    }
 }
 
 #[cfg(test)]
@@ -327,21 +569,118 @@ mod tests {
         assert!(error.is_err_and(|e| e.contains("no such solution")));
     }
 
+    /// The closed loop `A + b·gᵀ·E` of a placement.
+    fn closed(a: &DMatrix<f64>, b: &DVector<f64>, e: &DMatrix<f64>, g: &[f64]) -> DMatrix<f64> {
+        a + b * (DVector::from_column_slice(g).transpose() * e)
+    }
+
+    /// The relative distance of `det(s·I − M)` from the polynomial of `poles`.
+    fn polynomial_miss(m: &DMatrix<f64>, poles: &[Pole]) -> f64 {
+        let got = characteristic_polynomial(m);
+        let want: Vec<f64> = monic_coefficients(poles)
+            .into_iter()
+            .rev()
+            .chain([1.0])
+            .collect();
+        let scale = want.iter().map(|w| w.abs()).fold(1.0, f64::max);
+        got.iter()
+            .zip(&want)
+            .map(|(g, w)| (g - w).abs() / scale)
+            .fold(0.0, f64::max)
+    }
+
     #[test]
     fn a_double_integrator_pd_places_its_poles() {
-        // ẍ = 2·u: s² + 2·kd·s + 2·kp.
-        let (kp, kd) = match pd_from_poles(
-            [[0.0, 1.0], [0.0, 0.0]],
-            [0.0, 2.0],
-            &[Pole { re: -3.0, im: 1.0 }, Pole { re: -3.0, im: -1.0 }],
-        ) {
-            Ok(gains) => gains,
+        // ẍ = 2·u with u = −kp·x − kd·ẋ: s² + 2·kd·s + 2·kp.
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let b = DVector::from_column_slice(&[0.0, 2.0]);
+        let poles = [Pole { re: -3.0, im: 1.0 }, Pole { re: -3.0, im: -1.0 }];
+        let g = match place_poles(&a, &b, &DMatrix::identity(2, 2), &poles) {
+            Ok(g) => g,
             Err(error) => panic!("{error}"),
         };
         assert!(
-            (2.0 * kd - 6.0).abs() < 1e-12 && (2.0 * kp - 10.0).abs() < 1e-12,
-            "{kp} {kd}"
+            (g[1] + 3.0).abs() < 1e-12 && (g[0] + 5.0).abs() < 1e-12,
+            "{g:?}"
         );
+        // A double pole needs the derivative equation too.
+        let double = [Pole { re: -4.0, im: 0.0 }, Pole { re: -4.0, im: 0.0 }];
+        let g = match place_poles(&a, &b, &DMatrix::identity(2, 2), &double) {
+            Ok(g) => g,
+            Err(error) => panic!("{error}"),
+        };
+        assert!(
+            (g[1] + 4.0).abs() < 1e-12 && (g[0] + 8.0).abs() < 1e-12,
+            "{g:?}"
+        );
+    }
+
+    /// The paper's balance plant at upright (shared/notes/model.md's a21, a41, b2, b4).
+    fn paper_plant() -> BalancePlant {
+        BalancePlant {
+            a: [
+                [0.0, 1.0, 0.0, 0.0],
+                [74.2, 0.0, 0.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+                [-4.3, 0.0, 0.0, 0.0],
+            ],
+            b: [0.0, -17.0, 0.0, 2.1],
+        }
+    }
+
+    #[test]
+    fn the_pid_with_its_position_pd_places_four_poles_and_keeps_the_conserved_one() {
+        let poles = [
+            Pole { re: -10.0, im: 0.0 },
+            Pole { re: -6.0, im: 2.0 },
+            Pole { re: -6.0, im: -2.0 },
+            Pole { re: -1.5, im: 0.0 },
+        ];
+        let ki = 0.5;
+        let [kp, kd, kpx, kdx] = match pid_from_poles(&paper_plant(), ki, &poles) {
+            Ok(gains) => gains,
+            Err(error) => panic!("{error}"),
+        };
+        let law = LinearLaw::Torque {
+            gain: [kp, kd, 0.0, 0.0, -ki],
+        };
+        let pitch = match PitchLoop::new(&paper_plant(), &law) {
+            Ok(pitch) => pitch,
+            Err(error) => panic!("{error}"),
+        };
+        let e = DMatrix::from_row_slice(2, 5, &[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        // The four poles asked for, and the conserved mode at 0.
+        let mut all = poles.to_vec();
+        all.push(Pole { re: 0.0, im: 0.0 });
+        let miss = polynomial_miss(&closed(&pitch.a, &pitch.b, &e, &[kpx, kdx]), &all);
+        assert!(miss < 1e-10, "{miss} with {kp} {kd} {kpx} {kdx}");
+        assert!(
+            kp > 0.0 && kd > 0.0 && kpx > 0.0 && kdx > 0.0,
+            "{kp} {kd} {kpx} {kdx}"
+        );
+    }
+
+    #[test]
+    fn position_gains_place_two_poles_around_a_model_inverting_law() {
+        // Backstepping's error polynomial of the paper's gains, and a slow position pair.
+        let (k1, k2, c1) = (17.0, 3.8, 10.1);
+        let law = LinearLaw::Inverting {
+            error_polynomial: vec![k1 + k2, k1 * k2 + 1.0 + c1, c1 * k2],
+        };
+        let pitch = match PitchLoop::new(&paper_plant(), &law) {
+            Ok(pitch) => pitch,
+            Err(error) => panic!("{error}"),
+        };
+        let wanted = [Pole { re: -1.0, im: 0.8 }, Pole { re: -1.0, im: -0.8 }];
+        let (kp, kd) = match pitch.position_gains(&wanted) {
+            Ok(gains) => gains,
+            Err(error) => panic!("{error}"),
+        };
+        let e = DMatrix::from_row_slice(2, 5, &[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        let loop_matrix = closed(&pitch.a, &pitch.b, &e, &[kp, kd]);
+        let p = characteristic_polynomial(&loop_matrix);
+        let at = derivative_at(&p, 0, Complex::new(-1.0, 0.8));
+        assert!(at.norm() < 1e-9 * 1e3, "p(λ) = {at} with kp {kp}, kd {kd}");
     }
 
     proptest::proptest! {
@@ -368,28 +707,40 @@ mod tests {
             }
         }
 
-        /// The PD on any controllable 2 x 2 block gives the closed loop the poles' polynomial.
+        /// Full-state assignment on any controllable 4-state loop gives the closed loop the
+        /// poles' polynomial.
         #[test]
-        fn the_pd_places_the_poles_of_any_controllable_block(
-            a in proptest::collection::vec(-5.0_f64..5.0, 4),
-            b in proptest::collection::vec(0.5_f64..20.0, 2),
-            re in -20.0_f64..-0.1, im in 0.0_f64..10.0,
+        fn full_state_assignment_places_the_poles_of_any_controllable_loop(
+            a in proptest::collection::vec(-5.0_f64..5.0, 16),
+            b in proptest::collection::vec(0.5_f64..20.0, 4),
+            re in proptest::collection::vec(-20.0_f64..-0.1, 2),
+            im in 0.1_f64..10.0,
         ) {
-            let block = [[a[0], a[1]], [a[2], a[3]]];
-            let input = [b[0], b[1]];
-            let poles = [Pole { re, im }, Pole { re, im: -im }];
-            if let Ok((kp, kd)) = pd_from_poles(block, input, &poles) {
-                // A − b·K: trace and determinant against the wanted s + c0, c1.
-                let closed = [
-                    [block[0][0] - input[0] * kp, block[0][1] - input[0] * kd],
-                    [block[1][0] - input[1] * kp, block[1][1] - input[1] * kd],
-                ];
-                let c = monic_coefficients(&poles);
-                let trace = closed[0][0] + closed[1][1];
-                let det = closed[0][0] * closed[1][1] - closed[0][1] * closed[1][0];
-                let scale = 1.0 + c[1].abs() + kp.abs() * 20.0 + kd.abs() * 20.0;
-                proptest::prop_assert!((-trace - c[0]).abs() <= 1e-9 * scale * 40.0, "trace {trace} vs {}", c[0]);
-                proptest::prop_assert!((det - c[1]).abs() <= 1e-9 * scale * scale * 40.0, "det {det} vs {}", c[1]);
+            let a = DMatrix::from_row_slice(4, 4, &a);
+            let b = DVector::from_column_slice(&b);
+            let poles = [
+                Pole { re: re[0], im },
+                Pole { re: re[0], im: -im },
+                Pole { re: re[1], im: 0.0 },
+                Pole { re: re[1] - 1.0, im: 0.0 },
+            ];
+            let e = DMatrix::identity(4, 4);
+            // Controllability, measured: [b, Ab, A²b, A³b] well conditioned enough.
+            let mut columns = vec![b.clone()];
+            for k in 1..4 {
+                let next = &a * &columns[k - 1];
+                columns.push(next);
+            }
+            let reach = DMatrix::from_columns(&columns);
+            let singular = reach.clone().svd(false, false).singular_values;
+            proptest::prop_assume!(singular.min() > 1e-6 * singular.max());
+            match place_poles(&a, &b, &e, &poles) {
+                Ok(g) => {
+                    let miss = polynomial_miss(&closed(&a, &b, &e, &g), &poles);
+                    let size = g.iter().fold(1.0_f64, |m, v| m.max(v.abs())) * 20.0 * 5.0;
+                    proptest::prop_assert!(miss <= 1e-9 * size, "miss {miss} with {g:?}");
+                }
+                Err(reason) => proptest::prop_assert!(false, "{reason}"),
             }
         }
     }

@@ -9,6 +9,7 @@ use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
 
 use indexmap::IndexMap;
+use nalgebra::{DMatrix, DVector};
 use toml::Spanned;
 
 use super::decode::{RawSpec, decode};
@@ -119,6 +120,9 @@ impl SymbolKind {
 
 /// A law's gains as the spec gives them: the values, or the poles to design them from
 /// (with the span of the list).
+/// Poles of the PID designed with its position PD: four gains for the given ki.
+const PID_POLES: usize = 4;
+
 enum GainsOrPoles<'k> {
     Gains(Vec<&'k Spanned<f64>>),
     Poles(Vec<Pole>, Range<usize>),
@@ -199,6 +203,8 @@ impl Checker<'_, '_, '_> {
         }
         if self.c.count() == 0 {
             self.fill_yaw_gains(&mut spec);
+            self.fill_pid_gains(&mut spec);
+            self.fill_position_gains(&mut spec);
             self.fill_backstepping_integral_limit(&mut spec);
             self.check_counter_width(&spec);
         }
@@ -1145,20 +1151,58 @@ impl Checker<'_, '_, '_> {
         if let Some(entry) = &raw.pid {
             let pid = entry.get_ref();
             let path = "controllers.pid";
-            let fine = [
-                self.require_non_negative(&pid.kp, &format!("{path}.kp")),
-                self.require_non_negative(&pid.ki, &format!("{path}.ki")),
-                self.require_non_negative(&pid.kd, &format!("{path}.kd")),
-            ];
+            let keys = [("kp", &pid.kp), ("kd", &pid.kd)];
+            // Poles are designed on the linearized balance loop, for the given ki, once the
+            // dynamics are known to linearize (`fill_pid_gains`); 0 until then.
+            let ki = match &pid.ki {
+                Some(ki) => self
+                    .require_non_negative(ki, &format!("{path}.ki"))
+                    .then(|| *ki.get_ref()),
+                None => {
+                    self.c.error(
+                        entry.span(),
+                        format!("{path}.ki"),
+                        "missing: give ki (with kp and kd, or with poles: the integral's mode is not placed by them)",
+                    );
+                    None
+                }
+            };
+            let gains = match self.gains_or_poles(entry.span(), path, &keys, &pid.poles) {
+                Some(GainsOrPoles::Gains(given)) => {
+                    let fine = [
+                        self.require_non_negative(given[0], &format!("{path}.kp")),
+                        self.require_non_negative(given[1], &format!("{path}.kd")),
+                    ];
+                    (!fine.contains(&false)).then(|| [*given[0].get_ref(), *given[1].get_ref()])
+                }
+                Some(GainsOrPoles::Poles(poles, span)) if poles.len() != PID_POLES => {
+                    self.c.error(
+                        span,
+                        format!("{path}.poles"),
+                        format!(
+                            "takes {PID_POLES} poles (kp, kd and the position PD's kp, kd place four; the mode of the integral stays where the structure puts it), got {}",
+                            poles.len()
+                        ),
+                    );
+                    None
+                }
+                Some(GainsOrPoles::Poles(poles, _)) => {
+                    controllers
+                        .synthesized
+                        .push(GainSynthesis::pending("pid", poles));
+                    Some([0.0; 2])
+                }
+                None => None,
+            };
+            let gains = gains.zip(ki).map(|([kp, kd], ki)| [kp, ki, kd]);
             let limit =
                 self.optional_positive(&pid.integral_limit, &format!("{path}.integral_limit"));
-            match limit {
-                Some(limit) if !fine.contains(&false) => {
-                    let ki = *pid.ki.get_ref();
+            match (limit, gains) {
+                (Some(limit), Some([kp, ki, kd])) => {
                     controllers.pid = Some(Pid {
-                        kp: *pid.kp.get_ref(),
+                        kp,
                         ki,
-                        kd: *pid.kd.get_ref(),
+                        kd,
                         integral_limit: limit.unwrap_or_else(|| {
                             defaults::pid_integral_limit(
                                 torque_max(inputs),
@@ -1261,9 +1305,42 @@ impl Checker<'_, '_, '_> {
         if let Some(entry) = &raw.position {
             let position = entry.get_ref();
             let path = "controllers.position";
-            let mut fine = self.require_non_negative(&position.kp, &format!("{path}.kp"));
-            fine &= self.require_non_negative(&position.kd, &format!("{path}.kd"));
-            fine &= self.require_positive(&position.clamp_pct, &format!("{path}.clamp_pct"));
+            let keys = [("kp", &position.kp), ("kd", &position.kd)];
+            // Poles are designed on each law's linearized loop once the dynamics are known
+            // to linearize (`fill_position_gains`).
+            let shared = match self.gains_or_poles(entry.span(), path, &keys, &position.poles) {
+                Some(GainsOrPoles::Gains(given)) => {
+                    let fine = [
+                        self.require_non_negative(given[0], &format!("{path}.kp")),
+                        self.require_non_negative(given[1], &format!("{path}.kd")),
+                    ];
+                    (!fine.contains(&false)).then(|| {
+                        Some(PositionGains {
+                            kp: *given[0].get_ref(),
+                            kd: *given[1].get_ref(),
+                        })
+                    })
+                }
+                Some(GainsOrPoles::Poles(poles, span)) if poles.len() != 2 => {
+                    self.c.error(
+                        span,
+                        format!("{path}.poles"),
+                        format!(
+                            "takes 2 poles (the position PD has two gains, kp and kd), got {}",
+                            poles.len()
+                        ),
+                    );
+                    None
+                }
+                Some(GainsOrPoles::Poles(poles, _)) => {
+                    controllers
+                        .synthesized
+                        .push(GainSynthesis::pending("position", poles));
+                    Some(None)
+                }
+                None => None,
+            };
+            let mut fine = self.require_positive(&position.clamp_pct, &format!("{path}.clamp_pct"));
             fine &= self.require_at_most(
                 &position.clamp_pct,
                 100.0,
@@ -1282,11 +1359,26 @@ impl Checker<'_, '_, '_> {
                     None
                 }
             };
-            match combine {
-                Some(combine) if fine => {
+            // Erratum 1's printed combination cancels the shared position torque in the
+            // Balancer; gains of a law's own run inside that law, where nothing cancels them.
+            let own_gains = position.poles.is_some()
+                || raw
+                    .pid
+                    .as_ref()
+                    .is_some_and(|pid| pid.get_ref().poles.is_some());
+            if combine == Some(PositionCombine::Printed) && own_gains {
+                self.c.error(
+                    position.combine.span(),
+                    format!("{path}.combine"),
+                    "`printed` (erratum 1) takes the shared kp and kd: designed position gains (from controllers.position.poles or controllers.pid.poles) run inside their law and cannot cancel; use `additive`",
+                );
+                fine = false;
+            }
+            match (combine, shared) {
+                (Some(combine), Some(shared)) if fine => {
                     controllers.position = Some(PositionLoop {
-                        kp: *position.kp.get_ref(),
-                        kd: *position.kd.get_ref(),
+                        shared,
+                        own: Vec::new(),
                         clamp_pct: *position.clamp_pct.get_ref(),
                         combine,
                     })
@@ -1327,13 +1419,21 @@ impl Checker<'_, '_, '_> {
                     ];
                     (!fine.contains(&false)).then(|| [*given[0].get_ref(), *given[1].get_ref()])
                 }
+                Some(GainsOrPoles::Poles(poles, span)) if poles.len() != 2 => {
+                    self.c.error(
+                        span,
+                        format!("{path}.poles"),
+                        format!(
+                            "takes 2 poles (the yaw block is second order, and the PD has two gains, kp and kd), got {}",
+                            poles.len()
+                        ),
+                    );
+                    None
+                }
                 Some(GainsOrPoles::Poles(poles, _)) => {
-                    controllers.synthesized.push(GainSynthesis {
-                        controller: "yaw".into(),
-                        poles,
-                        gains: Vec::new(),
-                        method: String::new(),
-                    });
+                    controllers
+                        .synthesized
+                        .push(GainSynthesis::pending("yaw", poles));
                     Some([0.0, 0.0])
                 }
                 None => None,
@@ -1653,31 +1753,36 @@ impl Checker<'_, '_, '_> {
         })
     }
 
+    /// The `poles` span of `controllers.<controller>` (for diagnostics of designed gains).
+    fn poles_span(&self, controller: &str) -> Range<usize> {
+        let c = &self.raw.controllers;
+        let poles = match controller {
+            "yaw" => c.yaw.as_ref().and_then(|t| t.get_ref().poles.as_ref()),
+            "pid" => c.pid.as_ref().and_then(|t| t.get_ref().poles.as_ref()),
+            "position" => c.position.as_ref().and_then(|t| t.get_ref().poles.as_ref()),
+            _ => None,
+        };
+        poles.map_or(0..0, Spanned::span)
+    }
+
     /// The yaw PD from the spec's `controllers.yaw.poles`, on the linearized block of
-    /// `delta`, `delta_dot` and `Cd` at upright ([`synthesis::pd_from_poles`]). Runs on a
+    /// `delta`, `delta_dot` and `Cd` at upright ([`synthesis::place_poles`]). Runs on a
     /// spec whose dynamics linearize.
     fn fill_yaw_gains(&mut self, spec: &mut Spec) {
-        let Some(index) = spec
-            .controllers
-            .synthesized
-            .iter()
-            .position(|s| s.controller == "yaw")
-        else {
+        let Some(index) = spec.controllers.synthesis_index("yaw") else {
             return;
         };
-        let span = self
-            .raw
-            .controllers
-            .yaw
-            .as_ref()
-            .and_then(|yaw| yaw.get_ref().poles.as_ref().map(Spanned::span))
-            .unwrap_or(0..0);
+        let span = self.poles_span("yaw");
         let rows = YAW_STATES.map(|name| spec.state_index(name));
         let column = spec.input_index(TORQUE_DIFFERENCE_INPUT);
         let block = match (spec.linearize_upright(), rows, column) {
             (Ok(l), [Some(r0), Some(r1)], Some(c)) => Some((
-                [[l.a[r0][r0], l.a[r0][r1]], [l.a[r1][r0], l.a[r1][r1]]],
-                [l.b[r0][c], l.b[r1][c]],
+                DMatrix::from_row_slice(
+                    2,
+                    2,
+                    &[l.a[r0][r0], l.a[r0][r1], l.a[r1][r0], l.a[r1][r1]],
+                ),
+                DVector::from_column_slice(&[l.b[r0][c], l.b[r1][c]]),
             )),
             _ => None,
         };
@@ -1690,11 +1795,15 @@ impl Checker<'_, '_, '_> {
             return;
         };
         let synthesis = &mut spec.controllers.synthesized[index];
-        match synthesis::pd_from_poles(a, b, &synthesis.poles) {
+        // Cd = −kp·δ − kd·δ̇ is the feedback g·[δ, δ̇] with g = [−kp, −kd].
+        match synthesis::place_poles(&a, &b, &DMatrix::identity(2, 2), &synthesis.poles)
+            .map(|g| (-g[0], -g[1]))
+        {
             Ok((kp, kd)) if kp >= 0.0 && kd >= 0.0 => {
                 synthesis.gains = vec![("kp".into(), kp), ("kd".into(), kd)];
                 synthesis.method = format!(
-                    "Cd = -kp*delta - kd*delta_dot places the poles of the yaw block linearized at upright (A = {a:?}, b = {b:?}), by Ackermann's formula"
+                    "Cd = -kp*delta - kd*delta_dot places the poles of the yaw block linearized at upright (A = [[{}, {}], [{}, {}]], b = [{}, {}])",
+                    a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)], b[0], b[1]
                 );
                 if let Some(yaw) = &mut spec.controllers.yaw {
                     yaw.kp = kp;
@@ -1709,6 +1818,174 @@ impl Checker<'_, '_, '_> {
                 ),
             ),
             Err(reason) => self.c.error(span, "controllers.yaw.poles", reason),
+        }
+    }
+
+    /// The balance plant linearized at upright, on `[θ, θ̇, x, ẋ]` and `C`.
+    fn balance_plant(spec: &Spec) -> Option<synthesis::BalancePlant> {
+        let l = spec.linearize_upright().ok()?;
+        let rows = BALANCE_STATES.map(|name| spec.state_index(name));
+        let column = spec.input_index(TORQUE_SUM_INPUT)?;
+        let mut plant = synthesis::BalancePlant {
+            a: [[0.0; 4]; 4],
+            b: [0.0; 4],
+        };
+        for (i, row) in rows.iter().enumerate() {
+            let row = (*row)?;
+            for (j, column) in rows.iter().enumerate() {
+                plant.a[i][j] = l.a[row][(*column)?];
+            }
+            plant.b[i] = l.b[row][column];
+        }
+        Some(plant)
+    }
+
+    /// `controller`'s pending design on the balance plant: its record's index, the span of
+    /// its `poles` and the plant linearized at upright; `None` when its gains are given, or
+    /// (reported) when the plant does not linearize.
+    fn balance_design(
+        &mut self,
+        spec: &Spec,
+        controller: &str,
+    ) -> Option<(usize, Range<usize>, synthesis::BalancePlant)> {
+        let index = spec.controllers.synthesis_index(controller)?;
+        let span = self.poles_span(controller);
+        let Some(plant) = Self::balance_plant(spec) else {
+            self.c.error(
+                span,
+                format!("controllers.{controller}.poles"),
+                "cannot linearize the balance plant (theta, theta_dot, x, x_dot, C) at upright; give kp and kd",
+            );
+            return None;
+        };
+        Some((index, span, plant))
+    }
+
+    /// The PID and its own position PD from `controllers.pid.poles` and the given ki:
+    /// fixed-structure assignment on the balance plant linearized at upright with the
+    /// integral of the pitch error ([`synthesis::pid_from_poles`]). Runs on a spec whose
+    /// dynamics linearize.
+    fn fill_pid_gains(&mut self, spec: &mut Spec) {
+        let Some((index, span, plant)) = self.balance_design(spec, "pid") else {
+            return;
+        };
+        let ki = spec.controllers.pid.as_ref().map_or(0.0, |pid| pid.ki);
+        let synthesis = &mut spec.controllers.synthesized[index];
+        let gains = match synthesis::pid_from_poles(&plant, ki, &synthesis.poles) {
+            Ok(gains) => gains,
+            Err(reason) => {
+                self.c.error(span, "controllers.pid.poles", reason);
+                return;
+            }
+        };
+        let keys = ["kp", "kd", "position.kp", "position.kd"];
+        if gains.iter().any(|g| *g < 0.0) {
+            let listed: Vec<String> = keys
+                .iter()
+                .zip(gains)
+                .map(|(key, value)| format!("{key} = {value:.6}"))
+                .collect();
+            self.c.error(
+                span,
+                "controllers.pid.poles",
+                format!(
+                    "these poles need {}, and the PID and position PD take gains >= 0: choose other poles",
+                    listed.join(", ")
+                ),
+            );
+            return;
+        }
+        let [kp, kd, position_kp, position_kd] = gains;
+        synthesis.gains = keys.iter().map(|k| k.to_string()).zip(gains).collect();
+        synthesis.method = format!(
+            "C = kp*theta + kd*theta_dot - ki*z + position.kp*x + position.kd*x_dot (z the integral of theta_ref - theta, ki = {ki} as given) places the four poles among those of the balance plant linearized at upright with the integral, by fixed-structure assignment"
+        );
+        if let Some(pid) = &mut spec.controllers.pid {
+            (pid.kp, pid.kd) = (kp, kd);
+        }
+        if let Some(position) = &mut spec.controllers.position {
+            position.own.push((
+                "pid".into(),
+                PositionGains {
+                    kp: position_kp,
+                    kd: position_kd,
+                },
+            ));
+        }
+    }
+
+    /// Each pitch law's position PD from `controllers.position.poles`, placed among the
+    /// poles of that law's loop linearized at upright ([`synthesis::PitchLoop`]); the PID
+    /// designed from its own poles already has one. Runs after the laws' gains are known.
+    fn fill_position_gains(&mut self, spec: &mut Spec) {
+        let Some((index, span, plant)) = self.balance_design(spec, "position") else {
+            return;
+        };
+        let c = &spec.controllers;
+        let own_pid = c
+            .position
+            .as_ref()
+            .is_some_and(|p| p.own_gains("pid").is_some());
+        let mut laws: Vec<(&str, synthesis::LinearLaw)> = Vec::new();
+        if let Some(pid) = c.pid.as_ref().filter(|_| !own_pid) {
+            laws.push((
+                "pid",
+                synthesis::LinearLaw::Torque {
+                    gain: [pid.kp, pid.kd, 0.0, 0.0, -pid.ki],
+                },
+            ));
+        }
+        if let Some(bs) = &c.backstepping {
+            laws.push((
+                "backstepping",
+                synthesis::LinearLaw::Inverting {
+                    error_polynomial: vec![
+                        bs.k1 + bs.k2,
+                        bs.k1 * bs.k2 + 1.0 + bs.c1,
+                        bs.c1 * bs.k2,
+                    ],
+                },
+            ));
+        }
+        if let Some(sm) = &c.sliding_mode {
+            laws.push((
+                "sliding_mode",
+                synthesis::LinearLaw::Inverting {
+                    error_polynomial: vec![sm.k + 1.0 / sm.tau, sm.k / sm.tau],
+                },
+            ));
+        }
+        let poles = spec.controllers.synthesized[index].poles.clone();
+        let mut designed = Vec::new();
+        for (law, linear) in &laws {
+            let gains = synthesis::PitchLoop::new(&plant, linear)
+                .and_then(|pitch| pitch.position_gains(&poles));
+            match gains {
+                Ok((kp, kd)) if kp >= 0.0 && kd >= 0.0 => {
+                    designed.push((law.to_string(), PositionGains { kp, kd }));
+                }
+                Ok((kp, kd)) => self.c.error(
+                    span.clone(),
+                    "controllers.position.poles",
+                    format!(
+                        "on the {law} loop these poles need kp = {kp:.6}, kd = {kd:.6}, and the position PD takes gains >= 0: choose other poles"
+                    ),
+                ),
+                Err(reason) => self.c.error(
+                    span.clone(),
+                    "controllers.position.poles",
+                    format!("on the {law} loop: {reason}"),
+                ),
+            }
+        }
+        let synthesis = &mut spec.controllers.synthesized[index];
+        synthesis.gains = designed
+            .iter()
+            .flat_map(|(law, g)| [(format!("{law}.kp"), g.kp), (format!("{law}.kd"), g.kd)])
+            .collect();
+        synthesis.method = "C_X = kp*x + kd*x_dot places the two poles among those of each law's loop linearized at upright (the law closed with ideal state feedback; a model-inverting law imposes its error polynomial on theta_ddot, and C_X enters after the inversion)".into();
+        if let Some(position) = &mut spec.controllers.position {
+            position.own.extend(designed);
         }
     }
 

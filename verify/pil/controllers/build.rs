@@ -106,6 +106,16 @@ fn main() {
             println!("cargo::rustc-cfg=firmware_has_{}", module.name);
         }
     }
+    // A PID with position gains of its own (issue 12) runs its position PD inside; the
+    // `fixed`-crate baseline then does too.
+    println!("cargo::rustc-check-cfg=cfg(firmware_pid_owns_position)");
+    if derived
+        .modules
+        .iter()
+        .any(|m| m.name == "pid" && m.inputs.iter().any(|(name, _)| name == "x_error"))
+    {
+        println!("cargo::rustc-cfg=firmware_pid_owns_position");
+    }
     println!("cargo::rustc-check-cfg=cfg(pil_c)");
     println!("cargo:rerun-if-env-changed=PIL_C");
     let with_c = match env::var_os("PIL_C") {

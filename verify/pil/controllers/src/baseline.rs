@@ -157,7 +157,8 @@ impl Controller for PolePlacementFixedCrate {
     }
 }
 
-/// The pitch PID with the `fixed` crate: `I16F16` throughout, saturating.
+/// The pitch PID with the `fixed` crate: `I16F16` throughout, saturating; with its own
+/// position PD when the firmware's PID has one.
 #[cfg(firmware_has_pid)]
 pub struct PidFixedCrate {
     integral: I16F16,
@@ -195,6 +196,20 @@ impl Controller for PidFixedCrate {
             .saturating_sub(KD.saturating_mul(theta_dot))
             .saturating_neg()
             .clamp(-C_LIMIT, C_LIMIT);
+        // The PID's own position PD, when its gains were designed with it.
+        #[cfg(firmware_pid_owns_position)]
+        let c = {
+            const POSITION_KP: I16F16 = fx_const(p::POSITION_KP as f64);
+            const POSITION_KD: I16F16 = fx_const(p::POSITION_KD as f64);
+            const POSITION_LIMIT: I16F16 = fx_const(p::POSITION_CLAMP as f64);
+            let x_error = fx(x[3], m::X_ERROR_MIN, m::X_ERROR_MAX, m::X_ERROR_FRAC);
+            let x_dot = fx(x[4], m::X_DOT_MIN, m::X_DOT_MAX, m::X_DOT_FRAC);
+            let position = POSITION_KP
+                .saturating_mul(x_error)
+                .saturating_add(POSITION_KD.saturating_mul(x_dot))
+                .clamp(-POSITION_LIMIT, POSITION_LIMIT);
+            c.saturating_add(position)
+        };
         self.integral = self
             .integral
             .saturating_add(TS.saturating_mul(e))
