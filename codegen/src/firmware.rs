@@ -127,7 +127,7 @@ pub fn firmware(spec: &Spec, design: &DesignReport) -> Result<Firmware, Firmware
         .and_then(|p| p.shared.map(|shared| (p, shared)))
         && SHARED_POSITION_LAWS
             .iter()
-            .any(|law| writer.declares(law) && position.own_gains(law).is_none())
+            .any(|law| controllers.declares(law) && position.own_gains(law).is_none())
     {
         programs.push(writer.position(position, shared));
     }
@@ -927,17 +927,6 @@ impl Writer<'_> {
                 "controllers.position.clamp_pct % of 2·actuators.wheel.rated_torque",
             )
         })
-    }
-
-    /// Whether the spec declares the pitch law `law`.
-    fn declares(&self, law: &str) -> bool {
-        let c = &self.spec.controllers;
-        match law {
-            "pid" => c.pid.is_some(),
-            "backstepping" => c.backstepping.is_some(),
-            "sliding_mode" => c.sliding_mode.is_some(),
-            _ => false,
-        }
     }
 
     /// The position inputs of a program that runs a position PD: `x_error`, `x_dot`.

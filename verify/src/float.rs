@@ -95,16 +95,9 @@ impl ControllerKind {
     /// The paper's controllers that `spec` declares, in [`ControllerKind::PAPER`] order: the
     /// firmware has only these laws, so the suite runs only these.
     pub fn declared(spec: &Spec) -> Vec<ControllerKind> {
-        let c = &spec.controllers;
         ControllerKind::PAPER
             .into_iter()
-            .filter(|kind| match kind {
-                ControllerKind::PolePlacement => c.pole_placement.is_some(),
-                ControllerKind::Lqr => c.lqr.is_some(),
-                ControllerKind::Pid => c.pid.is_some(),
-                ControllerKind::Backstepping => c.backstepping.is_some(),
-                ControllerKind::SlidingMode => c.sliding_mode.is_some(),
-            })
+            .filter(|kind| spec.controllers.declares(kind.name()))
             .collect()
     }
 

@@ -71,15 +71,9 @@ impl PitchLaw {
 
     /// The laws the spec declares, in the firmware's order.
     pub fn declared(spec: &Spec) -> Vec<PitchLaw> {
-        let controllers = &spec.controllers;
         PitchLaw::ALL
             .into_iter()
-            .filter(|law| match law {
-                PitchLaw::PolePlacement => controllers.pole_placement.is_some(),
-                PitchLaw::Pid => controllers.pid.is_some(),
-                PitchLaw::Backstepping => controllers.backstepping.is_some(),
-                PitchLaw::SlidingMode => controllers.sliding_mode.is_some(),
-            })
+            .filter(|law| spec.controllers.declares(law.name()))
             .collect()
     }
 }

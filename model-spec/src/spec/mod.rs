@@ -269,6 +269,21 @@ pub struct Controllers {
 }
 
 impl Controllers {
+    /// Whether the spec declares the controller of section `controllers.<name>`
+    /// (`pole_placement`, `lqr`, `pid`, `backstepping`, `sliding_mode`, `position`, `yaw`).
+    pub fn declares(&self, name: &str) -> bool {
+        match name {
+            "pole_placement" => self.pole_placement.is_some(),
+            "lqr" => self.lqr.is_some(),
+            "pid" => self.pid.is_some(),
+            "backstepping" => self.backstepping.is_some(),
+            "sliding_mode" => self.sliding_mode.is_some(),
+            "position" => self.position.is_some(),
+            "yaw" => self.yaw.is_some(),
+            _ => false,
+        }
+    }
+
     /// The index of `controller`'s record among [`Controllers::synthesized`].
     pub fn synthesis_index(&self, controller: &str) -> Option<usize> {
         self.synthesized
