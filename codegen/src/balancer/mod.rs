@@ -403,12 +403,7 @@ impl Wiring {
         for &&(variant, module, doc) in &present {
             // Pole placement, and a law with position gains of its own, take the position
             // inputs themselves instead of running inside the shared position module.
-            let own_position = m
-                .module(module)?
-                .inputs()
-                .iter()
-                .any(|i| i.name == "x_error");
-            let position = if own_position {
+            let position = if m.input(module, "x_error").is_ok() {
                 Some((
                     Convert::new(wide(x), m.input(module, "x_error")?),
                     Convert::new(x_dot, m.input(module, "x_dot")?),

@@ -1175,23 +1175,20 @@ impl Checker<'_, '_, '_> {
                     ];
                     (!fine.contains(&false)).then(|| [*given[0].get_ref(), *given[1].get_ref()])
                 }
-                Some(GainsOrPoles::Poles(poles, span)) if poles.len() != PID_POLES => {
-                    self.c.error(
+                Some(GainsOrPoles::Poles(poles, span)) => self
+                    .pending_design(
                         span,
-                        format!("{path}.poles"),
-                        format!(
-                            "takes {PID_POLES} poles (kp, kd and the position PD's kp, kd place four; the mode of the integral stays where the structure puts it), got {}",
-                            poles.len()
-                        ),
-                    );
-                    None
-                }
-                Some(GainsOrPoles::Poles(poles, _)) => {
-                    controllers
-                        .synthesized
-                        .push(GainSynthesis::pending("pid", poles));
-                    Some([0.0; 2])
-                }
+                        path,
+                        poles,
+                        PID_POLES,
+                        "kp, kd and the position PD's kp, kd place four; the mode of the integral stays where the structure puts it",
+                    )
+                    .map(|poles| {
+                        controllers
+                            .synthesized
+                            .push(GainSynthesis::pending("pid", poles));
+                        [0.0; 2]
+                    }),
                 None => None,
             };
             let gains = gains.zip(ki).map(|([kp, kd], ki)| [kp, ki, kd]);
@@ -1321,23 +1318,20 @@ impl Checker<'_, '_, '_> {
                         })
                     })
                 }
-                Some(GainsOrPoles::Poles(poles, span)) if poles.len() != 2 => {
-                    self.c.error(
+                Some(GainsOrPoles::Poles(poles, span)) => self
+                    .pending_design(
                         span,
-                        format!("{path}.poles"),
-                        format!(
-                            "takes 2 poles (the position PD has two gains, kp and kd), got {}",
-                            poles.len()
-                        ),
-                    );
-                    None
-                }
-                Some(GainsOrPoles::Poles(poles, _)) => {
-                    controllers
-                        .synthesized
-                        .push(GainSynthesis::pending("position", poles));
-                    Some(None)
-                }
+                        path,
+                        poles,
+                        2,
+                        "the position PD has two gains, kp and kd",
+                    )
+                    .map(|poles| {
+                        controllers
+                            .synthesized
+                            .push(GainSynthesis::pending("position", poles));
+                        None
+                    }),
                 None => None,
             };
             let mut fine = self.require_positive(&position.clamp_pct, &format!("{path}.clamp_pct"));
@@ -1419,23 +1413,20 @@ impl Checker<'_, '_, '_> {
                     ];
                     (!fine.contains(&false)).then(|| [*given[0].get_ref(), *given[1].get_ref()])
                 }
-                Some(GainsOrPoles::Poles(poles, span)) if poles.len() != 2 => {
-                    self.c.error(
+                Some(GainsOrPoles::Poles(poles, span)) => self
+                    .pending_design(
                         span,
-                        format!("{path}.poles"),
-                        format!(
-                            "takes 2 poles (the yaw block is second order, and the PD has two gains, kp and kd), got {}",
-                            poles.len()
-                        ),
-                    );
-                    None
-                }
-                Some(GainsOrPoles::Poles(poles, _)) => {
-                    controllers
-                        .synthesized
-                        .push(GainSynthesis::pending("yaw", poles));
-                    Some([0.0, 0.0])
-                }
+                        path,
+                        poles,
+                        2,
+                        "the yaw block is second order, and the PD has two gains, kp and kd",
+                    )
+                    .map(|poles| {
+                        controllers
+                            .synthesized
+                            .push(GainSynthesis::pending("yaw", poles));
+                        [0.0, 0.0]
+                    }),
                 None => None,
             };
             let missing: Vec<&str> = YAW_STATES
@@ -1543,6 +1534,28 @@ impl Checker<'_, '_, '_> {
             }
         }
         Some(GainsOrPoles::Gains(values))
+    }
+
+    /// Poles whose gains the validation designs once the dynamics are known to linearize:
+    /// exactly `count` of them (`why` says what sets the count), or an error at the
+    /// `poles` entry.
+    fn pending_design(
+        &mut self,
+        span: Range<usize>,
+        path: &str,
+        poles: Vec<Pole>,
+        count: usize,
+        why: &str,
+    ) -> Option<Vec<Pole>> {
+        if poles.len() == count {
+            return Some(poles);
+        }
+        self.c.error(
+            span,
+            format!("{path}.poles"),
+            format!("takes {count} poles ({why}), got {}", poles.len()),
+        );
+        None
     }
 
     /// Gains designed from a law's poles, or the reason they cannot be, reported at the
