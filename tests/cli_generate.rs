@@ -188,14 +188,10 @@ fn lang_c_writes_a_header_a_source_and_the_runtime_that_build_warning_free() {
     }
 }
 
-/// The spec with `sensors.encoders.counter_bits` set to `bits`: the fixtures for 12 and 32
-/// bits, the bundled spec for 16, and the bundled text with the one field changed for 8.
+/// The spec with `sensors.encoders.counter_bits` set to `bits`: the bundled text with that
+/// one field changed, written under `root`.
 fn counter_spec(bits: u32, root: &Path) -> PathBuf {
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("tests/fixtures/robots/counter_bits_{bits}.toml"));
-    if fixture.exists() {
-        return fixture;
-    }
+    // Written from the bundled text for every width: a committed copy would drift from it.
     let text = bundled_text();
     let line = "counter_bits = 16 #";
     assert!(

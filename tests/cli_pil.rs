@@ -42,12 +42,14 @@ fn a_copy_of_the_bundled_spec_with_another_mass_and_rate_runs_its_own_firmware()
     let text = bundled_text();
     // 7.5 kg, not a round 8: at this mass `K_THETA_DOT` is held with 31 fractional bits,
     // where a fixed 2^16 perturbation step changed no output and the check failed.
-    // At 4 ms the recorded replay is 1500 samples (15 000 bytes of flash), which at
-    // clang's `-O2` overflowed the MSP430 image of the C Balancer by 166 bytes.
+    // At 6 ms the recorded replay of the 6 s tilt_5deg is 1000 samples (10 000 bytes of
+    // flash). At 4 ms its 1500 samples no longer fit beside the Balancer with the
+    // accelerometer-bias observer: the Rust image overflowed the MSP430's flash by 1886 bytes
+    // (the runner refuses it with that reason).
     let mut heavier = text.clone();
     for (bundled, copy) in [
         ("Mb = { value = 7.0,", "Mb = { value = 7.5,"),
-        ("sample_time = 0.005 #", "sample_time = 0.004 #"),
+        ("sample_time = 0.005 #", "sample_time = 0.006 #"),
     ] {
         assert!(
             text.contains(bundled),
@@ -114,11 +116,11 @@ fn a_copy_of_the_bundled_spec_with_another_mass_and_rate_runs_its_own_firmware()
     }
     assert_eq!(report["runner"]["perturbation"]["detected"], true);
     assert_eq!(report["runner"]["replay"]["scenario"], "tilt_5deg");
-    // The scenario's 6 s at the copy's 4 ms: the longer replay is in the images.
+    // The scenario's 6 s at the copy's 6 ms: the copy's own rate sets the replay.
     assert!(
         report["runner"]["replay"]["samples"]
             .as_u64()
-            .is_some_and(|samples| samples >= 1500),
+            .is_some_and(|samples| samples == 1000),
         "{}",
         report["runner"]["replay"]
     );

@@ -31,8 +31,8 @@ use model_spec::Spec;
 use model_spec::expr::Expr;
 use model_spec::interval::Interval;
 use model_spec::spec::{
-    Backstepping, GRAVITY, Pid, PositionGains, PositionLoop, SlidingMode, TRACK_WIDTH,
-    WHEEL_RADIUS, YawLoop,
+    AccelBiasObserver, Backstepping, GRAVITY, Pid, PositionGains, PositionLoop, SlidingMode,
+    TRACK_WIDTH, WHEEL_RADIUS, YawLoop,
 };
 
 use crate::emit::doc::number;
@@ -118,6 +118,9 @@ pub fn firmware(spec: &Spec, design: &DesignReport) -> Result<Firmware, Firmware
         writer.kalman()?,
         writer.odometry()?,
     ];
+    if let Some(observer) = &spec.estimator.accel_bias {
+        programs.push(writer.accel_bias(observer));
+    }
     if controllers.pole_placement.is_some() {
         programs.push(writer.pole_placement()?);
     }
@@ -858,6 +861,105 @@ impl Writer<'_> {
             updates: vec![update("x_prev", var("x_now")), update("delta_prev", var("delta_now"))],
             splits: Vec::new(),
         })
+    }
+
+    /// The observer of the pitch estimate's offset (`estimator.accel_bias_poles`; the law
+    /// and its error dynamics are [`AccelBiasObserver`]'s).
+    fn accel_bias(&self, observer: &AccelBiasObserver) -> Program {
+        let ts = self.ts();
+        let theta_range = self.state_range("theta");
+        let rate_range = self.state_range("theta_dot");
+        let velocity_range = self.state_range("x_dot");
+        let mut c = Constants::default();
+        let c_v = c.add(
+            "C_V",
+            observer.velocity_weight,
+            "rad*s^2/m",
+            "c_v = b2/(b2·a41 − b4·a21), the balance plant linearized at upright (estimator.accel_bias_poles)",
+        );
+        let c_w = c.add(
+            "C_W",
+            observer.rate_weight,
+            "s^2",
+            "c_w = −b4/(b2·a41 − b4·a21), the balance plant linearized at upright (estimator.accel_bias_poles)",
+        );
+        let step = c.add("TS", ts, "s", "target.sample_time");
+        let step_gain_q = c.add(
+            "TS_GAIN_Q",
+            ts * observer.discrepancy_gain,
+            "",
+            "Ts·g_q, g_q = −(p1 + p2) of estimator.accel_bias_poles",
+        );
+        let step_gain_offset = c.add(
+            "TS_GAIN_OFFSET",
+            ts * observer.offset_gain,
+            "1/s",
+            "Ts·g_δ, g_δ = p1·p2 of estimator.accel_bias_poles",
+        );
+        let inverse_window = c.add(
+            "INV_WINDOW",
+            1.0 / observer.window,
+            "1/rad",
+            "1/estimator.accel_bias_window",
+        );
+        let discrepancy_limit = c.add(
+            "DISCREPANCY_LIMIT",
+            observer.discrepancy_limit,
+            "rad*s",
+            "ACCEL_BIAS_DISCREPANCY_ROOM·accel_bias_limit/g_q (model_spec::spec::defaults)",
+        );
+        let offset_limit = c.add(
+            "OFFSET_LIMIT",
+            observer.offset_limit,
+            "rad",
+            "estimator.accel_bias_limit",
+        );
+        let q_bound = observer.q_bound(
+            [velocity_range.lo, velocity_range.hi],
+            [rate_range.lo, rate_range.hi],
+        );
+        let q_limit = c.add(
+            "Q_LIMIT",
+            q_bound,
+            "rad*s",
+            "the largest |c_v·ẋ + c_w·θ̇| over the declared ranges of x_dot and theta_dot",
+        );
+        let scaled_pitch = var("theta") * inverse_window;
+        let weight = Expr::call(
+            model_spec::expr::Func::Max,
+            vec![
+                Expr::num(1.0) - scaled_pitch.clone() * scaled_pitch,
+                Expr::num(0.0),
+            ],
+        );
+        let corrected = clamp_to(&mut c, var("theta") - var("offset"), "theta", theta_range);
+        Program {
+            name: "accel_bias".into(),
+            doc: "Observer of the pitch estimate's offset δ from an accelerometer bias: q = c_v·ẋ + c_w·θ̇ has q̇ = θ on the balance plant linearized at upright, so p⁺ = p + Ts·(θ̂ − δ̂) + Ts·g_q·(q − p) and δ̂⁺ = δ̂ − Ts·g_δ·w·clamp(q − p) (p tracks q whole, the offset learns at a bounded rate), with the learning weight w = max(0, 1 − (θ̂/window)²); the pitch out is θ̂ − δ̂.".into(),
+            origin: "estimator.accel_bias_poles, estimator.accel_bias_limit, estimator.accel_bias_window".into(),
+            constants: c.0,
+            inputs: vec![
+                quantity("theta", theta_range, "rad", "estimated pitch angle (Kalman filter), offset by the accelerometer bias"),
+                quantity("theta_dot", rate_range, "rad/s", "estimated pitch rate (Kalman filter)"),
+                quantity("x_dot", velocity_range, "m/s", "velocity (odometry)"),
+            ],
+            states: vec![
+                StateVariable { name: "integral".into(), range: symmetric(q_bound), initial: 0.0, bits: 32, unit: "rad*s".into(), doc: "p, the integral of the corrected pitch that tracks q".into() },
+                StateVariable { name: "offset".into(), range: symmetric(observer.offset_limit), initial: 0.0, bits: 32, unit: "rad".into(), doc: "δ̂, the estimated pitch offset, held within ±estimator.accel_bias_limit".into() },
+            ],
+            bindings: vec![
+                binding("q", c_v * var("x_dot") + c_w * var("theta_dot"), "rad*s", "q = c_v·ẋ + c_w·θ̇"),
+                binding("discrepancy", var("q") - var("integral"), "rad*s", "q − p"),
+                binding("learned", var("discrepancy").clamp(-discrepancy_limit.clone(), discrepancy_limit), "rad*s", "the discrepancy the offset learns from, within ±DISCREPANCY_LIMIT"),
+                binding("weight", weight, "", "learning weight w = max(0, 1 − (θ̂/window)²)"),
+            ],
+            outputs: vec![output("theta", corrected.clone(), "rad", "pitch angle with the offset removed, θ̂ − δ̂")],
+            updates: vec![
+                update("integral", (var("integral") + step * corrected + step_gain_q * var("discrepancy")).clamp(-q_limit.clone(), q_limit)),
+                update("offset", (var("offset") - step_gain_offset * var("weight") * var("learned")).clamp(-offset_limit.clone(), offset_limit)),
+            ],
+            splits: Vec::new(),
+        }
     }
 
     // ---- pitch laws --------------------------------------------------------------------

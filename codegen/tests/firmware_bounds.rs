@@ -174,8 +174,14 @@ fn every_output_stays_within_its_bound_over_its_input_box() {
         .into_iter()
         .flat_map(|(robot, spec)| modules(&spec).into_iter().map(move |m| (robot.clone(), m)))
         .collect();
-    for (index, (robot, module)) in modules.iter().enumerate() {
-        let observed = fixed_common::sweep(module, samples, 0x5eed + index as u64);
+    for (robot, module) in &modules {
+        // Seeded by the module's name, so that adding a module does not redraw the others.
+        let seed = format!("{robot}:{}", module.program().name)
+            .bytes()
+            .fold(0x5eed_u64, |hash, byte| {
+                (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3)
+            });
+        let observed = fixed_common::sweep(module, samples, seed);
         for (k, output) in module.outputs().iter().enumerate() {
             let name = format!("{robot}:{}.{}", module.program().name, output.name);
             let seen = observed.outputs[k];

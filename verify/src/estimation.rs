@@ -29,6 +29,11 @@
 //!   by wrapping differences; the first reading is taken as absolute (sign-extended), which
 //!   matches counters that read zero upright at the origin.
 //! - **Yaw.** `δ̂ = R·(φ_R − φ_L)/D`.
+//! - **Accelerometer bias** (`estimator.accel_bias_poles`, when given). A constant
+//!   accelerometer bias offsets the pitch estimate by about bias/g, and the robot balances
+//!   where its law sees zero. The observer of [`OffsetObserver`] (the firmware's
+//!   `accel_bias`) estimates that offset from the encoders after odometry, and the pitch
+//!   the laws see is `θ̂ − δ̂`; odometry keeps the filter's pitch.
 //! - **Velocities.** Backward differences over one sample, `ẋ̂ = (x̂_k − x̂_{k−1})/Ts` and
 //!   likewise `δ̇̂`; zero at the first sample. Unfiltered, as a firmware would first write it:
 //!   one encoder count is `R·2π/counts_per_rev` (0.22 mm on the bundled spec), i.e. 0.044 m/s
@@ -37,7 +42,7 @@
 use design::gains::KalmanDesign;
 use model_spec::Spec;
 use model_spec::flat::{Arithmetic, FlatProgram, Registers, Signature};
-use model_spec::spec::GRAVITY;
+use model_spec::spec::{AccelBiasObserver, GRAVITY};
 
 use crate::VerifyError;
 use crate::controller::StateEstimate;
@@ -151,6 +156,53 @@ pub struct SensorDecoding {
     pub encoders: EncoderGeometry,
 }
 
+/// The observer of the pitch estimate's offset (`estimator.accel_bias_poles`), as the
+/// firmware's `accel_bias` runs it ([`AccelBiasObserver`] gives the law): the integral p
+/// of the corrected pitch tracks `q = c_v·ẋ + c_w·θ̇`, and the discrepancy, clamped and
+/// weighted near upright, moves the offset estimate. Every clamp is the firmware's.
+#[derive(Clone, Debug)]
+struct OffsetObserver {
+    law: AccelBiasObserver,
+    /// p is held within ± this ([`AccelBiasObserver::q_bound`]).
+    q_bound: f64,
+    /// The declared pitch range, which the corrected pitch is held to.
+    theta_range: [f64; 2],
+    integral: f64,
+    offset: f64,
+}
+
+impl OffsetObserver {
+    fn new(spec: &Spec, law: &AccelBiasObserver) -> OffsetObserver {
+        let range = |name: &str| {
+            spec.state_index(name)
+                .map_or([0.0, 0.0], |i| spec.states[i].range)
+        };
+        OffsetObserver {
+            law: law.clone(),
+            q_bound: law.q_bound(range("x_dot"), range("theta_dot")),
+            theta_range: range("theta"),
+            integral: 0.0,
+            offset: 0.0,
+        }
+    }
+
+    /// The pitch with the offset removed; the observer steps to the next sample.
+    fn correct(&mut self, theta: f64, theta_dot: f64, x_dot: f64, ts: f64) -> f64 {
+        let law = &self.law;
+        let q = law.velocity_weight * x_dot + law.rate_weight * theta_dot;
+        let discrepancy = q - self.integral;
+        let learned = discrepancy.clamp(-law.discrepancy_limit, law.discrepancy_limit);
+        let scaled = theta / law.window;
+        let weight = (1.0 - scaled * scaled).clamp(0.0, 1.0);
+        let corrected = (theta - self.offset).clamp(self.theta_range[0], self.theta_range[1]);
+        self.integral = (self.integral + ts * corrected + ts * law.discrepancy_gain * discrepancy)
+            .clamp(-self.q_bound, self.q_bound);
+        self.offset = (self.offset - ts * law.offset_gain * weight * learned)
+            .clamp(-law.offset_limit, law.offset_limit);
+        corrected
+    }
+}
+
 /// The float estimator.
 #[derive(Clone, Debug)]
 pub struct Estimator {
@@ -168,19 +220,30 @@ pub struct Estimator {
     delta: f64,
     last: StateEstimate,
     compensation: Option<AccelerationModel>,
+    /// The accelerometer-bias observer, when the spec has one.
+    offset: Option<OffsetObserver>,
+    /// The observer as it starts, for [`Estimator::reset`].
+    offset_at_start: Option<OffsetObserver>,
 }
 
 impl Estimator {
     /// An estimator with the design's Kalman gain, its bias estimate held within
     /// `±bias_limit` (the spec's `estimator.bias_limit`).
     /// `compensation`: the model for [`Compensation::Model`], `None` for the plain filter.
+    /// `spec`'s accelerometer-bias observer runs after odometry when it has one.
     pub fn new(
+        spec: &Spec,
         decoding: SensorDecoding,
         kalman: &KalmanDesign,
-        ts: f64,
         bias_limit: f64,
         compensation: Option<AccelerationModel>,
     ) -> Result<Estimator, VerifyError> {
+        let ts = spec.target.sample_time;
+        let offset = spec
+            .estimator
+            .accel_bias
+            .as_ref()
+            .map(|law| OffsetObserver::new(spec, law));
         let gain = match kalman.gain.as_slice() {
             &[l_theta, l_bias] if l_theta.is_finite() && l_bias.is_finite() => [l_theta, l_bias],
             other => {
@@ -213,6 +276,8 @@ impl Estimator {
             delta: 0.0,
             last: StateEstimate::default(),
             compensation,
+            offset_at_start: offset.clone(),
+            offset,
         })
     }
 
@@ -226,6 +291,7 @@ impl Estimator {
         self.x = 0.0;
         self.delta = 0.0;
         self.last = StateEstimate::default();
+        self.offset.clone_from(&self.offset_at_start);
     }
 
     /// The last estimate.
@@ -335,9 +401,14 @@ impl Estimator {
         self.started = true;
         self.x = x;
         self.delta = delta;
+        let theta_dot = omega - bias;
+        let theta = match self.offset.as_mut() {
+            Some(observer) => observer.correct(self.theta, theta_dot, x_dot, self.ts),
+            None => self.theta,
+        };
         self.last = StateEstimate {
-            theta: self.theta,
-            theta_dot: omega - bias,
+            theta,
+            theta_dot,
             x,
             x_dot,
             delta,
@@ -345,5 +416,84 @@ impl Estimator {
             gyro_bias: self.bias,
         };
         self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bundled_observer() -> (Spec, AccelBiasObserver) {
+        let spec = match Spec::bundled() {
+            Ok(spec) => spec,
+            Err(diagnostics) => panic!("the bundled spec must validate:\n{diagnostics}"),
+        };
+        let Some(law) = spec.estimator.accel_bias.clone() else {
+            panic!("the bundled spec declares estimator.accel_bias_poles");
+        };
+        (spec, law)
+    }
+
+    /// At rest (θ = 0, θ̇ = ẋ = 0) the filter reads the offset δ, and the observer must
+    /// learn exactly δ: the corrected pitch goes to 0 for every offset within its limit.
+    #[test]
+    fn at_rest_the_offset_estimate_converges_to_the_offset() {
+        let (spec, law) = bundled_observer();
+        let ts = spec.target.sample_time;
+        for fraction in [-0.9, -0.5, 0.1, 0.5, 0.9] {
+            let offset = fraction * law.offset_limit;
+            let mut observer = OffsetObserver::new(&spec, &law);
+            let mut corrected = offset;
+            // 20 s: many times the slower error pole's time constant.
+            for _ in 0..(20.0 / ts) as usize {
+                corrected = observer.correct(offset, 0.0, 0.0, ts);
+            }
+            assert!(
+                corrected.abs() < 1e-6 * law.offset_limit
+                    && (observer.offset - offset).abs() < 1e-6 * law.offset_limit,
+                "offset {offset}: corrected pitch {corrected}, estimate {}",
+                observer.offset
+            );
+        }
+    }
+
+    /// The weights make q's rate the pitch whatever the torque, on the balance plant
+    /// linearized at upright: `c_v·∂ẍ/∂C + c_w·∂θ̈/∂C = 0` and `c_v·∂ẍ/∂θ + c_w·∂θ̈/∂θ = 1`.
+    #[test]
+    fn the_observed_combination_has_the_pitch_as_its_rate_whatever_the_torque() {
+        let (spec, law) = bundled_observer();
+        let linear = match spec.linearize_upright() {
+            Ok(linear) => linear,
+            Err(error) => panic!("the bundled spec linearizes: {error}"),
+        };
+        let index = |name: &str| match spec.state_index(name) {
+            Some(i) => i,
+            None => panic!("no state {name}"),
+        };
+        let Some(torque) = spec.input_index("C") else {
+            panic!("no input C");
+        };
+        let (theta, rate, velocity) = (index("theta"), index("theta_dot"), index("x_dot"));
+        let through_torque = law.velocity_weight * linear.b[velocity][torque]
+            + law.rate_weight * linear.b[rate][torque];
+        let through_pitch = law.velocity_weight * linear.a[velocity][theta]
+            + law.rate_weight * linear.a[rate][theta];
+        assert!(through_torque.abs() < 1e-12, "torque term {through_torque}");
+        assert!(
+            (through_pitch - 1.0).abs() < 1e-12,
+            "pitch term {through_pitch}"
+        );
+    }
+
+    /// Away from upright the offset does not move: the weight is 0 beyond the window.
+    #[test]
+    fn beyond_the_window_the_offset_is_not_learned() {
+        let (spec, law) = bundled_observer();
+        let ts = spec.target.sample_time;
+        let mut observer = OffsetObserver::new(&spec, &law);
+        for _ in 0..1000 {
+            observer.correct(1.5 * law.window, 0.0, 0.0, ts);
+        }
+        assert_eq!(observer.offset, 0.0);
     }
 }

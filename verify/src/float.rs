@@ -446,9 +446,9 @@ impl FloatController {
             torque_limit: spec.actuators.wheel.torque_limit,
             ts,
             estimator: Estimator::new(
+                spec,
                 decoding,
                 kalman,
-                ts,
                 spec.estimator.bias_limit,
                 match compensation {
                     Compensation::Model => Some(AccelerationModel::new(spec)?),

@@ -657,12 +657,35 @@ impl Wiring {
            sample, so that the rates start at zero rather than at the first position
            over Ts. */
         odometry_step(&balancer->odometry, &motion_inputs, &motion);
-    }}
-    balancer->x_last = motion.x;
-    balancer->delta_last = motion.delta;
-",
+    }}",
             self.torque_prev.c("balancer->torque_prev"),
             self.theta_for_odometry.c("estimate.theta"),
+        );
+        if let Some(observer) = self.accel_bias {
+            let _ = writeln!(
+                text,
+                "    /* The pitch offset of the accelerometer bias, removed before the law sees the
+       pitch (odometry keeps the filter's, which it was given). */
+    {{
+        accel_bias_inputs offset_inputs;
+        accel_bias_outputs corrected;
+        offset_inputs.theta = {};
+        offset_inputs.theta_dot = {};
+        offset_inputs.x_dot = {};
+        accel_bias_step(&balancer->accel_bias, &offset_inputs, &corrected);
+        estimate.theta = {};
+    }}",
+                observer.theta.c("estimate.theta"),
+                observer.theta_dot.c("estimate.theta_dot"),
+                observer.x_dot.c("motion.x_dot"),
+                observer.corrected.c("corrected.theta"),
+            );
+        }
+        let _ = writeln!(
+            text,
+            "    balancer->x_last = motion.x;
+    balancer->delta_last = motion.delta;
+"
         );
         let lean_limit = n.constant("LEAN_LIMIT");
         let rate_limit = n.constant("RATE_LIMIT");

@@ -6,7 +6,8 @@
 //!    wide, in a `u16` up to 16 bits and a `u32` above) are differenced modulo 2^bits,
 //!    sign-extended, and accumulated, saturating at the range odometry declares;
 //! 2. `kalman`: pitch and pitch rate from the gyro and accelerometer codes;
-//! 3. `odometry`: position, heading and their rates;
+//! 3. `odometry`: position, heading and their rates; then, when the spec has one, the
+//!    accelerometer-bias observer `accel_bias`, whose corrected pitch the laws read;
 //! 4. the selected pitch law (pole placement, PID, backstepping or sliding mode) gives C_T;
 //!    the position PD gives C_X, added to it (`combine = "additive"`) or left out
 //!    (`"printed"`, the paper's self-cancelling form);
@@ -157,6 +158,19 @@ pub struct PositionWiring {
     pub torque: Convert,
 }
 
+/// The accelerometer-bias observer, run after odometry: the laws see its pitch.
+#[derive(Clone, Copy, Debug)]
+pub struct AccelBiasWiring {
+    /// kalman's `theta` into its `theta`.
+    pub theta: Convert,
+    /// kalman's `theta_dot` into its `theta_dot`.
+    pub theta_dot: Convert,
+    /// odometry's `x_dot` into its `x_dot`.
+    pub x_dot: Convert,
+    /// Its corrected `theta` back into kalman's pitch format, which the laws read.
+    pub corrected: Convert,
+}
+
 /// The yaw PD.
 #[derive(Clone, Copy, Debug)]
 pub struct YawWiring {
@@ -224,6 +238,8 @@ pub struct Wiring {
     pub position: Option<PositionWiring>,
     /// The yaw PD; `None` when the spec has none.
     pub yaw: Option<YawWiring>,
+    /// The accelerometer-bias observer; `None` when the spec has none.
+    pub accel_bias: Option<AccelBiasWiring>,
     /// Whether C = C_X + C_T (`combine = "additive"`).
     pub additive: bool,
     /// The encoder front end.
@@ -451,6 +467,16 @@ impl Wiring {
             None
         };
 
+        let accel_bias = if m.module("accel_bias").is_ok() {
+            Some(AccelBiasWiring {
+                theta: Convert::new(theta, m.input("accel_bias", "theta")?),
+                theta_dot: Convert::new(theta_dot, m.input("accel_bias", "theta_dot")?),
+                x_dot: Convert::new(x_dot, m.input("accel_bias", "x_dot")?),
+                corrected: Convert::new(m.output("accel_bias", "theta")?, theta),
+            })
+        } else {
+            None
+        };
         let kalman_theta = m
             .module("kalman")?
             .states()
@@ -469,10 +495,15 @@ impl Wiring {
         let docs = WiringDocs {
             summary: format!(
                 "The top-level controller: raw sensor readings in, wheel torque commands out.\n\n\
-                 Every sample it runs the encoder front end, `kalman`, `odometry`, the selected pitch \
+                 Every sample it runs the encoder front end, `kalman`, `odometry`{}, the selected pitch \
                  law, the position PD (combined {}), `yaw` and `torque_split`. Commands are the \
                  robot's operations (section II of the paper). Values pass between modules through \
                  `fx` shifts with round-to-nearest and saturation.",
+                if m.module("accel_bias").is_ok() {
+                    ", `accel_bias` (the pitch offset of the accelerometer bias, removed before the law)"
+                } else {
+                    ""
+                },
                 if additive {
                     "additively, C = C_X + C_T"
                 } else {
@@ -502,6 +533,7 @@ impl Wiring {
         Ok(Wiring {
             position,
             yaw,
+            accel_bias,
             additive,
             counters: CounterFrontEnd {
                 bits: spec.sensors.encoders.counter_bits,

@@ -193,6 +193,26 @@ impl Wiring {
         let kalman_theta_field = ident(&self.kalman_theta_field);
         let initial_theta = self.initial_theta.rust(quote! { initial.theta });
         let theta_for_odometry = self.theta_for_odometry.rust(theta);
+        let (estimate_binding, remove_offset) = match self.accel_bias {
+            Some(observer) => {
+                let t = observer.theta.rust(quote! { estimate.theta });
+                let r = observer.theta_dot.rust(quote! { estimate.theta_dot });
+                let v = observer.x_dot.rust(quote! { motion.x_dot });
+                let corrected = observer.corrected.rust(quote! { corrected.theta });
+                (
+                    quote! { mut estimate },
+                    quote! {
+                        // The pitch offset of the accelerometer bias, removed before the law
+                        // sees the pitch (odometry keeps the filter's, which it was given).
+                        let corrected = accel_bias::step(&mut self.accel_bias, &accel_bias::Inputs {
+                            theta: #t, theta_dot: #r, x_dot: #v,
+                        });
+                        estimate.theta = #corrected;
+                    },
+                )
+            }
+            None => (quote! { estimate }, quote! {}),
+        };
         let total_type = ident(self.total.rust_type());
         let x_type = ident(self.x.rust_type());
         let delta_type = ident(self.delta.rust_type());
@@ -417,7 +437,7 @@ impl Wiring {
                         self.wheel_left = fx::clamp16(fx::sat16(fx::add32(i32::from(self.wheel_left), step_left)), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
                         self.wheel_right = fx::clamp16(fx::sat16(fx::add32(i32::from(self.wheel_right), step_right)), -WHEEL_COUNT_LIMIT, WHEEL_COUNT_LIMIT);
 
-                        let estimate = kalman::step(&mut self.kalman, &kalman::Inputs {
+                        let #estimate_binding = kalman::step(&mut self.kalman, &kalman::Inputs {
                             gyro_code: readings.gyro,
                             accel_x_code: readings.accel_x,
                             accel_z_code: readings.accel_z,
@@ -435,6 +455,7 @@ impl Wiring {
                             // the first position over Ts.
                             motion = odometry::step(&mut self.odometry, &motion_inputs);
                         }
+                        #remove_offset
                         let (x, x_dot, delta, delta_dot) = (motion.x, motion.x_dot, motion.delta, motion.delta_dot);
                         self.x_last = x;
                         self.delta_last = delta;

@@ -13,7 +13,8 @@
 //!    last sample), `θ_acc = atan2(a_x + ẍ̂·cosθ⁻, max(a_z − ẍ̂·sinθ⁻, floor))`, the update
 //!    with the design's gain, `θ̇̂ = ω − b̂⁺`;
 //! 3. odometry from the encoders (relative to the body) with the *estimated* pitch,
-//!    `x̂ = R·(φ_rel + θ̂)`, and one-sample differences for the rates;
+//!    `x̂ = R·(φ_rel + θ̂)`, and one-sample differences for the rates; then, when the spec
+//!    has one, the accelerometer-bias observer, whose corrected pitch the laws see;
 //! 4. the pitch law (pole placement with its clamped position part; PID with its
 //!    integrator; backstepping with its integrator and the spec's f, g inversion; sliding
 //!    mode), then the position PD added after it (`combine = "additive"`), then the yaw PD
@@ -32,6 +33,7 @@
 use model_spec::Spec;
 use model_spec::expr::{Expr, Func};
 use model_spec::interval::Interval;
+use model_spec::spec::AccelBiasObserver;
 
 use super::program::{Clamp, ClampKind, LoopProgram, LoopState, SampledPlant, Signal, Update};
 use super::{ImplementedError, PitchLaw, Scope};
@@ -225,6 +227,84 @@ fn saturation(lo: f64, hi: f64, channel: &str) -> Option<Clamp> {
 
 fn symmetric_idle(limit: f64, reason: &str) -> Option<Clamp> {
     idle(-limit.abs(), limit.abs(), reason)
+}
+
+/// The firmware's `accel_bias` (the law is [`AccelBiasObserver`]'s) on the filter's pitch,
+/// rate and odometry's velocity: the corrected pitch `θ̂ − δ̂`, with p and δ̂ remembered.
+/// The learning weight `max(0, 1 − (θ̂/window)²)` is 1 at upright with zero slope.
+fn accel_bias_observer(
+    w: &mut Writer,
+    observer: &AccelBiasObserver,
+    ts: f64,
+    [theta, rate, velocity]: [&Expr; 3],
+    (t_lo, t_hi): (f64, f64),
+    q_bound: f64,
+) -> Expr {
+    let q = w.signal(
+        "@q",
+        add(
+            scaled(observer.velocity_weight, velocity.clone()),
+            scaled(observer.rate_weight, rate.clone()),
+        ),
+        None,
+        "q = c_v·ẋ̂ + c_w·θ̇̂, whose rate is θ on the linearized plant",
+    );
+    let discrepancy = w.signal(
+        "@discrepancy",
+        sub(q, var("@offset_integral")),
+        None,
+        "q − p",
+    );
+    let learned = w.signal(
+        "@learned",
+        discrepancy.clone(),
+        symmetric_idle(observer.discrepancy_limit, "offset learning rate"),
+        "the discrepancy the offset learns from",
+    );
+    let scaled_pitch = scaled(1.0 / observer.window, theta.clone());
+    let weight = w.signal(
+        "@weight",
+        sub(num(1.0), mul(scaled_pitch.clone(), scaled_pitch)),
+        idle(0.0, f64::INFINITY, "learning window"),
+        "learning weight 1 − (θ̂/window)²",
+    );
+    let corrected = w.signal(
+        "@theta_corrected",
+        sub(theta.clone(), var("@offset")),
+        idle(t_lo, t_hi, "pitch range"),
+        "pitch with the offset removed θ̂ − δ̂",
+    );
+    w.signal(
+        "@offset_integral_next",
+        add(
+            add(var("@offset_integral"), scaled(ts, corrected.clone())),
+            scaled(ts * observer.discrepancy_gain, discrepancy),
+        ),
+        symmetric_idle(q_bound, "range of q"),
+        "p after this sample",
+    );
+    w.signal(
+        "@offset_next",
+        sub(
+            var("@offset"),
+            scaled(ts * observer.offset_gain, mul(weight, learned)),
+        ),
+        symmetric_idle(observer.offset_limit, "offset estimate range"),
+        "δ̂ after this sample",
+    );
+    w.memory(
+        "@offset_integral",
+        "@offset_integral_next",
+        None,
+        "the observer's integral p of the corrected pitch",
+    );
+    w.memory(
+        "@offset",
+        "@offset_next",
+        None,
+        "the observer's pitch offset δ̂",
+    );
+    corrected
 }
 
 /// The pitch dynamics split as the nonlinear laws use it: `f(θ, θ̇) = θ̈|_{C=0}` and
@@ -583,6 +663,18 @@ pub fn program(
         Some("x"),
         "odometry's previous position",
     );
+    // 3b. The accelerometer-bias observer, when the spec has one: the laws see its pitch.
+    let theta_est = match &spec.estimator.accel_bias {
+        Some(observer) => accel_bias_observer(
+            &mut w,
+            observer,
+            ts,
+            [&theta_est, &rate_est, &x_dot_est],
+            (t_lo, t_hi),
+            observer.q_bound([v_lo, v_hi], [r_lo, r_hi]),
+        ),
+        None => theta_est,
+    };
     let yaw_signals = if keep_yaw {
         let d_nominal = parameter(&nominal, "D", "wheel distance")?;
         let d_plant = parameter(plant_parameter, "D", "wheel distance")?;

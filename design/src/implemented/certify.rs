@@ -272,7 +272,8 @@ pub fn common_p_obstruction(matrices: &[DMatrix<f64>], labels: &[String]) -> Opt
 
 /// Certifies a set of loop matrices (one per parameter point) block by block, with the
 /// lines of equilibria reduced; `what` names the loops in the detail. The matrices are
-/// first written in the coordinates `S·ξ` (the loop's difference coordinates). `labels`
+/// first written in the coordinates `S·ξ` (the loop's difference coordinates), in which
+/// the enclosures and the opened loops are given. `labels`
 /// name the loops (`nominal`, then each vertex) in the detail. With more than one loop, a
 /// block that [`common_p_obstruction`] shows to have no common P fails without a solve.
 #[allow(clippy::too_many_arguments)]
@@ -300,39 +301,11 @@ pub fn certify_loops(
         .iter()
         .map(|a| coordinates * a * &inverse)
         .collect();
-    // The same change of coordinates on the enclosures: S and S⁻¹ are integer matrices, so
-    // exact in f64 (checked), and the products are outward rounded. `left`/`right` say
-    // which sides get S and S⁻¹ (A: both, B: S only, K: S⁻¹ only).
-    let exact_coordinates =
-        (coordinates * &inverse) == DMatrix::<f64>::identity(inverse.nrows(), inverse.ncols());
-    let (s, s_inverse) = (
-        IntervalMatrix::from_points(coordinates),
-        IntervalMatrix::from_points(&inverse),
-    );
-    let transform = |m: &IntervalMatrix, left: bool, right: bool| {
-        if !exact_coordinates {
-            return Err("the difference coordinates are not exact in f64".to_string());
-        }
-        let m = if left { s.mul(m) } else { Some(m.clone()) };
-        m.and_then(|m| if right { m.mul(&s_inverse) } else { Some(m) })
-            .ok_or_else(|| "the loop enclosure has the wrong shape".to_string())
-    };
-    let enclosures: Vec<Result<IntervalMatrix, String>> = enclosures
-        .iter()
-        .map(|enclosure| transform(enclosure.as_ref().map_err(Clone::clone)?, true, true))
-        .collect();
-    // The opened loops in the same coordinates: S·A_ol·S⁻¹, S·B_ol and K·S⁻¹.
-    let opened: Vec<Result<OpenLoopEnclosure, String>> = opened
-        .iter()
-        .map(|open| {
-            let open = open.as_ref().map_err(Clone::clone)?;
-            Ok(OpenLoopEnclosure {
-                a: transform(&open.a, true, true)?,
-                b: transform(&open.b, true, false)?,
-                gain: transform(&open.gain, false, true)?,
-            })
-        })
-        .collect();
+    // The enclosures are written in these coordinates already
+    // ([`super::program::LoopProgram::closed_loop_enclosure`]): transforming an enclosure
+    // after the fact would lose the exact cancellation of a memory and its original.
+    let enclosures: Vec<Result<IntervalMatrix, String>> = enclosures.to_vec();
+    let opened: Vec<Result<OpenLoopEnclosure, String>> = opened.to_vec();
     let Some(nominal) = matrices.first() else {
         return failed("no loop to certify".into());
     };

@@ -460,8 +460,9 @@ impl LoopProgram {
             .collect()
     }
 
-    /// A sound enclosure of the linear closed loop with every clamp idle (the exact
-    /// [`LinearStep::closed_loop`]): each signal's partial derivatives at upright in
+    /// A sound enclosure of the linear closed loop with every clamp idle, in the difference
+    /// coordinates (of `S·A_cl·S⁻¹`, with A_cl the exact [`LinearStep::closed_loop`] and S
+    /// [`Self::difference_coordinates`]): each signal's partial derivatives at upright in
     /// outward-rounded interval arithmetic, chained with exact-aware interval products (so
     /// that an entry that is structurally zero stays exactly zero), and the plant by the
     /// enclosure of its exact ZOH. Fails when the plant has no enclosure, a derivative cannot
@@ -470,8 +471,8 @@ impl LoopProgram {
         self.loop_enclosure(None).map(|(closed, _)| closed)
     }
 
-    /// The loop opened at the signal `cut`: sound enclosures of A_ol, B_ol (one column) and
-    /// K with A_cl = A_ol + B_ol·K exactly, where K is `cut`'s row (its partial derivatives
+    /// The loop opened at the signal `cut`, in the difference coordinates: sound enclosures
+    /// of A_ol, B_ol (one column) and K with S·A_cl·S⁻¹ = A_ol + B_ol·K exactly, where K is `cut`'s row (its partial derivatives
     /// in the loop states) and B_ol how the rest of the step reads `cut`. A structure the
     /// closed loop's entries hide stays visible here: a state that only `cut` reads has an
     /// exactly-zero column in A_ol − I (for a conserved-quantity reduction).
@@ -498,11 +499,27 @@ impl LoopProgram {
         let width = n + usize::from(cut.is_some());
         let mut cut_row = None;
         let zero = Interval::point(0.0);
+        // Every row is written in the difference coordinates y = S·ξ from the start: each
+        // state is seeded with its row of S⁻¹ (ξ_i = y_i + y_j for a memory i tracking j),
+        // so that a copy and its original cancel exactly in `x_now − x_prev` before any
+        // outward-rounded slope multiplies them.
+        let s = self.difference_coordinates();
+        let s_inverse = s
+            .clone()
+            .try_inverse()
+            .ok_or("the difference coordinates are singular")?;
+        if &s * &s_inverse != DMatrix::<f64>::identity(n, n)
+            || s_inverse.iter().any(|v| v.fract() != 0.0)
+        {
+            return Err("the difference coordinates are not exact in f64".into());
+        }
         let mut rows: HashMap<&str, Vec<Interval>> = HashMap::new();
         let mut values: HashMap<&str, Interval> = HashMap::new();
         for (index, state) in self.states.iter().enumerate() {
             let mut row = vec![zero; width];
-            row[index] = Interval::point(1.0);
+            for (j, entry) in row.iter_mut().enumerate().take(n) {
+                *entry = Interval::point(s_inverse[(index, j)]);
+            }
             rows.insert(state.name.as_str(), row);
             values.insert(state.name.as_str(), zero);
         }
@@ -563,7 +580,7 @@ impl LoopProgram {
             });
         }
         let n_plant = self.plant.state_names.len();
-        let mut closed = IntervalMatrix::zeros(n, width);
+        let mut next_rows: Vec<Vec<Interval>> = Vec::with_capacity(n);
         for (index, state) in self.states.iter().enumerate() {
             let row = match &state.update {
                 Update::Plant => {
@@ -581,8 +598,19 @@ impl LoopProgram {
                     .cloned()
                     .ok_or_else(|| format!("the update of `{}` is no signal", state.name))?,
             };
+            next_rows.push(row);
+        }
+        // y⁺ = S·ξ⁺: S's entries are 0 and ±1.
+        let mut closed = IntervalMatrix::zeros(n, width);
+        for i in 0..n {
+            let mut row = vec![zero; width];
+            for (k, next) in next_rows.iter().enumerate() {
+                if s[(i, k)] != 0.0 {
+                    accumulate(&mut row, next, Interval::point(s[(i, k)]));
+                }
+            }
             for (j, entry) in row.into_iter().enumerate() {
-                closed.set(index, j, entry);
+                closed.set(i, j, entry);
             }
         }
         Ok((closed, cut_row))

@@ -30,6 +30,30 @@ pub const ACCEL_Z_FLOOR_FRACTION_OF_G: f64 = 0.2;
 /// margin.
 pub const BIAS_LIMIT_FACTOR: f64 = 2.0;
 
+/// `[estimator] accel_bias_limit` by default: this multiple of the pitch offset of the
+/// largest declared accelerometer bias, `sensors.accelerometer.bias / g`.
+pub const ACCEL_BIAS_LIMIT_FACTOR: f64 = 2.0;
+
+/// The smallest default `accel_bias_limit`, in accelerometer LSBs over g.
+pub const ACCEL_BIAS_LIMIT_MIN_LSB: f64 = 4.0;
+
+/// `[estimator] accel_bias_window` by default, rad: the offset is learned only where the
+/// pitch estimate is within this of upright (the weight `1 − (θ̂/window)²`). At 0.1 rad
+/// sin θ differs from θ by 0.17 %, so the linear combination the observer integrates is a
+/// fair model of the robot inside it, and a recovery from a large tilt teaches it nothing.
+pub const ACCEL_BIAS_WINDOW: f64 = 0.1;
+
+/// The discrepancy the offset estimate moves by is clamped to this multiple of the
+/// discrepancy the largest offset holds at rest, `accel_bias_limit / g_q`: the observer is
+/// linear for every offset it may estimate, and a transient moves it at a bounded rate.
+pub const ACCEL_BIAS_DISCREPANCY_ROOM: f64 = 4.0;
+
+/// `accel_bias_limit` by default, rad: [`ACCEL_BIAS_LIMIT_FACTOR`] times the offset of the
+/// declared bias, and at least [`ACCEL_BIAS_LIMIT_MIN_LSB`] accelerometer LSBs over g.
+pub fn accel_bias_limit(bias: f64, lsb: f64, gravity: f64) -> f64 {
+    (ACCEL_BIAS_LIMIT_FACTOR * bias).max(ACCEL_BIAS_LIMIT_MIN_LSB * lsb) / gravity
+}
+
 /// The smallest default `bias_limit`, in gyro LSBs: a gyro declared without bias still
 /// gets a few codes of room, which noise alone moves the estimate through.
 pub const BIAS_LIMIT_MIN_LSB: f64 = 4.0;

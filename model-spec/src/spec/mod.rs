@@ -483,6 +483,58 @@ pub struct Estimator {
     /// The gyro-bias estimate is held within +/- this, rad/s (default twice
     /// `sensors.gyro.bias`, at least a few gyro LSBs, [`defaults::bias_limit`]).
     pub bias_limit: f64,
+    /// The observer of the pitch offset an accelerometer bias puts in the estimate
+    /// (`estimator.accel_bias_poles`); `None` when the spec asks for none.
+    pub accel_bias: Option<AccelBiasObserver>,
+}
+
+/// The observer of the pitch estimate's offset δ (an accelerometer bias b reads as a lean
+/// of about b/g), from the encoders: on the balance plant linearized at upright the
+/// combination `q = c_v·ẋ + c_w·θ̇` has `q̇ = θ` whatever the torque, so integrating the
+/// corrected pitch must reproduce q, and the discrepancy reveals the offset:
+///
+/// `p⁺ = p + Ts·(θ̂ − δ̂) + Ts·g_q·(q − p)`, `δ̂⁺ = δ̂ − Ts·g_δ·w(θ̂)·clamp(q − p)`,
+///
+/// with the error dynamics `s² + g_q·s + g_δ` (the spec's two poles). The weight
+/// `w(θ̂) = max(0, 1 − (θ̂/window)²)` keeps the offset still away from upright, where the
+/// linear q is no model of the robot; it is 1 with zero slope at upright, so the loop's
+/// linearization does not see it. At rest θ = 0, so the estimate there is exact whatever
+/// the model's error.
+#[derive(Clone, Debug, Serialize)]
+pub struct AccelBiasObserver {
+    /// The error dynamics' poles (`estimator.accel_bias_poles`).
+    pub poles: Vec<Pole>,
+    /// g_q = −(p₁ + p₂), 1/s.
+    pub discrepancy_gain: f64,
+    /// g_δ = p₁·p₂, 1/s².
+    pub offset_gain: f64,
+    /// c_v, rad·s²/m (filled once the dynamics are known to linearize; 0 until then).
+    pub velocity_weight: f64,
+    /// c_w, s² (likewise).
+    pub rate_weight: f64,
+    /// δ̂ is held within ± this, rad (`estimator.accel_bias_limit`, default
+    /// [`defaults::accel_bias_limit`]).
+    pub offset_limit: f64,
+    /// The discrepancy the offset moves by is held within ± this, rad·s
+    /// ([`defaults::ACCEL_BIAS_DISCREPANCY_ROOM`] times the steady discrepancy of the
+    /// largest offset, `offset_limit/g_q`).
+    pub discrepancy_limit: f64,
+    /// The pitch estimate beyond which the offset is not learned, rad
+    /// (`estimator.accel_bias_window`, default [`defaults::ACCEL_BIAS_WINDOW`]).
+    pub window: f64,
+}
+
+impl AccelBiasObserver {
+    /// The largest |q| = |c_v·ẋ + c_w·θ̇| over the ranges of ẋ and θ̇: p is held within it.
+    pub fn q_bound(&self, velocity: [f64; 2], rate: [f64; 2]) -> f64 {
+        let mut bound: f64 = 0.0;
+        for v in velocity {
+            for r in rate {
+                bound = bound.max((self.velocity_weight * v + self.rate_weight * r).abs());
+            }
+        }
+        bound
+    }
 }
 
 /// The microcontroller the firmware targets.

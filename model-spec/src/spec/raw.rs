@@ -237,6 +237,12 @@ pub(crate) struct RawEstimator {
     pub accel_z_floor: Option<Spanned<f64>>,
     #[serde(default)]
     pub bias_limit: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub accel_bias_poles: Option<Spanned<Vec<Spanned<Pair>>>>,
+    #[serde(default)]
+    pub accel_bias_limit: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub accel_bias_window: Option<Spanned<f64>>,
 }
 
 /// `[commands]`: the limits the firmware holds operations to (each optional).

@@ -205,6 +205,7 @@ impl Checker<'_, '_, '_> {
             self.fill_yaw_gains(&mut spec);
             self.fill_pid_gains(&mut spec);
             self.fill_position_gains(&mut spec);
+            self.fill_accel_bias_weights(&mut spec);
             self.fill_backstepping_integral_limit(&mut spec);
             self.check_counter_width(&spec);
         }
@@ -1748,6 +1749,7 @@ impl Checker<'_, '_, '_> {
             );
             return None;
         }
+        let accel_bias = self.check_accel_bias_observer(estimator, sensors, gravity);
         if fine.contains(&false) {
             return None;
         }
@@ -1763,7 +1765,110 @@ impl Checker<'_, '_, '_> {
                     defaults::bias_limit(gyro.bias, lsb)
                 })
             }),
+            accel_bias: accel_bias?,
         })
+    }
+
+    /// `estimator.accel_bias_poles` and its limits: `Some(None)` without an observer,
+    /// `None` after an error. The weights c_v, c_w wait for the linearization
+    /// ([`Self::fill_accel_bias_weights`]).
+    fn check_accel_bias_observer(
+        &mut self,
+        estimator: &RawEstimator,
+        sensors: Option<&Sensors>,
+        gravity: Option<f64>,
+    ) -> Option<Option<AccelBiasObserver>> {
+        let limit =
+            self.optional_positive(&estimator.accel_bias_limit, "estimator.accel_bias_limit");
+        let window =
+            self.optional_positive(&estimator.accel_bias_window, "estimator.accel_bias_window");
+        let Some(raw_poles) = &estimator.accel_bias_poles else {
+            for (field, path) in [
+                (&estimator.accel_bias_limit, "estimator.accel_bias_limit"),
+                (&estimator.accel_bias_window, "estimator.accel_bias_window"),
+            ] {
+                if let Some(field) = field {
+                    self.c.error(
+                        field.span(),
+                        path,
+                        "only applies to the accelerometer-bias observer: give estimator.accel_bias_poles too",
+                    );
+                }
+            }
+            return Some(None);
+        };
+        let path = "estimator.accel_bias_poles";
+        let poles = self.check_poles(raw_poles, path)?;
+        if poles.len() != 2 {
+            self.c.error(
+                raw_poles.span(),
+                path,
+                format!(
+                    "takes 2 poles (the observer's error dynamics are of second order), got {}",
+                    poles.len()
+                ),
+            );
+            return None;
+        }
+        // Closed under conjugation (checked), so the sum and the product are real.
+        let discrepancy_gain = -(poles[0].re + poles[1].re);
+        let offset_gain = poles[0].re * poles[1].re - poles[0].im * poles[1].im;
+        let (limit, window) = (limit?, window?);
+        let gravity = gravity?;
+        let offset_limit = limit.unwrap_or_else(|| {
+            sensors.map_or(0.0, |s| {
+                let accelerometer = &s.accelerometer;
+                let lsb = accelerometer.full_scale
+                    / f64::from(1u32 << (accelerometer.adc_bits.max(1) - 1));
+                defaults::accel_bias_limit(accelerometer.bias, lsb, gravity)
+            })
+        });
+        Some(Some(AccelBiasObserver {
+            poles,
+            discrepancy_gain,
+            offset_gain,
+            velocity_weight: 0.0,
+            rate_weight: 0.0,
+            offset_limit,
+            discrepancy_limit: defaults::ACCEL_BIAS_DISCREPANCY_ROOM * offset_limit
+                / discrepancy_gain,
+            window: window.unwrap_or(defaults::ACCEL_BIAS_WINDOW),
+        }))
+    }
+
+    /// The accelerometer-bias observer's weights `c_v = b₂/Δ`, `c_w = −b₄/Δ`,
+    /// `Δ = b₂·a₄₁ − b₄·a₂₁`, from the balance plant linearized at upright: then
+    /// `q̇ = c_v·ẍ + c_w·θ̈` has no torque term and equals θ where θ̈ and ẍ depend on θ and
+    /// C alone (a velocity term only makes it approximate in transients: at rest the
+    /// estimate stays exact). Runs on a spec whose dynamics linearize.
+    fn fill_accel_bias_weights(&mut self, spec: &mut Spec) {
+        if spec.estimator.accel_bias.is_none() {
+            return;
+        }
+        let span = self
+            .raw
+            .estimator
+            .as_ref()
+            .and_then(|e| e.get_ref().accel_bias_poles.as_ref())
+            .map_or(0..0, Spanned::span);
+        let weights = Self::balance_plant(spec).and_then(|plant| {
+            let (a21, a41, b2, b4) = (plant.a[1][0], plant.a[3][0], plant.b[1], plant.b[3]);
+            let delta = b2 * a41 - b4 * a21;
+            let weights = (b2 / delta, -b4 / delta);
+            (delta != 0.0 && weights.0.is_finite() && weights.1.is_finite()).then_some(weights)
+        });
+        let Some((velocity_weight, rate_weight)) = weights else {
+            self.c.error(
+                span,
+                "estimator.accel_bias_poles",
+                "the observer needs a combination of x_dot and theta_dot whose rate is theta whatever the torque, and the balance plant linearized at upright has none (b2*a41 - b4*a21 = 0, or it does not linearize)",
+            );
+            return;
+        };
+        if let Some(observer) = &mut spec.estimator.accel_bias {
+            observer.velocity_weight = velocity_weight;
+            observer.rate_weight = rate_weight;
+        }
     }
 
     /// The `poles` span of `controllers.<controller>` (for diagnostics of designed gains).
