@@ -1,7 +1,9 @@
 //! Discrete decay-rate certificates: P ≻ 0 with AᵢᵀPAᵢ ⪯ ρ²P for every Aᵢ, and the best ρ.
 //!
 //! For a fixed ρ the conditions are LMIs in P; the best ρ is found by bisection between the
-//! spectral radius (no certificate can beat it) and 1. Each candidate P is re-verified from
+//! spectral radius (no certificate can beat it) and 1, after one try at the rate the
+//! bisection would end at (for a single loop, by the Stein equation when the solver fails
+//! there). Each candidate P is re-verified from
 //! eigenvalues before the bisection accepts it, so the reported ρ is one that was checked,
 //! not one the solver claimed.
 //!
@@ -110,6 +112,44 @@ pub(crate) fn solve_at_rate(
     Ok(value)
 }
 
+/// Where the Stein equation stands in for the solver, its rate is this fraction of the way
+/// from the spectral radius to 1: P grows like 1/(ρ² − radius²), and this far from the
+/// radius its conditioning leaves the interval proof room (at the bisection's own tightest
+/// rate, 2⁻¹² of the way, the proofs of the second robot's PID and backstepping loops
+/// failed).
+const STEIN_GAP_FRACTION: f64 = 1.0 / 16.0;
+
+/// For one loop, the solution of the Stein equation `(A/ρ)ᵀ·P·(A/ρ) − P = −I` at the rate ρ,
+/// re-verified like an LMI solution: the unique P = Σₖ (Aᵀ/ρ)ᵏ(A/ρ)ᵏ ⪰ I whenever ρ exceeds
+/// the spectral radius, with ρ²P − AᵀPA = ρ²I. A linear solve of size n², it holds at rates
+/// so close to the spectral radius that the interior-point solver's P, minimizing its trace
+/// on the boundary, no longer passes the re-check (a loop with an observer's near-repeated
+/// poles).
+fn stein_at_rate(a: &DMatrix<f64>, rho: f64) -> Result<DMatrix<f64>, String> {
+    let n = a.nrows();
+    let scaled = (a / rho).transpose();
+    // vec(Xᵀ·P·X) = (Xᵀ ⊗ Xᵀ)·vec(P) with column-major vec.
+    let system = DMatrix::<f64>::identity(n * n, n * n) - scaled.kronecker(&scaled);
+    let identity = DMatrix::<f64>::identity(n, n);
+    let right = DVector::from_column_slice(identity.as_slice());
+    let solution = system
+        .lu()
+        .solve(&right)
+        .ok_or("the Stein equation is singular at this rate")?;
+    let p = DMatrix::from_column_slice(n, n, solution.as_slice());
+    let p = (&p + p.transpose()) * 0.5;
+    if p.iter().any(|v| !v.is_finite()) || min_eigenvalue(&p) <= 0.0 {
+        return Err("re-check failed: the Stein solution is not positive definite".into());
+    }
+    let margin = decay_margin(a, &p, rho);
+    if margin.is_nan() || margin < 0.0 {
+        return Err(format!(
+            "re-check failed: rho^2 P - A'PA has relative margin {margin:.3e}"
+        ));
+    }
+    Ok(p)
+}
+
 /// The best common decay rate of a set of discrete closed loops, certified.
 pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOptions) -> DecayResult {
     let failed = |detail: String| DecayResult {
@@ -134,13 +174,23 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
     // first: when it holds it is the bisection's own answer, in one solve instead of 13.
     let tightest = spectral_radius
         + (1.0 - spectral_radius) * 0.5f64.powi(options.bisection_steps.min(64) as i32);
+    // A single loop that the solver cannot certify there gets the Stein solution at a rate
+    // [`STEIN_GAP_FRACTION`] of the way from its spectral radius to 1, which exists whenever
+    // the rate exceeds the spectral radius.
+    let stein_rate = spectral_radius + (1.0 - spectral_radius) * STEIN_GAP_FRACTION;
     let galloped = if spectral_radius < 1.0 {
-        solve_at_rate(matrices, tightest, options).ok()
+        solve_at_rate(matrices, tightest, options)
+            .map(|p| (tightest, p))
+            .or_else(|reason| match matrices {
+                [single] => stein_at_rate(single, stein_rate).map(|p| (stein_rate, p)),
+                _ => Err(reason),
+            })
+            .ok()
     } else {
         None
     };
     let (rho, p) = match galloped {
-        Some(p) => (tightest, p),
+        Some(found) => found,
         None => match bisect_rate(name, matrices, spectral_radius, tightest, options) {
             Ok(best) => best,
             Err(result) => return *result,
@@ -444,5 +494,59 @@ pub fn loop_certificate(
             );
             result
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Stein solution certifies a loop at rates just above its spectral radius, with
+    /// ρ²P − AᵀPA = ρ²I, where it exists, and is refused below it.
+    #[test]
+    fn the_stein_solution_certifies_every_rate_above_the_spectral_radius() {
+        // A rotation scaled to radius 0.99 beside a defective (Jordan) block at 0.98.
+        let a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                0.99 * 0.6,
+                -0.99 * 0.8,
+                0.0,
+                0.0, //
+                0.99 * 0.8,
+                0.99 * 0.6,
+                0.0,
+                0.0, //
+                0.0,
+                0.0,
+                0.98,
+                1.0, //
+                0.0,
+                0.0,
+                0.0,
+                0.98,
+            ],
+        );
+        for gap in [1e-2, 1e-4, 1e-6] {
+            let rho = 0.99 + gap;
+            let p = match stein_at_rate(&a, rho) {
+                Ok(p) => p,
+                Err(reason) => panic!("rho = {rho}: {reason}"),
+            };
+            assert!(min_eigenvalue(&p) >= 1.0 - 1e-9, "P >= I");
+            let residual = &p * (rho * rho)
+                - a.transpose() * &p * &a
+                - DMatrix::<f64>::identity(4, 4) * (rho * rho);
+            assert!(
+                residual.amax() <= 1e-9 * max_eigenvalue(&p),
+                "rho = {rho}: residual {}",
+                residual.amax()
+            );
+        }
+        assert!(
+            stein_at_rate(&a, 0.985).is_err(),
+            "below the spectral radius"
+        );
     }
 }
