@@ -186,6 +186,12 @@ impl OffsetObserver {
         }
     }
 
+    /// Back to power-up: no integral, no offset.
+    fn reset(&mut self) {
+        self.integral = 0.0;
+        self.offset = 0.0;
+    }
+
     /// The pitch with the offset removed; the observer steps to the next sample.
     fn correct(&mut self, theta: f64, theta_dot: f64, x_dot: f64, ts: f64) -> f64 {
         let law = &self.law;
@@ -222,23 +228,21 @@ pub struct Estimator {
     compensation: Option<AccelerationModel>,
     /// The accelerometer-bias observer, when the spec has one.
     offset: Option<OffsetObserver>,
-    /// The observer as it starts, for [`Estimator::reset`].
-    offset_at_start: Option<OffsetObserver>,
 }
 
 impl Estimator {
     /// An estimator with the design's Kalman gain, its bias estimate held within
-    /// `±bias_limit` (the spec's `estimator.bias_limit`).
+    /// `±estimator.bias_limit` and its sample time `spec`'s.
     /// `compensation`: the model for [`Compensation::Model`], `None` for the plain filter.
     /// `spec`'s accelerometer-bias observer runs after odometry when it has one.
     pub fn new(
         spec: &Spec,
         decoding: SensorDecoding,
         kalman: &KalmanDesign,
-        bias_limit: f64,
         compensation: Option<AccelerationModel>,
     ) -> Result<Estimator, VerifyError> {
         let ts = spec.target.sample_time;
+        let bias_limit = spec.estimator.bias_limit;
         let offset = spec
             .estimator
             .accel_bias
@@ -276,7 +280,6 @@ impl Estimator {
             delta: 0.0,
             last: StateEstimate::default(),
             compensation,
-            offset_at_start: offset.clone(),
             offset,
         })
     }
@@ -291,7 +294,9 @@ impl Estimator {
         self.x = 0.0;
         self.delta = 0.0;
         self.last = StateEstimate::default();
-        self.offset.clone_from(&self.offset_at_start);
+        if let Some(observer) = self.offset.as_mut() {
+            observer.reset();
+        }
     }
 
     /// The last estimate.

@@ -449,7 +449,6 @@ impl FloatController {
                 spec,
                 decoding,
                 kalman,
-                spec.estimator.bias_limit,
                 match compensation {
                     Compensation::Model => Some(AccelerationModel::new(spec)?),
                     Compensation::Off => None,

@@ -499,7 +499,7 @@ impl Wiring {
                  law, the position PD (combined {}), `yaw` and `torque_split`. Commands are the \
                  robot's operations (section II of the paper). Values pass between modules through \
                  `fx` shifts with round-to-nearest and saturation.",
-                if m.module("accel_bias").is_ok() {
+                if accel_bias.is_some() {
                     ", `accel_bias` (the pitch offset of the accelerometer bias, removed before the law)"
                 } else {
                     ""

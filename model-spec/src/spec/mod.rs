@@ -194,6 +194,11 @@ pub struct Sensors {
     pub encoders: Encoders,
 }
 
+/// One LSB of a signed ADC reading of `bits` bits spanning ±`full_scale`.
+pub fn adc_lsb(full_scale: f64, bits: u32) -> f64 {
+    full_scale / f64::from(1u32 << (bits.max(1) - 1))
+}
+
 /// A rate gyro read through an ADC.
 #[derive(Clone, Debug, Serialize)]
 pub struct Gyro {

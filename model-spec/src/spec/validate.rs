@@ -1761,8 +1761,7 @@ impl Checker<'_, '_, '_> {
             accel_z_floor: floor?.unwrap_or_else(|| gravity.map_or(0.0, defaults::accel_z_floor)),
             bias_limit: bias_limit?.unwrap_or_else(|| {
                 gyro.map_or(0.0, |gyro| {
-                    let lsb = gyro.full_scale / f64::from(1u32 << (gyro.adc_bits - 1));
-                    defaults::bias_limit(gyro.bias, lsb)
+                    defaults::bias_limit(gyro.bias, adc_lsb(gyro.full_scale, gyro.adc_bits))
                 })
             }),
             accel_bias: accel_bias?,
@@ -1818,8 +1817,7 @@ impl Checker<'_, '_, '_> {
         let offset_limit = limit.unwrap_or_else(|| {
             sensors.map_or(0.0, |s| {
                 let accelerometer = &s.accelerometer;
-                let lsb = accelerometer.full_scale
-                    / f64::from(1u32 << (accelerometer.adc_bits.max(1) - 1));
+                let lsb = adc_lsb(accelerometer.full_scale, accelerometer.adc_bits);
                 defaults::accel_bias_limit(accelerometer.bias, lsb, gravity)
             })
         });
