@@ -42,6 +42,11 @@ pub const KEPT_ENTRIES: usize = 16;
 /// ([`codegen::emit::f32`]), for `twsbr pil`'s baselines.
 pub const F32_BASELINES: &str = "baseline_f32.rs";
 
+/// The firmware's proven error bounds per law inside a cached firmware crate
+/// ([`codegen::ultimate::error_source_table`]), which the runner includes for the suite's
+/// ultimate bounds.
+pub const ERROR_SOURCES: &str = "error_sources.rs";
+
 /// The runner's executable inside its entry.
 const RUNNER_BINARY: &str = "twsbr-verify-runner";
 
@@ -138,6 +143,7 @@ impl Entry {
         firmware.join("Cargo.toml").is_file()
             && firmware.join("src/lib.rs").is_file()
             && firmware.join(F32_BASELINES).is_file()
+            && firmware.join(ERROR_SOURCES).is_file()
     }
 
     fn runner(&self) -> PathBuf {
@@ -236,7 +242,11 @@ pub fn cached_firmware(spec: &Spec) -> Result<PathBuf, CacheError> {
         // processor-in-the-loop's baselines.
         let path = partial.join(F32_BASELINES);
         std::fs::write(&path, codegen::emit::f32::source(&generated.modules))
-            .map_err(|e| format!("{}: {e}", path.display()))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        // The proven error bounds of every module, for the runner's ultimate bounds.
+        let path = partial.join(ERROR_SOURCES);
+        let table = codegen::ultimate::error_source_table(spec, &generated.modules)?;
+        std::fs::write(&path, table + "\n").map_err(|e| format!("{}: {e}", path.display()))
     });
     if let Err(message) = written {
         let _ = std::fs::remove_dir_all(&partial);
@@ -387,7 +397,9 @@ fn write_runner_crate(
         "//! The `twsbr verify` runner of `{path}` (spec SHA-256 `{sha}`), written by twsbr:\n\
          //! the suite of the `verify` crate over the firmware generated from that spec.\n\n\
          verify::firmware_adapter!(\n    /// The firmware generated from the spec.\n    SpecFirmware,\n    firmware,\n    spec_sha256 = \"{sha}\"\n);\n\n\
-         fn main() -> std::process::ExitCode {{\n    verify::command::main(&SpecFirmware)\n}}\n",
+         /// The firmware's proven error bounds, for the ultimate bounds (written by twsbr).\n\
+         const ERROR_SOURCES: &[verify::wobble::FirmwareErrorSource] = include!(\"../../firmware/{ERROR_SOURCES}\");\n\n\
+         fn main() -> std::process::ExitCode {{\n    verify::command::main(&SpecFirmware, ERROR_SOURCES)\n}}\n",
         path = spec.source.path.replace('`', "'"),
         sha = sha256_hex(&spec.source.text),
     );

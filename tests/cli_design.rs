@@ -145,6 +145,30 @@ fn the_json_report_has_the_documented_keys() {
         .cloned()
         .unwrap_or_default();
     assert!(!certificates.is_empty());
+    // `<law>.ultimate_bound` for every law, reported only; where it holds, its bound is
+    // a positive number of degrees, the same as its value.
+    for law in ["pole_placement", "pid", "backstepping", "sliding_mode"] {
+        let name = format!("{law}.ultimate_bound");
+        let Some(bound) = certificates.iter().find(|c| c["name"] == name.as_str()) else {
+            panic!("no {name} in {certificates:?}");
+        };
+        assert_eq!(bound["reported_only"], true, "{bound}");
+        if bound["holds"] == true {
+            let degrees = bound["theta_bound_deg"].as_f64();
+            assert!(degrees.is_some_and(|d| d > 0.0), "{bound}");
+            assert_eq!(bound["value"].as_f64(), degrees, "{bound}");
+        }
+    }
+    let holding = ["pole_placement", "sliding_mode"].map(|law| {
+        certificates
+            .iter()
+            .any(|c| c["name"] == format!("{law}.ultimate_bound").as_str() && c["holds"] == true)
+    });
+    assert_eq!(
+        holding,
+        [true, true],
+        "the bundled robot's linear-loop laws are bounded"
+    );
     for certificate in certificates {
         for key in [
             "name",

@@ -94,6 +94,29 @@ fn a_foreign_spec_is_verified_on_its_merits_and_its_runner_is_cached() {
     assert_eq!(json["spec"], spec.to_str().expect("utf-8 path"));
     assert_eq!(json["monte_carlo"]["runs"], 10);
     assert!(report.join("report.md").is_file());
+    // Every law's ultimate bound beside its noise-free wobble: the wobble was measured (the
+    // robot stood), and no bound that holds is exceeded by it.
+    let bounds = json["ultimate_bounds"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(bounds.len(), 4, "{}", json["ultimate_bounds"]);
+    for check in &bounds {
+        let wobble = check["theta_measured_deg"].as_f64();
+        assert!(wobble.is_some_and(|w| w > 0.0 && w < 5.0), "{check}");
+        assert_eq!(check["holds"], true, "{check}");
+        if let Some(bound) = check["theta_bound_deg"].as_f64() {
+            assert!(wobble.is_some_and(|w| w <= bound), "{check}");
+        }
+    }
+    let bounded = bounds
+        .iter()
+        .filter(|c| c["theta_bound_deg"].is_f64())
+        .count();
+    assert!(
+        bounded >= 2,
+        "pole placement and sliding mode have a bound: {bounds:?}"
+    );
     let runner = runner_directory(&stderr);
     let binary = binary_of(&runner);
     let built = std::fs::metadata(&binary)

@@ -86,6 +86,20 @@ pub fn sha256_hex(text: &str) -> String {
         })
 }
 
+/// Writes and compiles every module of the firmware of a designed spec, in the order the
+/// `Balancer` runs them.
+pub fn compile_firmware(
+    spec: &Spec,
+    design: &DesignReport,
+) -> Result<Vec<CompiledModule>, GenerateError> {
+    let options = CompileOptions::default();
+    Ok(firmware(spec, design)?
+        .programs
+        .iter()
+        .map(|program| compile(program, &options))
+        .collect::<Result<Vec<_>, _>>()?)
+}
+
 /// Designs, writes and compiles the firmware of a spec.
 pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
     let design = design::design(spec);
@@ -107,12 +121,7 @@ pub fn generate(spec: &Spec) -> Result<GeneratedFirmware, GenerateError> {
             reasons: reasons.join("\n"),
         });
     }
-    let programs = firmware(spec, &design)?.programs;
-    let options = CompileOptions::default();
-    let modules = programs
-        .iter()
-        .map(|program| compile(program, &options))
-        .collect::<Result<Vec<_>, _>>()?;
+    let modules = compile_firmware(spec, &design)?;
     let quantized_certificate = certify_quantized_gains(spec, &design, &modules)?;
     if let Some(certificate) = quantized_certificate.as_ref().filter(|c| !c.holds) {
         return Err(GenerateError::Uncertified {

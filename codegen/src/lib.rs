@@ -16,3 +16,4 @@ pub mod firmware;
 pub mod fixed;
 pub mod generate;
 pub mod program;
+pub mod ultimate;

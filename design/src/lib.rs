@@ -433,6 +433,20 @@ impl DesignReport {
     }
 }
 
+/// The gains the implemented loop takes from a design: the filter's and pole placement's.
+pub fn loop_gains(
+    kalman: &KalmanDesign,
+    pole_placement: Option<&PolePlacementDesign>,
+) -> implemented::LoopGains {
+    implemented::LoopGains {
+        kalman: [
+            kalman.gain.first().copied().unwrap_or(0.0),
+            kalman.gain.get(1).copied().unwrap_or(0.0),
+        ],
+        pole_placement: pole_placement.map(|design| design.k.clone()),
+    }
+}
+
 /// `<law>.implemented.decay` and `<law>.implemented.robust` for every declared pitch law:
 /// the linearized loop the firmware runs (filter, odometry, law, position and yaw PD, every
 /// one-sample memory), nominally and with one common P over the parameter box's vertices.
@@ -445,13 +459,7 @@ fn implemented_certificates(
     pole_placement: Option<&PolePlacementDesign>,
     options: &DecayOptions,
 ) -> Vec<Certificate> {
-    let gains = implemented::LoopGains {
-        kalman: [
-            kalman.gain.first().copied().unwrap_or(0.0),
-            kalman.gain.get(1).copied().unwrap_or(0.0),
-        ],
-        pole_placement: pole_placement.map(|design| design.k.clone()),
-    };
+    let gains = loop_gains(kalman, pole_placement);
     let mut certificates = Vec::new();
     for law in implemented::PitchLaw::declared(spec) {
         let decay_name = format!("{}.implemented.decay", law.name());
@@ -486,6 +494,8 @@ fn nonlinear_certificate(check: &NonlinearCheck) -> Certificate {
         detail: check.detail.clone(),
         value,
         theta0_deg: None,
+        theta_bound_deg: None,
+        theta_measured_deg: None,
         solver_status: format!("interval grid, {} cells", check.cells_checked),
         rigorous: if check.holds {
             rigorous::Rigorous {

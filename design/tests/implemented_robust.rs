@@ -35,14 +35,7 @@ fn loop_gains(report: &design::DesignReport) -> LoopGains {
     let Some(kalman) = &report.kalman else {
         panic!("no Kalman design: {:?}", report.failures);
     };
-    LoopGains {
-        kalman: [kalman.gain[0], kalman.gain[1]],
-        pole_placement: report
-            .controllers
-            .pole_placement
-            .as_ref()
-            .map(|d| d.k.clone()),
-    }
+    design::loop_gains(kalman, report.controllers.pole_placement.as_ref())
 }
 
 /// The spec with every declared uncertainty multiplied by `factor`.

@@ -30,7 +30,14 @@ pub fn run(
             return Outcome::InvalidInput;
         }
     };
-    let report = design::design(&spec);
+    let mut report = design::design(&spec);
+    // The ultimate bounds need the firmware's proven error bounds: codegen's, so they are
+    // added here, where both crates are in reach (design may not call codegen).
+    if report.failures.is_empty() {
+        report
+            .certificates
+            .extend(codegen::ultimate::ultimate_bounds(&spec, &report));
+    }
     if as_json {
         match serde_json::to_value(&report) {
             Ok(value) => {

@@ -21,6 +21,7 @@ use model_spec::Spec;
 use crate::directory::{DirectoryError, OutputDirectory};
 use crate::fixed::{Firmware, check_spec};
 use crate::suite::{SuiteOptions, run_count, run_suite};
+use crate::wobble::{FirmwareErrorSource, check_ultimate_bounds};
 
 /// The report directory when `--report` is not given.
 pub const DEFAULT_REPORT_DIR: &str = "target/twsbr-verify";
@@ -110,9 +111,11 @@ impl Exit {
 }
 
 /// A runner's `main`: parses the command line (usage errors exit 2) and runs [`run`].
-pub fn main(firmware: &dyn Firmware) -> ExitCode {
+/// `error_sources` are the firmware's proven error bounds, which the runner's writer
+/// (twsbr, with codegen) computed for the ultimate bounds.
+pub fn main(firmware: &dyn Firmware, error_sources: &[FirmwareErrorSource]) -> ExitCode {
     let arguments = Arguments::parse();
-    ExitCode::from(run(firmware, &arguments.spec, &arguments.options).code())
+    ExitCode::from(run(firmware, &arguments.spec, &arguments.options, error_sources).code())
 }
 
 /// Loads a spec, printing its diagnostics on failure.
@@ -134,7 +137,12 @@ fn load(path: &Path) -> Option<Spec> {
 /// `twsbr verify` on the spec at `path` with `firmware`: exit 0 when every check passes, 1
 /// when one fails (the report is still written), 2 for invalid input (the spec does not
 /// validate or is not the firmware's, the report directory is not the tool's).
-pub fn run(firmware: &dyn Firmware, path: &Path, options: &Options) -> Exit {
+pub fn run(
+    firmware: &dyn Firmware,
+    path: &Path,
+    options: &Options,
+    error_sources: &[FirmwareErrorSource],
+) -> Exit {
     let Some(spec) = load(path) else {
         return Exit::InvalidInput;
     };
@@ -182,13 +190,35 @@ pub fn run(firmware: &dyn Firmware, path: &Path, options: &Options) -> Exit {
         }
     });
     bar.finish_and_clear();
-    let result = match result {
+    let mut result = match result {
         Ok(result) => result,
         Err(error) => {
             eprintln!("error: verify could not run: {error}");
             return Exit::Failed;
         }
     };
+    match check_ultimate_bounds(firmware, &spec, &design, error_sources) {
+        Ok(checks) => {
+            for check in checks.iter().filter(|check| !check.holds) {
+                result.failures.push(format!(
+                    "{}.ultimate_bound: the noise-free wobble {} exceeds the bound {}",
+                    check.law,
+                    check
+                        .theta_measured_deg
+                        .map_or("(the run fell)".into(), |m| format!("{m:.4}°")),
+                    check
+                        .theta_bound_deg
+                        .map_or("—".into(), |b| format!("{b:.4}°"))
+                ));
+            }
+            result.ultimate_bounds = checks;
+            result.passed = result.failures.is_empty();
+        }
+        Err(error) => {
+            eprintln!("error: the noise-free runs could not run: {error}");
+            return Exit::Failed;
+        }
+    }
     let written = crate::output::write_report(&result, &design.certificates, &directory);
     if options.json {
         match serde_json::to_string_pretty(&result) {
@@ -215,6 +245,21 @@ pub fn run(firmware: &dyn Firmware, path: &Path, options: &Options) -> Exit {
             result.monte_carlo.runs,
             started.elapsed().as_secs_f64()
         );
+        for check in &result.ultimate_bounds {
+            println!(
+                "  {}.ultimate_bound: {}, the firmware's noise-free wobble {}{}",
+                check.law,
+                check
+                    .theta_bound_deg
+                    .map_or("no bound".into(), |b| format!("bound |θ| ≤ {b:.4}°")),
+                check
+                    .theta_measured_deg
+                    .map_or("— (fell)".into(), |m| format!("{m:.4}°")),
+                check
+                    .ratio
+                    .map_or(String::new(), |r| format!(" (bound/wobble {r:.1})"))
+            );
+        }
         for failure in &result.failures {
             println!("  FAIL {failure}");
         }

@@ -47,6 +47,7 @@ pub mod report;
 pub mod runner;
 pub mod sensors;
 pub mod suite;
+pub mod wobble;
 
 pub use controller::{Controller, StateEstimate, StepInfo};
 pub use estimation::Compensation;

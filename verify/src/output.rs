@@ -86,6 +86,32 @@ pub fn markdown(result: &SuiteResult, figures: &[String]) -> String {
             c.evidence
         );
     }
+    if !result.ultimate_bounds.is_empty() {
+        let _ = writeln!(
+            out,
+            "\n## Ultimate bounds beside the noise-free wobble\n\nThe bound: design's ℓ₁ sums on the implemented loop with every firmware error at its proven bound and the sensors quantized. The wobble: the firmware with ideal sensors, at rest from {}°, the largest |θ| over the last {} s of {} s. Target: bound within {}× of the wobble.\n\n| law | bound | wobble | bound / wobble | wobble within bound | within target |\n|---|---|---|---|---|---|",
+            crate::wobble::WOBBLE_TILT_DEG,
+            crate::wobble::WOBBLE_WINDOW,
+            crate::wobble::WOBBLE_DURATION,
+            crate::wobble::TARGET_RATIO
+        );
+        for check in &result.ultimate_bounds {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} | {} | {} |",
+                check.law,
+                check
+                    .theta_bound_deg
+                    .map_or("none".into(), |b| format!("{b:.4}°")),
+                check
+                    .theta_measured_deg
+                    .map_or("fell".into(), |m| format!("{m:.5}°")),
+                check.ratio.map_or("—".into(), |r| format!("{r:.0}")),
+                if check.holds { "yes" } else { "NO" },
+                if check.within_target { "yes" } else { "no" }
+            );
+        }
+    }
     let mc = &result.monte_carlo;
     let _ = writeln!(
         out,

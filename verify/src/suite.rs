@@ -161,6 +161,9 @@ pub struct SuiteResult {
     /// (ideal sensors, seed 1; for the figure, not serialized).
     #[serde(skip)]
     pub erratum_runs: Vec<Run>,
+    /// Each law's ultimate bound beside the firmware's noise-free wobble (filled by the
+    /// runner's command, which holds the firmware's error bounds; empty otherwise).
+    pub ultimate_bounds: Vec<crate::wobble::UltimateBoundCheck>,
     /// Every failed check, in words.
     pub failures: Vec<String>,
 }
@@ -526,6 +529,7 @@ pub fn run_suite(
         paper_claims,
         monte_carlo,
         erratum_runs,
+        ultimate_bounds: Vec::new(),
         failures,
     })
 }

@@ -213,6 +213,8 @@ pub fn common_decay(name: &str, matrices: &[DMatrix<f64>], options: &DecayOption
             ),
             value: Some(rho),
             theta0_deg: None,
+            theta_bound_deg: None,
+            theta_measured_deg: None,
             solver_status: "solved".into(),
             rigorous: Rigorous::unproven("no interval enclosure was given to prove it"),
             relied_on: false,

@@ -47,6 +47,12 @@ pub struct Certificate {
     /// For a region of attraction: the largest certified initial pitch, degrees.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta0_deg: Option<f64>,
+    /// For an ultimate bound: the proven bound on the steady pitch wobble, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta_bound_deg: Option<f64>,
+    /// For an ultimate bound: the wobble a noise-free run of the firmware shows, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta_measured_deg: Option<f64>,
     /// The solver's last status.
     pub solver_status: String,
     /// The proof in interval and exact rational arithmetic.
@@ -74,6 +80,8 @@ impl Certificate {
             detail: detail.into(),
             value: None,
             theta0_deg: None,
+            theta_bound_deg: None,
+            theta_measured_deg: None,
             solver_status: "not run".into(),
             rigorous: Rigorous::unproven("the certificate could not be set up"),
             relied_on: false,

@@ -171,6 +171,8 @@ pub fn saturation_certificate(
         ),
         value: Some(degrees),
         theta0_deg: None,
+        theta_bound_deg: None,
+        theta_measured_deg: None,
         solver_status: solution.status.to_string(),
         rigorous: Rigorous::unproven("the f64 certificate did not hold: nothing to prove"),
         relied_on: false,

@@ -304,7 +304,14 @@ fn accel_bias_observer(
         None,
         "the observer's pitch offset δ̂",
     );
-    corrected
+    // The module's output as the laws receive it, named apart from the value the
+    // integral's update uses (see `@x_est`).
+    w.signal(
+        "@theta_observed",
+        corrected,
+        None,
+        "the observer's pitch output θ̂ − δ̂",
+    )
 }
 
 /// The pitch dynamics split as the nonlinear laws use it: `f(θ, θ̇) = θ̈|_{C=0}` and
@@ -663,6 +670,10 @@ pub fn program(
         Some("x"),
         "odometry's previous position",
     );
+    // Odometry's outputs as the laws receive them: the same values, named apart from
+    // the signals odometry differences, so that an output's rounding (the ultimate
+    // bound's error sources) reaches the laws alone.
+    let x_now = w.signal("@x_est", x_now, None, "odometry's position output x̂");
     // 3b. The accelerometer-bias observer, when the spec has one: the laws see its pitch.
     let theta_est = match &spec.estimator.accel_bias {
         Some(observer) => accel_bias_observer(
@@ -704,6 +715,7 @@ pub fn program(
             Some("delta"),
             "odometry's previous heading",
         );
+        let delta_now = w.signal("@delta_est", delta_now, None, "odometry's heading output δ̂");
         Some((delta_now, delta_dot_est))
     } else {
         None

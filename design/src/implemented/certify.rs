@@ -501,6 +501,8 @@ pub fn certify_loops(
         detail: format!("{verdict}{what}: {}", texts.join("; ")),
         value: holds.then_some(rho),
         theta0_deg: None,
+        theta_bound_deg: None,
+        theta_measured_deg: None,
         solver_status: status,
         rigorous: Rigorous::unproven("the f64 certificate did not hold: nothing to prove"),
         relied_on: false,

@@ -8,7 +8,8 @@
 //! torque of the last sample (the compensation's `C_prev`), the filter's θ̂ and b̂,
 //! odometry's previous position (and heading), and the law's integrator.
 //!
-//! The certificates ([`certify`]) and the region of attraction ([`region`]) read the
+//! The certificates ([`certify`]), the region of attraction ([`region`]) and the ultimate
+//! bound ([`ultimate`], with the firmware's error sources as data) read the
 //! loop's matrices through this object, so that a later re-check (issue 14's rigorous
 //! arithmetic) can take the same data: [`ImplementedLoop::closed_loop`],
 //! [`ImplementedLoop::linear`], [`ImplementedLoop::program`].
@@ -26,6 +27,7 @@ pub mod program;
     clippy::needless_range_loop
 )]
 pub mod region;
+pub mod ultimate;
 
 use model_spec::Spec;
 use nalgebra::DMatrix;

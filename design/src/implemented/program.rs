@@ -231,8 +231,9 @@ pub struct IdleLimit {
 /// `ξ⁺ = next·[ξ; w; e]`, `w_i = clamp(channels[i].input·[ξ; w; e], lo_i, hi_i)`.
 ///
 /// `e` are optional additive errors ([`LoopProgram::linearize_with_errors`]): one per
-/// named signal (its value minus its linearization) and, when asked, one per plant state
-/// (the ZOH flow minus `Ad·x + Bd·u`). With them the linear rows describe the nonlinear
+/// named signal (its value minus its linearization; a memory's name puts the error on
+/// that memory's next value alone) and, when asked, one per plant state (the ZOH flow
+/// minus `Ad·x + Bd·u`). With them the linear rows describe the nonlinear
 /// step exactly; without them (`e` empty) they are its linearization.
 #[derive(Clone, Debug)]
 pub struct LinearStep {
@@ -622,8 +623,8 @@ impl LoopProgram {
     }
 
     /// The step linearized at upright with an additive error variable on each of
-    /// `error_signals` (before its clamp) and, with `flow_errors`, on each plant state's
-    /// next value.
+    /// `error_signals` (a signal's before its clamp, a memory's on its next value) and,
+    /// with `flow_errors`, on each plant state's next value.
     pub fn linearize_with_errors(
         &self,
         error_signals: &[&str],
@@ -767,12 +768,19 @@ impl LoopProgram {
                     row
                 }
                 Update::Signal(name) => {
-                    rows.get(name)
-                        .cloned()
-                        .ok_or_else(|| ProgramError::UnknownName {
-                            signal: state.name.clone(),
-                            name: name.clone(),
-                        })?
+                    let mut row =
+                        rows.get(name)
+                            .cloned()
+                            .ok_or_else(|| ProgramError::UnknownName {
+                                signal: state.name.clone(),
+                                name: name.clone(),
+                            })?;
+                    // An error named after a memory enters its next value only (the
+                    // firmware's rounding of a held state, not of the signal it holds).
+                    if let Some(column) = error_column(&state.name) {
+                        row[(0, column)] += 1.0;
+                    }
+                    row
                 }
             };
             next.row_mut(index).copy_from(&row);

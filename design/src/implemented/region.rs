@@ -521,6 +521,8 @@ impl Region {
                         ),
                         value: Some(degrees),
                         theta0_deg: Some(degrees),
+                        theta_bound_deg: None,
+                        theta_measured_deg: None,
                         solver_status: "solved".into(),
                         rigorous: Rigorous::unproven(
                             "the region is not proven in interval arithmetic",
