@@ -1,5 +1,6 @@
 //! The one-page HTML report, `report.html`, written beside `report.md`: the verdict, the
-//! design's certificates, the Monte Carlo summary with its histogram of settling times, the
+//! design's certificates, the ultimate bounds beside the noise-free wobble (when the runner
+//! computed them), the Monte Carlo summary with its histogram of settling times, the
 //! back-to-back table and the scenario figures.
 //!
 //! It opens from the file system with no server and no network: the style is inline, there
@@ -154,6 +155,38 @@ pub fn html(
             ]
         }),
     );
+
+    if !result.ultimate_bounds.is_empty() {
+        let _ = writeln!(
+            out,
+            "<h2>Ultimate bounds beside the noise-free wobble</h2>\n<p>Design's bound with the firmware's proven error bounds and the sensors' quantization; the firmware's wobble with ideal sensors, at rest from {}°, the largest |θ| over the last {} s of {} s; the target is a bound within {}× of the wobble.</p>",
+            crate::wobble::WOBBLE_TILT_DEG,
+            crate::wobble::WOBBLE_WINDOW,
+            crate::wobble::WOBBLE_DURATION,
+            crate::wobble::TARGET_RATIO
+        );
+        table(
+            &mut out,
+            &[
+                "law",
+                "bound, °",
+                "wobble, °",
+                "bound / wobble",
+                "wobble within bound",
+                "within target",
+            ],
+            result.ultimate_bounds.iter().map(|check| {
+                vec![
+                    Cell::Text(check.law.clone()),
+                    optional(check.theta_bound_deg, 4),
+                    optional(check.theta_measured_deg, 5),
+                    optional(check.ratio, 1),
+                    Cell::Verdict(check.holds, "yes", "no"),
+                    Cell::Verdict(check.within_target, "yes", "no"),
+                ]
+            }),
+        );
+    }
 
     let mc = &result.monte_carlo;
     let _ = writeln!(
