@@ -159,11 +159,8 @@ pub fn html(
     if !result.ultimate_bounds.is_empty() {
         let _ = writeln!(
             out,
-            "<h2>Ultimate bounds beside the noise-free wobble</h2>\n<p>Design's bound with the firmware's proven error bounds and the sensors' quantization; the firmware's wobble with ideal sensors, at rest from {}°, the largest |θ| over the last {} s of {} s; the target is a bound within {}× of the wobble.</p>",
-            crate::wobble::WOBBLE_TILT_DEG,
-            crate::wobble::WOBBLE_WINDOW,
-            crate::wobble::WOBBLE_DURATION,
-            crate::wobble::TARGET_RATIO
+            "<h2>Ultimate bounds beside the noise-free wobble</h2>\n<p>{}</p>",
+            escape(&crate::wobble::method())
         );
         table(
             &mut out,

@@ -89,11 +89,8 @@ pub fn markdown(result: &SuiteResult, figures: &[String]) -> String {
     if !result.ultimate_bounds.is_empty() {
         let _ = writeln!(
             out,
-            "\n## Ultimate bounds beside the noise-free wobble\n\nThe bound: design's ℓ₁ sums on the implemented loop with every firmware error at its proven bound and the sensors quantized. The wobble: the firmware with ideal sensors, at rest from {}°, the largest |θ| over the last {} s of {} s. Target: bound within {}× of the wobble.\n\n| law | bound | wobble | bound / wobble | wobble within bound | within target |\n|---|---|---|---|---|---|",
-            crate::wobble::WOBBLE_TILT_DEG,
-            crate::wobble::WOBBLE_WINDOW,
-            crate::wobble::WOBBLE_DURATION,
-            crate::wobble::TARGET_RATIO
+            "\n## Ultimate bounds beside the noise-free wobble\n\n{}\n\n| law | bound | wobble | bound / wobble | wobble within bound | within target |\n|---|---|---|---|---|---|",
+            crate::wobble::method()
         );
         for check in &result.ultimate_bounds {
             let _ = writeln!(

@@ -39,6 +39,13 @@ pub const WOBBLE_WINDOW: f64 = 10.0;
 /// The ratio of bound to wobble the issue asks for.
 pub const TARGET_RATIO: f64 = 10.0;
 
+/// What the reports say of the comparison, once for every format.
+pub fn method() -> String {
+    format!(
+        "The bound: design's ℓ₁ sums on the implemented loop with every firmware error at its proven bound and the sensors quantized. The wobble: the firmware with ideal sensors, at rest from {WOBBLE_TILT_DEG}°, the largest |θ| over the last {WOBBLE_WINDOW} s of {WOBBLE_DURATION} s. Target: bound within {TARGET_RATIO}× of the wobble."
+    )
+}
+
 /// One error source of the firmware as a runner carries it: (law, source, the loop
 /// signal or memory it enters at, bound).
 pub type FirmwareErrorSource = (&'static str, &'static str, &'static str, f64);
