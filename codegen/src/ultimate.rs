@@ -17,7 +17,7 @@
 use design::DesignReport;
 use design::certificates::Certificate;
 use design::implemented::PitchLaw;
-use design::implemented::ultimate::{ErrorSource, sensor_quantization, ultimate_bound};
+use design::implemented::ultimate::{ErrorSource, ultimate_bound, with_sensor_quantization};
 use model_spec::Spec;
 
 use crate::fixed::CompiledModule;
@@ -48,15 +48,18 @@ const PLACES: &[(&str, &str, &str)] = &[
     ("backstepping", "state z1", "@z"),
 ];
 
-/// Where a law module's torque enters: on the pitch torque before its clamp, or on the
-/// total when the module also runs its own position PD (its output is their sum).
-fn law_torque_at(spec: &Spec, law: PitchLaw) -> &'static str {
-    let own_position = spec
-        .controllers
+/// Whether the law's module runs its own position PD (its output is then the sum).
+fn has_own_position(spec: &Spec, law: PitchLaw) -> bool {
+    spec.controllers
         .position
         .as_ref()
-        .is_some_and(|position| position.own_gains(law.name()).is_some());
-    if own_position {
+        .is_some_and(|position| position.own_gains(law.name()).is_some())
+}
+
+/// Where a law module's torque enters: on the pitch torque before its clamp, or on the
+/// total when the module also runs its own position PD.
+fn law_torque_at(spec: &Spec, law: PitchLaw) -> &'static str {
+    if has_own_position(spec, law) {
         design::implemented::build::TOTAL_TORQUE
     } else {
         "@pitch_torque"
@@ -71,8 +74,7 @@ pub fn firmware_error_sources(
     compiled: &[CompiledModule],
     law: PitchLaw,
 ) -> Result<Vec<ErrorSource>, String> {
-    let shared_position = law != PitchLaw::PolePlacement
-        && law_torque_at(spec, law) != design::implemented::build::TOTAL_TORQUE;
+    let shared_position = law != PitchLaw::PolePlacement && !has_own_position(spec, law);
     let mut sources = Vec::new();
     for module in compiled {
         let name = module.program().name.as_str();
@@ -124,9 +126,10 @@ pub fn loop_error_sources(
     modules: &[CompiledModule],
     law: PitchLaw,
 ) -> Result<Vec<ErrorSource>, String> {
-    let mut sources = firmware_error_sources(spec, modules, law)?;
-    sources.extend(sensor_quantization(spec));
-    Ok(sources)
+    Ok(with_sensor_quantization(
+        spec,
+        firmware_error_sources(spec, modules, law)?,
+    ))
 }
 
 /// `<law>.ultimate_bound` for every declared law of a designed `spec`, its firmware

@@ -8,7 +8,7 @@ use std::path::Path;
 use design::implemented::ultimate::{ErrorSource, sensor_quantization, ultimate_bound};
 use design::implemented::{ImplementedLoop, LoopGains, PitchLaw, Scope};
 use model_spec::Spec;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 fn bundled() -> (Spec, LoopGains) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../model-spec/robots/asac2011.toml");
@@ -28,11 +28,7 @@ fn simulated_l1(spec: &Spec, gains: &LoopGains, law: PitchLaw, at: &str, samples
         .linearize_with_errors(&[at], false)
         .expect("it linearizes");
     let n = linear.n;
-    let mut next = DMatrix::zeros(n, n + 1);
-    for i in 0..n {
-        next.row_mut(i)
-            .copy_from(&linear.without_saturation(&linear.next.rows(i, 1).into_owned()));
-    }
+    let next = linear.next_without_saturation();
     let a = next.columns(0, n).into_owned();
     let theta = built.program.state_index("theta").expect("a pitch state");
     let mut state: DVector<f64> = next.column(n).into_owned();

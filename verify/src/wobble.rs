@@ -19,7 +19,7 @@ use serde::Serialize;
 
 use design::DesignReport;
 use design::implemented::PitchLaw;
-use design::implemented::ultimate::{ErrorSource, sensor_quantization, ultimate_bound};
+use design::implemented::ultimate::{ErrorSource, ultimate_bound, with_sensor_quantization};
 
 use crate::fixed::{Firmware, FixedController};
 use crate::float::ControllerKind;
@@ -89,7 +89,7 @@ pub fn check_ultimate_bounds(
         else {
             continue;
         };
-        let mut law_sources: Vec<ErrorSource> = sources
+        let firmware_sources: Vec<ErrorSource> = sources
             .iter()
             .filter(|(of, ..)| *of == law.name())
             .map(|(_, name, at, bound)| ErrorSource {
@@ -98,7 +98,7 @@ pub fn check_ultimate_bounds(
                 bound: *bound,
             })
             .collect();
-        law_sources.extend(sensor_quantization(spec));
+        let law_sources = with_sensor_quantization(spec, firmware_sources);
         let bound = ultimate_bound(spec, &gains, law, &law_sources);
         let theta_bound_deg = bound
             .certificate

@@ -210,6 +210,13 @@ pub struct Channel {
     pub input: DMatrix<f64>,
 }
 
+impl Channel {
+    /// How far its input may move from upright (zero there) before the clamp acts.
+    pub fn room(&self) -> f64 {
+        self.hi.min(-self.lo)
+    }
+}
+
 /// A clamp that must stay idle, linearized: `lo ≤ row·[ξ; w] + value_at_upright ≤ hi`.
 #[derive(Clone, Debug)]
 pub struct IdleLimit {
@@ -225,6 +232,20 @@ pub struct IdleLimit {
     pub lo: f64,
     /// The upper limit.
     pub hi: f64,
+}
+
+impl IdleLimit {
+    /// How far the signal may move from its value at upright before the clamp acts.
+    pub fn room(&self) -> f64 {
+        (self.hi - self.value_at_upright).min(self.value_at_upright - self.lo)
+    }
+}
+
+/// A row of `width` zeros with a one at `index`: a state's coordinate as a row.
+pub fn unit_row(width: usize, index: usize) -> DMatrix<f64> {
+    let mut row = DMatrix::zeros(1, width);
+    row[(0, index)] = 1.0;
+    row
 }
 
 /// The sample step linearized at upright, with its saturations explicit:
@@ -293,6 +314,16 @@ impl LinearStep {
             outputs.push(output);
         }
         split(row, &outputs)
+    }
+
+    /// The next state over `[ξ; e]` with every channel passing its input, `[A E]`.
+    pub fn next_without_saturation(&self) -> DMatrix<f64> {
+        let mut next = DMatrix::zeros(self.n, self.n + self.errors.len());
+        for i in 0..self.n {
+            next.row_mut(i)
+                .copy_from(&self.without_saturation(&self.next.rows(i, 1).into_owned()));
+        }
+        next
     }
 
     /// A row over `[ξ; w; e]` as a row over ξ, with the channel outputs given over ξ.

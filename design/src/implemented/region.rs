@@ -52,7 +52,7 @@ use model_spec::interval::Interval;
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use super::compiled::Compiled;
-use super::program::{LinearStep, LoopProgram};
+use super::program::{LinearStep, LoopProgram, unit_row};
 use super::{ImplementedLoop, LoopGains, PitchLaw, Scope};
 use crate::certificates::Certificate;
 use crate::certificates::decay::EIGENVALUE_AT_ONE;
@@ -276,12 +276,6 @@ struct Candidate {
     residual_bounds: Vec<f64>,
 }
 
-fn unit_row(width: usize, index: usize) -> DMatrix<f64> {
-    let mut row = DMatrix::zeros(1, width);
-    row[(0, index)] = 1.0;
-    row
-}
-
 impl Region {
     fn new(spec: &Spec, built: &ImplementedLoop) -> Result<Region, String> {
         let program = &built.program;
@@ -308,11 +302,7 @@ impl Region {
                 .map(|i| unit_row(n + m, i))
                 .ok_or_else(|| format!("the loop has no state `{name}`"))
         };
-        let mut next = DMatrix::zeros(n, n + m);
-        for i in 0..n {
-            next.row_mut(i)
-                .copy_from(&flat(&linear.next.rows(i, 1).into_owned()));
-        }
+        let next = linear.next_without_saturation();
 
         let mut stages = vec![accelerometer_stage(spec, program, &signal, &state)?];
         if nonlinear_law {
@@ -344,11 +334,10 @@ impl Region {
             });
         }
         for limit in &linear.idle {
-            let room = (limit.hi - limit.value_at_upright).min(limit.value_at_upright - limit.lo);
             coordinates.push(Coordinate {
                 name: format!("{} ({})", limit.signal, limit.reason),
                 row: flat(&limit.row),
-                limit: Some(room),
+                limit: Some(limit.room()),
                 stage_input: false,
                 signal: Some(limit.signal.clone()),
             });
@@ -357,7 +346,7 @@ impl Region {
             coordinates.push(Coordinate {
                 name: format!("{} ({}, required idle)", channel.signal, channel.name),
                 row: flat(&channel.input),
-                limit: Some(channel.hi.min(-channel.lo)),
+                limit: Some(channel.room()),
                 stage_input: false,
                 signal: Some(channel.signal.clone()),
             });

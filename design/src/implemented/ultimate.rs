@@ -37,9 +37,9 @@
 use model_spec::Spec;
 use nalgebra::{DMatrix, DVector};
 
-use super::build::TOTAL_TORQUE;
-use super::program::LinearStep;
-use super::{ImplementedLoop, LoopGains, PitchLaw, Scope};
+use super::build::{self, TOTAL_TORQUE};
+use super::program::{LinearStep, LoopProgram, unit_row};
+use super::{LoopGains, PitchLaw, Scope};
 use crate::certificates::Certificate;
 
 /// An additive error of the firmware at one point of the implemented loop.
@@ -151,6 +151,14 @@ pub fn sensor_quantization(spec: &Spec) -> Vec<ErrorSource> {
     sources
 }
 
+/// Every source of a law's loop: the firmware's (codegen gives them) and then the
+/// sensors' quantization.
+pub fn with_sensor_quantization(spec: &Spec, firmware: Vec<ErrorSource>) -> Vec<ErrorSource> {
+    let mut sources = firmware;
+    sources.extend(sensor_quantization(spec));
+    sources
+}
+
 /// `<law>.ultimate_bound` for `law` with the errors `sources`.
 pub fn ultimate_bound(
     spec: &Spec,
@@ -159,8 +167,11 @@ pub fn ultimate_bound(
     sources: &[ErrorSource],
 ) -> UltimateBound {
     let name = format!("{}.ultimate_bound", law.name());
-    let built = match ImplementedLoop::build(spec, gains, law, Scope::Full) {
-        Ok(built) => built,
+    // The loop's program alone: the sums need neither its enclosures nor its matrices
+    // without the error columns, which `ImplementedLoop::build` also computes.
+    let program = match build::program(spec, gains, law, Scope::Full, &|name| spec.parameter(name))
+    {
+        Ok(program) => program,
         Err(error) => {
             return UltimateBound::failed(
                 &name,
@@ -168,7 +179,7 @@ pub fn ultimate_bound(
             );
         }
     };
-    match Sums::new(&built, sources) {
+    match Sums::new(law, program, sources) {
         Ok(sums) => sums.bound(&name, sources),
         Err(reason) => UltimateBound::failed(&name, reason),
     }
@@ -187,7 +198,8 @@ struct Sums {
     horizon: usize,
     tail: f64,
     stable_horizon: DMatrix<f64>,
-    built: ImplementedLoop,
+    law: PitchLaw,
+    program: LoopProgram,
     /// The loop linearized with the sources' error columns.
     linear: LinearStep,
     /// Every clamp's row over `[ξ; e]` and its room at upright.
@@ -202,8 +214,7 @@ struct OutputBound {
 }
 
 impl Sums {
-    fn new(built: &ImplementedLoop, sources: &[ErrorSource]) -> Result<Sums, String> {
-        let program = &built.program;
+    fn new(law: PitchLaw, program: LoopProgram, sources: &[ErrorSource]) -> Result<Sums, String> {
         for source in sources {
             let known = program.state_index(&source.at).is_some()
                 || program.signals.iter().any(|s| s.name == source.at);
@@ -219,29 +230,24 @@ impl Sums {
             .linearize_with_errors(&names, false)
             .map_err(|e| format!("cannot linearize the loop: {e}"))?;
         let n = linear.n;
-        let mut next = DMatrix::zeros(n, n + sources.len());
-        for i in 0..n {
-            next.row_mut(i)
-                .copy_from(&linear.without_saturation(&linear.next.rows(i, 1).into_owned()));
-        }
+        let next = linear.next_without_saturation();
         let a = next.columns(0, n).into_owned();
         let line = line_projector(&a)?;
         let stable = &a - &line;
         let (horizon, tail, stable_horizon) = horizon(&stable)?;
         let mut clamps = Vec::new();
         for limit in &linear.idle {
-            let room = (limit.hi - limit.value_at_upright).min(limit.value_at_upright - limit.lo);
             clamps.push((
                 format!("{} ({})", limit.signal, limit.reason),
                 linear.without_saturation(&limit.row),
-                room,
+                limit.room(),
             ));
         }
         for channel in &linear.channels {
             clamps.push((
                 format!("{} ({})", channel.signal, channel.name),
                 linear.without_saturation(&channel.input),
-                channel.hi.min(-channel.lo),
+                channel.room(),
             ));
         }
         Ok(Sums {
@@ -252,7 +258,8 @@ impl Sums {
             horizon,
             tail,
             stable_horizon,
-            built: built.clone(),
+            law,
+            program,
             linear,
             clamps,
         })
@@ -277,20 +284,16 @@ impl Sums {
                 };
             }
         }
-        // j = 0 with A itself, j ≥ 1 with A − Π (equal on the outputs the line misses).
-        let mut power = c.clone();
+        // c·(A − Π)^j, which is c·A^j on the outputs the line misses (checked above).
+        let mut power = c;
         let mut row_norms = 0.0;
-        for j in 0..self.horizon {
+        for _ in 0..self.horizon {
             let response = &power * &e;
             for (s, gain) in gains.iter_mut().enumerate() {
                 *gain += response[(0, s)].abs();
             }
             row_norms += power.abs().sum();
-            power = if j == 0 {
-                &c * &self.stable
-            } else {
-                &power * &self.stable
-            };
+            power = &power * &self.stable;
         }
         let pushed = &self.stable_horizon * &e;
         for (s, gain) in gains.iter_mut().enumerate() {
@@ -312,14 +315,7 @@ impl Sums {
     fn bound(&self, name: &str, sources: &[ErrorSource]) -> UltimateBound {
         let n = self.n;
         let m = sources.len();
-        let program = &self.built.program;
-        let state_row = |state: &str| {
-            program.state_index(state).map(|i| {
-                let mut row = DMatrix::zeros(1, n + m);
-                row[(0, i)] = 1.0;
-                row
-            })
-        };
+        let state_row = |state: &str| self.program.state_index(state).map(|i| unit_row(n + m, i));
         let linear = &self.linear;
         let torque_row = linear
             .signal_row(TOTAL_TORQUE)
@@ -383,7 +379,7 @@ impl Sums {
         });
         let head = format!(
             "The implemented {} loop linearized at upright with every firmware error within its proven bound and every sensor quantized ({} sources), in any sequence: once transients decay",
-            self.built.law.name(),
+            self.law.name(),
             sources.len()
         );
         let sums = format!(
