@@ -245,7 +245,8 @@ pub fn cached_firmware(spec: &Spec) -> Result<PathBuf, CacheError> {
             .map_err(|e| format!("{}: {e}", path.display()))?;
         // The proven error bounds of every module, for the runner's ultimate bounds.
         let path = partial.join(ERROR_SOURCES);
-        let table = codegen::ultimate::error_source_table(spec, &generated.modules)?;
+        let table =
+            codegen::ultimate::error_source_table(spec, &generated.design, &generated.modules)?;
         std::fs::write(&path, table + "\n").map_err(|e| format!("{}: {e}", path.display()))
     });
     if let Err(message) = written {

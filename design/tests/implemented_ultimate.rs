@@ -1,11 +1,14 @@
 //! `<law>.ultimate_bound` on the bundled robot with the sensors' quantization as the error
 //! sources: the ℓ₁ sums against the impulse responses simulated sample by sample, the line
-//! of equilibria of PID (its pitch bounded, its position not), and a source the loop does
-//! not have refused with its name.
+//! of equilibria of PID (its pitch bounded, its position not), a source the loop does not
+//! have refused with its name, and the steady deviation of any signal or memory
+//! (`ErrorResponse::deviation`) against the same simulation.
 
 use std::path::Path;
 
-use design::implemented::ultimate::{ErrorSource, sensor_quantization, ultimate_bound};
+use design::implemented::ultimate::{
+    ErrorResponse, ErrorSource, sensor_quantization, ultimate_bound,
+};
 use design::implemented::{ImplementedLoop, LoopGains, PitchLaw, Scope};
 use model_spec::Spec;
 use nalgebra::DVector;
@@ -22,22 +25,7 @@ fn bundled() -> (Spec, LoopGains) {
 /// The pitch's impulse response to a unit error at `at`, simulated for `samples` samples
 /// on the linearized loop, summed in absolute value: a lower bound of its ℓ₁ norm.
 fn simulated_l1(spec: &Spec, gains: &LoopGains, law: PitchLaw, at: &str, samples: usize) -> f64 {
-    let built = ImplementedLoop::build(spec, gains, law, Scope::Full).expect("the loop builds");
-    let linear = built
-        .program
-        .linearize_with_errors(&[at], false)
-        .expect("it linearizes");
-    let n = linear.n;
-    let next = linear.next_without_saturation();
-    let a = next.columns(0, n).into_owned();
-    let theta = built.program.state_index("theta").expect("a pitch state");
-    let mut state: DVector<f64> = next.column(n).into_owned();
-    let mut sum = 0.0;
-    for _ in 0..samples {
-        sum += state[theta].abs();
-        state = &a * &state;
-    }
-    sum
+    simulated_point_l1(spec, gains, law, "theta", at, samples)
 }
 
 #[test]
@@ -107,4 +95,75 @@ fn a_source_the_loop_does_not_have_is_refused_by_name() {
         "{}",
         bound.certificate.detail
     );
+}
+
+/// A signal's or memory's impulse response to a unit error at `at`, simulated on the
+/// linearized loop for `samples` samples and summed in absolute value.
+fn simulated_point_l1(
+    spec: &Spec,
+    gains: &LoopGains,
+    law: PitchLaw,
+    point: &str,
+    at: &str,
+    samples: usize,
+) -> f64 {
+    let built = ImplementedLoop::build(spec, gains, law, Scope::Full).expect("the loop builds");
+    let linear = built
+        .program
+        .linearize_with_errors(&[at], false)
+        .expect("it linearizes");
+    let n = linear.n;
+    let next = linear.next_without_saturation();
+    let a = next.columns(0, n).into_owned();
+    // The point as a row over [ξ; e]: a memory's unit row, or a signal's linearization.
+    let row = match built.program.state_index(point) {
+        Some(index) => {
+            let mut row = nalgebra::DMatrix::zeros(1, n + 1);
+            row[(0, index)] = 1.0;
+            row
+        }
+        None => linear.without_saturation(linear.signal_row(point).expect("a signal")),
+    };
+    // y(0) = d·e(0); then y(k) = c·ξ(k) with ξ(1) = E.
+    let mut sum = row[(0, n)].abs();
+    let mut state: DVector<f64> = next.column(n).into_owned();
+    let c = row.columns(0, n).into_owned();
+    for _ in 0..samples {
+        sum += (&c * &state)[(0, 0)].abs();
+        state = &a * &state;
+    }
+    sum
+}
+
+#[test]
+fn a_points_steady_deviation_is_the_sum_of_its_simulated_impulse_responses() {
+    let (spec, gains) = bundled();
+    let sources = sensor_quantization(&spec);
+    let law = PitchLaw::PolePlacement;
+    let response = ErrorResponse::new(&spec, &gains, law, &sources).expect("it linearizes");
+    // The pitch's deviation is the certificate's pitch bound.
+    let theta = response.deviation("theta", &sources).expect("a pitch");
+    let bound = ultimate_bound(&spec, &gains, law, &sources);
+    assert_eq!(theta.bound, bound.theta);
+    assert_eq!(theta.upright, 0.0);
+    // A memory (the filter's held pitch) and a signal that reads gravity upright.
+    for point in ["@theta_hat", "@accel_z", "@total"] {
+        let deviation = response.deviation(point, &sources).expect("a point");
+        let simulated: f64 = sources
+            .iter()
+            .map(|s| s.bound * simulated_point_l1(&spec, &gains, law, point, &s.at, 20_000))
+            .sum();
+        let bound = deviation.bound.expect("bounded");
+        assert!(
+            bound >= simulated && bound <= simulated * (1.0 + 1e-6) + 1e-15,
+            "{point}: {bound:e} against the simulated {simulated:e}"
+        );
+        if point == "@accel_z" {
+            let g = spec.parameter("g").expect("gravity");
+            assert!((deviation.upright - g).abs() < 1e-9, "{deviation:?}");
+        }
+    }
+    // Another set of sources than the loop was built with, and a point it lacks.
+    assert!(response.deviation("theta", &sources[1..]).is_err());
+    assert!(response.deviation("@no_such_point", &sources).is_err());
 }

@@ -363,6 +363,34 @@ pub(crate) fn field_name(name: &str, taken: &mut Vec<String>) -> String {
     candidate
 }
 
+/// An input's dimension of the analysis box: its declared range with the raw range `step`
+/// clamps it to (`lo..=hi` in `format`); a raw code's raw range alone.
+fn input_analysis_range(
+    kind: &InputKind,
+    declared: Interval,
+    format: Format,
+    lo: i64,
+    hi: i64,
+) -> Interval {
+    let quantized = Interval {
+        lo: format.to_real(lo),
+        hi: format.to_real(hi),
+    };
+    match kind {
+        InputKind::Quantity => declared.hull(quantized),
+        InputKind::RawCode { .. } => quantized,
+    }
+}
+
+/// A state's dimension of the analysis box: its declared range with the raw range it is
+/// held in.
+fn state_analysis_range(declared: Interval, format: Format, lo: i32, hi: i32) -> Interval {
+    declared.hull(Interval {
+        lo: format.to_real(i64::from(lo)),
+        hi: format.to_real(i64::from(hi)),
+    })
+}
+
 fn max_over(errors: &[Vec<f64>], id: ValueId) -> f64 {
     errors
         .iter()
@@ -442,21 +470,16 @@ fn compile_with(
     let plan = lower::plan(program, state_bits)?;
     let mut analysis_box = Vec::new();
     for (input, &(format, lo, hi)) in program.inputs.iter().zip(&plan.inputs) {
-        let quantized = Interval {
-            lo: format.to_real(lo),
-            hi: format.to_real(hi),
-        };
-        analysis_box.push(match input.kind {
-            InputKind::Quantity => input.range.hull(quantized),
-            InputKind::RawCode { .. } => quantized,
-        });
+        analysis_box.push(input_analysis_range(
+            &input.kind,
+            input.range,
+            format,
+            lo,
+            hi,
+        ));
     }
     for (state, &(format, lo, hi, _)) in program.states.iter().zip(&plan.states) {
-        let held = Interval {
-            lo: format.to_real(i64::from(lo)),
-            hi: format.to_real(i64::from(hi)),
-        };
-        analysis_box.push(state.range.hull(held));
+        analysis_box.push(state_analysis_range(state.range, format, lo, hi));
     }
     let ranges = ranges::analyze(program, graph, &analysis_box, options)?;
     let lowered = lower::lower(program, graph, &ranges, &plan, output_bits, options)?;
@@ -908,6 +931,20 @@ fn steady_state_magnitudes(
     (e, bounded, errors)
 }
 
+/// One-step error bounds of a compiled module re-derived on a smaller box
+/// ([`CompiledModule::local_error_bounds`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LocalErrorBounds {
+    /// Per output, in struct order: the bound against the law at the real inputs.
+    pub outputs: Vec<f64>,
+    /// Per state, in struct order: the one-step update bound (held state exact), `None`
+    /// when the state has no update.
+    pub state_updates: Vec<Option<f64>>,
+    /// Per binding, in program order: its bound, `None` for a dead binding (where in
+    /// the step the error arises).
+    pub bindings: Vec<Option<f64>>,
+}
+
 impl CompiledModule {
     /// The program it was compiled from.
     pub fn program(&self) -> &Program {
@@ -922,6 +959,113 @@ impl CompiledModule {
     /// The integer program (after dead-code elimination).
     pub fn lowered(&self) -> &LoweredProgram {
         &self.lowered
+    }
+
+    /// The box every bound of the module holds on: one interval per input (its declared
+    /// range with the raw range `step` clamps to; a raw code's raw range alone), then one
+    /// per state (its declared range with the raw range it is held in).
+    pub fn analysis_box(&self) -> Vec<Interval> {
+        let inputs = self
+            .inputs
+            .iter()
+            .zip(&self.program.inputs)
+            .map(|(info, input)| {
+                input_analysis_range(
+                    &input.kind,
+                    input.range,
+                    info.format,
+                    info.raw_min,
+                    info.raw_max,
+                )
+            });
+        let states = self.states.iter().map(|state| {
+            state_analysis_range(state.range, state.format, state.raw_min, state.raw_max)
+        });
+        inputs.chain(states).collect()
+    }
+
+    /// Per input, the error its quantization adds: ½ LSB of its format for a quantity
+    /// (the compiler's bounds against the law at the real inputs assume it), 0 for a raw
+    /// code.
+    pub fn input_quantization_errors(&self) -> Vec<f64> {
+        self.inputs.iter().map(|i| i.quantization_error).collect()
+    }
+
+    /// The one-step error bounds of the same integer program (its formats, constants and
+    /// tables unchanged) when its inputs and held states stay in `local`, one interval per
+    /// dimension of [`CompiledModule::analysis_box`] (each is intersected with it), and each
+    /// input arrives within `input_errors` of its real value
+    /// ([`CompiledModule::input_quantization_errors`] for any real value; 0 for a value
+    /// that arrives already in the input's format). The range analysis and the error
+    /// propagation run again on that box: the bounds hold for every point of it, and are
+    /// never above the module's own.
+    ///
+    /// The closed-loop ultimate bound uses this: a product's error scales with the range of
+    /// its other factor, so near upright, where the steady loop stays, the errors are far
+    /// below their worst case over the declared ranges.
+    pub fn local_error_bounds(
+        &self,
+        local: &[Interval],
+        input_errors: &[f64],
+    ) -> Result<LocalErrorBounds, CompileError> {
+        let global = self.analysis_box();
+        if input_errors.len() != self.inputs.len() {
+            return Err(CompileError::InvalidProgram {
+                program: self.program.name.clone(),
+                reason: format!(
+                    "{} input errors for {} inputs",
+                    input_errors.len(),
+                    self.inputs.len()
+                ),
+            });
+        }
+        if local.len() != global.len() {
+            return Err(CompileError::InvalidProgram {
+                program: self.program.name.clone(),
+                reason: format!(
+                    "a local box of {} dimensions for {} inputs and states",
+                    local.len(),
+                    global.len()
+                ),
+            });
+        }
+        let analysis_box: Vec<Interval> = local
+            .iter()
+            .zip(&global)
+            .map(|(local, global)| local.intersect(*global).unwrap_or(*global))
+            .collect();
+        let ranges = ranges::analyze(&self.program, &self.graph, &analysis_box, &self.options)?;
+        let leaves = Leaves {
+            inputs: input_errors.to_vec(),
+            states: vec![0.0; self.states.len()],
+        };
+        let errors = lower::propagate(&self.graph, &self.lowered, &ranges, &leaves);
+        // Never above the module's own bounds: both hold on the smaller box.
+        Ok(LocalErrorBounds {
+            outputs: self
+                .lowered
+                .outputs
+                .iter()
+                .zip(&self.outputs)
+                .map(|(&value, output)| max_over(&errors, value).min(output.error_bound))
+                .collect(),
+            state_updates: self
+                .lowered
+                .next_states
+                .iter()
+                .zip(&self.states)
+                .map(|(next, state)| {
+                    next.zip(state.update_error)
+                        .map(|(value, own)| max_over(&errors, value).min(own))
+                })
+                .collect(),
+            bindings: self
+                .lowered
+                .bindings
+                .iter()
+                .map(|value| value.map(|value| max_over(&errors, value)))
+                .collect(),
+        })
     }
 
     /// The inputs, in struct order.

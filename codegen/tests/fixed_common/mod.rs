@@ -541,3 +541,69 @@ pub fn sweep(module: &CompiledModule, samples: usize, seed: u64) -> Observed {
     }
     observed
 }
+
+/// Every corner of `within` (one interval per input, then one per state, real units, each
+/// inside [`CompiledModule::analysis_box`]) and `samples` uniform random points of it: the
+/// same measurement as [`sweep`] on a smaller box, for the bounds re-derived on it
+/// ([`CompiledModule::local_error_bounds`]).
+pub fn sweep_within(
+    module: &CompiledModule,
+    within: &[Interval],
+    samples: usize,
+    seed: u64,
+) -> Observed {
+    let program = module.program();
+    let inputs = program.inputs.len();
+    let mut observed = Observed {
+        outputs: vec![0.0; program.outputs.len()],
+        arithmetic: vec![0.0; program.outputs.len()],
+        states: vec![0.0; program.states.len()],
+        points: 0,
+    };
+    // A state's interval as raw integers it may hold.
+    let raw_state = |j: usize, real: f64, up: bool| {
+        let state = &module.states()[j];
+        let raw = real * state.format.lsb().recip();
+        let raw = if up { raw.floor() } else { raw.ceil() };
+        (raw as i64).clamp(i64::from(state.raw_min), i64::from(state.raw_max))
+    };
+    let input_at = |i: usize, t: f64| {
+        let (range, declared) = (within[i], program.inputs[i].range);
+        let x = range.lo + (range.hi - range.lo) * t;
+        match program.inputs[i].kind {
+            InputKind::Quantity => x.clamp(declared.lo, declared.hi),
+            InputKind::RawCode { .. } => x
+                .round()
+                .clamp(range.lo.ceil(), range.hi.floor())
+                .clamp(declared.lo, declared.hi),
+        }
+    };
+    let state_at = |j: usize, t: f64| {
+        let range = within[inputs + j];
+        let (lo, hi) = (raw_state(j, range.lo, false), raw_state(j, range.hi, true));
+        (lo + ((hi - lo) as f64 * t).round() as i64) as i32
+    };
+    let dims = within.len();
+    let corners = if dims <= 16 { 1u64 << dims } else { 0 };
+    for corner in 0..corners {
+        let t = |d: usize| (corner >> d & 1) as f64;
+        let point = Point {
+            inputs: (0..inputs).map(|i| input_at(i, t(i))).collect(),
+            states: (0..program.states.len())
+                .map(|j| state_at(j, t(inputs + j)))
+                .collect(),
+        };
+        evaluate_point(module, &point, &mut observed);
+    }
+    let mut rng = Rng::new(seed);
+    for _ in 0..samples {
+        let point = Point {
+            inputs: (0..inputs).map(|i| input_at(i, rng.unit())).collect(),
+            states: (0..program.states.len())
+                .map(|j| state_at(j, rng.unit()))
+                .collect(),
+        };
+        evaluate_point(module, &point, &mut observed);
+    }
+    observed
+}

@@ -166,22 +166,106 @@ pub fn ultimate_bound(
     law: PitchLaw,
     sources: &[ErrorSource],
 ) -> UltimateBound {
-    let name = format!("{}.ultimate_bound", law.name());
-    // The loop's program alone: the sums need neither its enclosures nor its matrices
-    // without the error columns, which `ImplementedLoop::build` also computes.
-    let program = match build::program(spec, gains, law, Scope::Full, &|name| spec.parameter(name))
-    {
-        Ok(program) => program,
-        Err(error) => {
-            return UltimateBound::failed(
-                &name,
-                format!("cannot build the implemented loop: {error}"),
-            );
+    match ErrorResponse::new(spec, gains, law, sources) {
+        Ok(response) => response.ultimate_bound(sources),
+        Err(reason) => UltimateBound::failed(&format!("{}.ultimate_bound", law.name()), reason),
+    }
+}
+
+/// How far one point of the loop can sit from its value at upright once transients decay.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Deviation {
+    /// Its value at upright.
+    pub upright: f64,
+    /// `limsup |value − upright| ≤` this; `None` when a source drives it along a line of
+    /// equilibria (it can drift as far as the clamps let it).
+    pub bound: Option<f64>,
+}
+
+/// The implemented loop of one law with error sources at fixed points, ready to bound
+/// the steady deviation of any of its signals or memories for any sizes of those errors
+/// (the ultimate bound, and the boxes codegen re-derives its errors on).
+pub struct ErrorResponse {
+    sums: Sums,
+    /// Every signal's value at upright.
+    upright: Vec<(String, f64)>,
+}
+
+impl ErrorResponse {
+    /// The loop of `law` with an error column at each source's point (their sizes are
+    /// given to each query).
+    pub fn new(
+        spec: &Spec,
+        gains: &LoopGains,
+        law: PitchLaw,
+        sources: &[ErrorSource],
+    ) -> Result<ErrorResponse, String> {
+        // The loop's program alone: the sums need neither its enclosures nor its matrices
+        // without the error columns, which `ImplementedLoop::build` also computes.
+        let program = build::program(spec, gains, law, Scope::Full, &|name| spec.parameter(name))
+            .map_err(|error| format!("cannot build the implemented loop: {error}"))?;
+        let values = program
+            .signal_values(&vec![0.0; program.n()])
+            .map_err(|error| format!("cannot evaluate the loop at upright: {error}"))?;
+        let upright = program
+            .signals
+            .iter()
+            .map(|signal| signal.name.clone())
+            .zip(values)
+            .collect();
+        Ok(ErrorResponse {
+            sums: Sums::new(law, program, sources)?,
+            upright,
+        })
+    }
+
+    /// The sources must sit where the response was built for.
+    fn check(&self, sources: &[ErrorSource]) -> Result<(), String> {
+        let built = &self.sums.linear.errors;
+        let same = built.len() == sources.len()
+            && built
+                .iter()
+                .zip(sources)
+                .all(|(at, source)| *at == source.at);
+        if same {
+            Ok(())
+        } else {
+            Err("the error sources are not the ones the loop was linearized with".into())
         }
-    };
-    match Sums::new(law, program, sources) {
-        Ok(sums) => sums.bound(&name, sources),
-        Err(reason) => UltimateBound::failed(&name, reason),
+    }
+
+    /// The steady deviation of the signal or memory `point` under `sources`.
+    pub fn deviation(&self, point: &str, sources: &[ErrorSource]) -> Result<Deviation, String> {
+        self.check(sources)?;
+        let (n, m) = (self.sums.n, sources.len());
+        let linear = &self.sums.linear;
+        let (row, upright) = match self.sums.program.state_index(point) {
+            Some(index) => (unit_row(n + m, index), 0.0),
+            None => {
+                let row = linear
+                    .signal_row(point)
+                    .ok_or_else(|| format!("the implemented loop has no point `{point}`"))?;
+                let upright = self
+                    .upright
+                    .iter()
+                    .find(|(name, _)| name == point)
+                    .map_or(0.0, |(_, value)| *value);
+                (linear.without_saturation(row), upright)
+            }
+        };
+        Ok(Deviation {
+            upright,
+            bound: self.sums.output(&row, sources).total.ok(),
+        })
+    }
+
+    /// `<law>.ultimate_bound` under `sources`.
+    pub fn ultimate_bound(&self, sources: &[ErrorSource]) -> UltimateBound {
+        let name = format!("{}.ultimate_bound", self.sums.law.name());
+        match self.check(sources) {
+            Ok(()) => self.sums.bound(&name, sources),
+            Err(reason) => UltimateBound::failed(&name, reason),
+        }
     }
 }
 
