@@ -195,7 +195,8 @@ pub struct Summary {
     pub passed: usize,
 }
 
-fn median(mut values: Vec<f64>) -> Option<f64> {
+/// The median of `values` (`None` when empty or not finite).
+pub fn median(mut values: Vec<f64>) -> Option<f64> {
     if values.is_empty() {
         return None;
     }

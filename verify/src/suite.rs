@@ -12,7 +12,9 @@
 //!   erratum-1 demonstration (the printed position loop does not hold position while the
 //!   additive one does, on bias-free sensors) is a check, since the suite exists to show it.
 //!   They are made on the paper's scenarios ([`CLAIM_SCENARIOS`]); a spec of another robot
-//!   that does not declare all of them has no claims to check.
+//!   that does not declare all of them has no claims to check. The experimental claim of
+//!   Fig. 13–14 (the standing pitch of PID and backstepping) is made on the firmware with
+//!   the suite's sensors ([`standing_claim`]), since it is about the robot that ran.
 //! - **Monte Carlo** ([`crate::monte_carlo`]): the firmware must be as robust as its
 //!   reference.
 //!
@@ -448,6 +450,94 @@ pub fn claims(
     ])
 }
 
+/// The paper's standing pitch, Fig. 13–14: PID holds |θ| under this, degrees.
+pub const STANDING_PID_DEG: f64 = 2.0;
+
+/// The same for backstepping, degrees.
+pub const STANDING_BACKSTEPPING_DEG: f64 = 1.1;
+
+/// One law standing: its largest |θ| and its RMS pitch over the window, per seed.
+struct Standing {
+    peaks: Vec<f64>,
+    rms: Vec<f64>,
+    fell: usize,
+}
+
+/// The paper's experimental claim (Fig. 13–14), checked on the firmware with the suite's
+/// sensors (the spec's noise and biases): standing, PID holds the pitch under
+/// [`STANDING_PID_DEG`] and backstepping under [`STANDING_BACKSTEPPING_DEG`], backstepping
+/// the steadier (smaller RMS pitch). Each law stands [`CLAIM_SEEDS`] times
+/// ([`crate::wobble::standing_pitch`]: at rest from 1°, the last 10 s of 30 s); the claim
+/// is on the medians. `None` when the spec or the firmware lacks either law. A finding
+/// about the paper, not a check of the suite.
+pub fn standing_claim(
+    firmware: &dyn Firmware,
+    spec: &Spec,
+    options: &RunOptions,
+) -> Result<Option<ClaimResult>, VerifyError> {
+    let laws = [ControllerKind::Pid, ControllerKind::Backstepping];
+    let declared = ControllerKind::declared(spec);
+    if !laws.iter().all(|law| declared.contains(law))
+        || laws
+            .iter()
+            .any(|&law| FixedController::named(firmware, law).is_none())
+    {
+        return Ok(None);
+    }
+    let mut standing = Vec::new();
+    for law in laws {
+        let mut found = Standing {
+            peaks: Vec::new(),
+            rms: Vec::new(),
+            fell: 0,
+        };
+        for seed in 1..=CLAIM_SEEDS {
+            match crate::wobble::standing_pitch(firmware, spec, law, options.sensors, seed)? {
+                Some(window) if !window.is_empty() => {
+                    let peak = window.iter().map(|t| t.abs()).fold(0.0, f64::max);
+                    let mean_square =
+                        window.iter().map(|t| t * t).sum::<f64>() / window.len() as f64;
+                    found.peaks.push(peak.to_degrees());
+                    found.rms.push(mean_square.sqrt().to_degrees());
+                }
+                _ => found.fell += 1,
+            }
+        }
+        standing.push(found);
+    }
+    let (pid, backstepping) = (&standing[0], &standing[1]);
+    let peak = |s: &Standing| crate::report::median(s.peaks.clone()).filter(|_| s.fell == 0);
+    let rms = |s: &Standing| crate::report::median(s.rms.clone()).filter(|_| s.fell == 0);
+    let holds = match (peak(pid), peak(backstepping), rms(pid), rms(backstepping)) {
+        (Some(p), Some(b), Some(p_rms), Some(b_rms)) => {
+            p < STANDING_PID_DEG && b < STANDING_BACKSTEPPING_DEG && b_rms < p_rms
+        }
+        _ => false,
+    };
+    let describe = |name: &str, s: &Standing| {
+        let worst = s.peaks.iter().copied().fold(0.0, f64::max);
+        match (peak(s), rms(s)) {
+            (Some(p), Some(r)) => format!(
+                "{name}: largest |θ| {p:.3}° (median over {CLAIM_SEEDS} seeds; worst {worst:.3}°), RMS {r:.3}°"
+            ),
+            _ => format!("{name}: fell in {} of {CLAIM_SEEDS} runs", s.fell),
+        }
+    };
+    Ok(Some(ClaimResult {
+        name: "standing_pitch_fig13_14".into(),
+        statement: format!(
+            "Standing, the firmware holds the pitch under {STANDING_PID_DEG}° with PID and under {STANDING_BACKSTEPPING_DEG}° with backstepping, backstepping the steadier (Fig. 13–14; the spec's sensor noise and biases, at rest from 1°, the last 10 s of 30 s)"
+        ),
+        holds,
+        checked: false,
+        evidence: format!(
+            "{}; {}",
+            describe("PID", pid),
+            describe("backstepping", backstepping)
+        ),
+    }))
+}
+
 /// The erratum-1 demonstration runs: backstepping and sliding mode on `goto_3m`, with the
 /// additive and with the printed position loop, on ideal sensors (empty when the spec has
 /// no `goto_3m`; only the laws the spec declares).
@@ -491,7 +581,11 @@ pub fn run_suite(
     progress: &(dyn Fn() + Sync),
 ) -> Result<SuiteResult, VerifyError> {
     let runs = back_to_back_all(firmware, spec, design, options.seed, &options.run, progress)?;
-    let paper_claims = claims(spec, design, &options.run, progress)?;
+    let mut paper_claims = claims(spec, design, &options.run, progress)?;
+    // Only on the paper's robot, beside its other claims.
+    if !paper_claims.is_empty() {
+        paper_claims.extend(standing_claim(firmware, spec, &options.run)?);
+    }
     let erratum_runs = erratum_runs(spec, design, &options.run, progress)?;
     let monte_carlo = monte_carlo::run(
         firmware,

@@ -136,6 +136,22 @@ pub fn noise_free_wobble(
     spec: &Spec,
     kind: ControllerKind,
 ) -> Result<Option<f64>, VerifyError> {
+    Ok(
+        standing_pitch(firmware, spec, kind, SensorOptions::ideal(), 1)?
+            .map(|window| window.iter().map(|theta| theta.abs()).fold(0.0, f64::max)),
+    )
+}
+
+/// The pitch of `kind`'s firmware standing: at rest from [`WOBBLE_TILT_DEG`] for
+/// [`WOBBLE_DURATION`] with `sensors` (their noise drawn from `seed`), every sample over
+/// the last [`WOBBLE_WINDOW`], rad (`None` when it fell).
+pub fn standing_pitch(
+    firmware: &dyn Firmware,
+    spec: &Spec,
+    kind: ControllerKind,
+    sensors: SensorOptions,
+    seed: u64,
+) -> Result<Option<Vec<f64>>, VerifyError> {
     let mut controller = FixedController::named(firmware, kind)
         .ok_or_else(|| VerifyError::Design(format!("the firmware has no {kind} law")))?;
     let mut plant = Plant::from_spec(spec)?;
@@ -145,8 +161,8 @@ pub fn noise_free_wobble(
     let mut initial_state = vec![0.0; spec.states.len()];
     initial_state[theta] = WOBBLE_TILT_DEG.to_radians();
     let scenario = Scenario {
-        name: "noise_free_stand".into(),
-        doc: "at rest from a small tilt, ideal sensors: the ultimate bound's wobble".into(),
+        name: "stand".into(),
+        doc: "at rest from a small tilt: the standing pitch".into(),
         duration: WOBBLE_DURATION,
         initial_state,
         commands: Vec::new(),
@@ -160,10 +176,10 @@ pub fn noise_free_wobble(
         },
     };
     let options = RunOptions {
-        sensors: SensorOptions::ideal(),
+        sensors,
         ..RunOptions::default()
     };
-    let run = run_scenario(spec, &mut plant, &mut controller, &scenario, 1, &options)?;
+    let run = run_scenario(spec, &mut plant, &mut controller, &scenario, seed, &options)?;
     if run.termination != Termination::Completed {
         return Ok(None);
     }
@@ -174,7 +190,7 @@ pub fn noise_free_wobble(
             .iter()
             .zip(&run.series.theta)
             .filter(|(t, _)| **t >= from - 1e-9)
-            .map(|(_, theta)| theta.abs())
-            .fold(0.0, f64::max),
+            .map(|(_, theta)| *theta)
+            .collect(),
     ))
 }

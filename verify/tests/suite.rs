@@ -150,6 +150,12 @@ fn the_report_is_written_whole_or_not_at_all() {
     // `passed` is exactly "no failed check".
     assert_eq!(result.passed, result.failures.is_empty());
     assert!(result.paper_claims.iter().any(|c| c.checked));
+    assert!(
+        result
+            .paper_claims
+            .iter()
+            .any(|c| c.name == "standing_pitch_fig13_14" && !c.checked)
+    );
 
     let base = std::env::temp_dir().join(format!("twsbr-verify-test-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
@@ -219,4 +225,44 @@ fn the_report_is_written_whole_or_not_at_all() {
     );
     assert!(directory.join("report.md").exists());
     let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn the_standing_claim_stands_both_laws_on_the_firmware_with_the_specs_noise() {
+    let (spec, _) = common::bundled();
+    let options = RunOptions::default();
+    let claim = verify::suite::standing_claim(&Linked, spec, &options)
+        .expect("it runs")
+        .expect("the bundled spec has PID and backstepping");
+    assert_eq!(claim.name, "standing_pitch_fig13_14");
+    assert!(
+        claim.evidence.contains("PID: largest |θ|"),
+        "{}",
+        claim.evidence
+    );
+    assert!(
+        claim.evidence.contains("backstepping: largest |θ|"),
+        "{}",
+        claim.evidence
+    );
+    for kind in [ControllerKind::Pid, ControllerKind::Backstepping] {
+        let noisy = verify::wobble::standing_pitch(&Linked, spec, kind, options.sensors, 1)
+            .expect("it runs")
+            .expect("it stands");
+        let ideal = verify::wobble::standing_pitch(
+            &Linked,
+            spec,
+            kind,
+            verify::sensors::SensorOptions::ideal(),
+            1,
+        )
+        .expect("it runs")
+        .expect("it stands");
+        // The last 10 s of 30 s at the sample rate, upright, and the noise shows.
+        assert_eq!(noisy.len(), ideal.len());
+        assert!(noisy.len() as f64 >= 10.0 / spec.target.sample_time);
+        let peak = noisy.iter().map(|t| t.abs()).fold(0.0, f64::max);
+        assert!(peak > 0.0 && peak < 5f64.to_radians(), "{kind}: {peak}");
+        assert_ne!(noisy, ideal, "{kind}");
+    }
 }
