@@ -87,17 +87,23 @@ pub fn sha256_hex(text: &str) -> String {
 }
 
 /// Writes and compiles every module of the firmware of a designed spec, in the order the
-/// `Balancer` runs them.
+/// `Balancer` runs them: formats by the 1-LSB rule, then, when the spec declares
+/// `target.wobble_budget`, cheaper ones wherever the closed-loop budget allows
+/// ([`crate::ultimate::budget_formats`]).
 pub fn compile_firmware(
     spec: &Spec,
     design: &DesignReport,
 ) -> Result<Vec<CompiledModule>, GenerateError> {
     let options = CompileOptions::default();
-    Ok(firmware(spec, design)?
+    let mut modules = firmware(spec, design)?
         .programs
         .iter()
         .map(|program| compile(program, &options))
-        .collect::<Result<Vec<_>, _>>()?)
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(budget) = spec.target.wobble_budget {
+        crate::ultimate::budget_formats(spec, design, &mut modules, budget)?;
+    }
+    Ok(modules)
 }
 
 /// Designs, writes and compiles the firmware of a spec.

@@ -35,7 +35,7 @@ use model_spec::Spec;
 use model_spec::interval::Interval;
 
 use crate::balancer::{Convert, Operation, Wiring};
-use crate::fixed::CompiledModule;
+use crate::fixed::{CompileError, CompileOptions, CompiledModule, compile};
 
 /// Modules that run only at the first sample.
 const FIRST_SAMPLE_ONLY: &[&str] = &["accel_angle", "kalman_init"];
@@ -493,7 +493,7 @@ pub fn ultimate_bounds(spec: &Spec, design: &DesignReport) -> Vec<Certificate> {
 
 /// `<law>.ultimate_bound` with the firmware's errors re-derived on the loop's steady box
 /// ([`steady_error_sources`]); its detail says from what bound over the declared ranges.
-fn steady_bound(
+pub fn steady_bound(
     spec: &Spec,
     gains: &LoopGains,
     modules: &[CompiledModule],
@@ -544,4 +544,73 @@ pub fn error_source_table(
     }
     table.push(']');
     Ok(table)
+}
+
+/// Formats from the closed-loop budget (`target.wobble_budget`) instead of the 1-LSB
+/// rule: every module the rule gave 32-bit constants is compiled again with 16-bit ones,
+/// and that cheaper version is kept when every declared law that runs the module keeps an
+/// ultimate bound that holds and stays within `budget` (rad) with it, all the other
+/// modules as they stand. Modules are tried in the firmware's order, so a module kept cheap
+/// counts against the next one's trial. A module that a law without a bound runs (PID's
+/// and backstepping's shared estimator) keeps the rule's formats: its cost to the loop
+/// cannot be bounded. Each kept module's documentation says so, with the bounds.
+pub fn budget_formats(
+    spec: &Spec,
+    design: &DesignReport,
+    modules: &mut [CompiledModule],
+    budget: f64,
+) -> Result<(), CompileError> {
+    let Some(kalman) = design.kalman.as_ref() else {
+        return Ok(());
+    };
+    let gains = design::loop_gains(kalman, design.controllers.pole_placement.as_ref());
+    let cheap = CompileOptions {
+        lsb_target: None,
+        ..CompileOptions::default()
+    };
+    let bound_deg = |modules: &[CompiledModule], law: PitchLaw| {
+        steady_bound(spec, &gains, modules, law)
+            .ok()
+            .filter(|certificate| certificate.holds)
+            .and_then(|certificate| certificate.theta_bound_deg)
+    };
+    let within = |deg: &Option<f64>| deg.is_some_and(|deg| deg.to_radians() <= budget);
+    // Larger errors never shrink a bound: a law outside the budget with the rule's formats
+    // stays outside with cheaper ones, and so do the modules it runs.
+    let outside: Vec<PitchLaw> = PitchLaw::declared(spec)
+        .into_iter()
+        .filter(|&law| !within(&bound_deg(modules, law)))
+        .collect();
+    for index in 0..modules.len() {
+        if !modules[index].options().wide_constants {
+            continue;
+        }
+        let name = modules[index].program().name.clone();
+        let laws: Vec<PitchLaw> = PitchLaw::declared(spec)
+            .into_iter()
+            .filter(|&law| steady_modules(spec, modules, law).any(|m| m.program().name == name))
+            .collect();
+        if laws.is_empty() || laws.iter().any(|law| outside.contains(law)) {
+            continue;
+        }
+        let mut program = modules[index].program().clone();
+        let rule = std::mem::replace(&mut modules[index], compile(&program, &cheap)?);
+        let bounds: Vec<Option<f64>> = laws.iter().map(|&law| bound_deg(modules, law)).collect();
+        if !bounds.iter().all(within) {
+            modules[index] = rule;
+            continue;
+        }
+        let kept: Vec<String> = laws
+            .iter()
+            .zip(&bounds)
+            .map(|(law, deg)| format!("{}.ultimate_bound {:.4}°", law.name(), deg.unwrap_or(0.0)))
+            .collect();
+        program.doc.push_str(&format!(
+            " Its constants are 16-bit, chosen by the closed-loop budget (target.wobble_budget = {:.4}°) over the 1-LSB rule's 32-bit ones: with them {}.",
+            budget.to_degrees(),
+            kept.join(", ")
+        ));
+        modules[index] = compile(&program, &cheap)?;
+    }
+    Ok(())
 }

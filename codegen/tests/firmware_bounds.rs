@@ -8,7 +8,9 @@
 //!   known to miss it are listed in `KNOWN_LOOSE` with the ratio they must stay under);
 //! - for the linear parts (pole placement, the position and yaw PDs, the torque split, and
 //!   the Kalman update with the accelerometer angle as input), the arithmetic error (against
-//!   the law at the quantized inputs) is within one LSB of the output format.
+//!   the law at the quantized inputs) is within one LSB of the output format, unless the
+//!   spec's closed-loop budget chose the module's formats (the bundled robot's pole
+//!   placement: `codegen/tests/budget.rs`).
 //!
 //! The table of bound vs observed maximum is printed. The arithmetic bounds of these linear
 //! parts are within one LSB too (their gains are 32-bit constants where 16 bits would miss
@@ -16,8 +18,8 @@
 
 mod fixed_common;
 
-use codegen::firmware::firmware;
 use codegen::fixed::{CompileOptions, CompiledModule, compile};
+use codegen::generate::compile_firmware;
 use codegen::program::{InputKind, InputSignal, Program};
 use model_spec::Spec;
 
@@ -42,21 +44,20 @@ fn robots() -> Vec<(String, Spec)> {
         .collect()
 }
 
+/// The modules the firmware holds: the 1-LSB rule's formats, or the closed-loop budget's
+/// where the spec declares one (`codegen::ultimate::budget_formats`).
 fn modules(spec: &Spec) -> Vec<CompiledModule> {
     let report = design::design(spec);
-    let programs = match firmware(spec, &report) {
-        Ok(firmware) => firmware.programs,
+    match compile_firmware(spec, &report) {
+        Ok(modules) => modules,
         Err(error) => panic!("firmware: {error}"),
-    };
-    programs
-        .iter()
-        .map(
-            |program| match compile(program, &CompileOptions::default()) {
-                Ok(module) => module,
-                Err(error) => panic!("{}: {error}", program.name),
-            },
-        )
-        .collect()
+    }
+}
+
+/// Whether the module's formats came from the 1-LSB rule (not from a closed-loop budget,
+/// which may give its arithmetic more than one LSB where the loop allows it).
+fn by_the_lsb_rule(module: &CompiledModule) -> bool {
+    module.options().lsb_target == Some(1.0)
 }
 
 fn points() -> usize {
@@ -219,7 +220,14 @@ fn every_output_stays_within_its_bound_over_its_input_box() {
                     output.error_bound
                 ));
             }
-            if LINEAR.contains(&module.program().name.as_str()) {
+            if LINEAR.contains(&module.program().name.as_str()) && !by_the_lsb_rule(module) {
+                println!(
+                    "  linear part with budgeted formats: arithmetic error {:.2} LSB (bound {:.2} LSB) of {}, not held to one LSB",
+                    arithmetic / lsb,
+                    output.arithmetic_error_bound / lsb,
+                    output.format
+                );
+            } else if LINEAR.contains(&module.program().name.as_str()) {
                 println!(
                     "  linear part: arithmetic error {:.2} LSB (bound {:.2} LSB) of {}",
                     arithmetic / lsb,

@@ -674,6 +674,7 @@ mod tests {
             bus_clock_hz: 16e6,
             sample_time: 0.004,
             cpu_load_budget: 0.1,
+            wobble_budget: None,
         }
     }
 

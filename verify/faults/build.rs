@@ -87,14 +87,25 @@ fn negate_rate_gain(text: &str, module: &str) -> String {
         .find("\npub mod ")
         .map_or(text.len(), |i| begin + 1 + i);
     let scope = &text[begin..end];
-    let use_site = ["fx::mul16x32(theta_dot, ", "fx::mul16(theta_dot, "]
+    let identifier = |from: &str| -> String {
+        from.chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect()
+    };
+    // The gain after the rate (`mul16x32(theta_dot, K)`, `mul16(theta_dot, K)`) or before
+    // it (`mul16(K, theta_dot)`, as a 16-bit gain is emitted).
+    let after = ["fx::mul16x32(theta_dot, ", "fx::mul16(theta_dot, "]
         .iter()
-        .find_map(|n| scope.find(n).map(|i| i + n.len()))
+        .find_map(|n| scope.find(n).map(|i| identifier(&scope[i + n.len()..])));
+    let before = || {
+        let end = scope.find(", theta_dot)")?;
+        let start = scope[..end].rfind("fx::mul16(")? + "fx::mul16(".len();
+        let name = identifier(&scope[start..end]);
+        (name.len() == end - start).then_some(name)
+    };
+    let name = after
+        .or_else(before)
         .expect("the module multiplies theta_dot by a gain");
-    let name: String = scope[use_site..]
-        .chars()
-        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-        .collect();
     let declaration = ["i32", "i16"]
         .iter()
         .map(|ty| format!("pub const {name}: {ty} = "))

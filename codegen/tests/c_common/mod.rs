@@ -727,8 +727,9 @@ pub fn compare_balancer(
     problems
 }
 
-/// The constant the perturbed builds change: pole placement's pitch gain.
-pub const PERTURBED_MARKER: &str = "static const int32_t POLE_PLACEMENT_K_THETA = ";
+/// The constant the perturbed builds change: pole placement's pitch gain (16 or 32 bits,
+/// as the formats chose).
+pub const PERTURBED_MARKER: &str = " POLE_PLACEMENT_K_THETA = ";
 
 /// The generated C `source` with pole placement's pitch gain 1 % off.
 pub fn perturbed_c_source(source: &str) -> String {

@@ -558,6 +558,12 @@ pub struct Target {
     /// [`Target::DEFAULT_CPU_LOAD_BUDGET`]). `twsbr pil` checks it against the cost of
     /// the declared part ([`Target::cost_model`]).
     pub cpu_load_budget: f64,
+    /// The steady pitch wobble, rad, the firmware's number formats may cost
+    /// (`target.wobble_budget`, a number or an expression such as `"2*deg"`). With it,
+    /// codegen keeps a module's cheaper 16-bit constants instead of the 1-LSB rule's 32-bit
+    /// ones whenever every law that runs the module keeps an ultimate bound that holds and
+    /// stays within it; without it (`None`) the 1-LSB rule decides.
+    pub wobble_budget: Option<f64>,
 }
 
 /// Where `twsbr pil` takes a part's cycles per step from.

@@ -266,6 +266,8 @@ pub(crate) struct RawTarget {
     pub bus_clock_hz: Spanned<f64>,
     pub sample_time: Spanned<f64>,
     pub cpu_load_budget: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub wobble_budget: Option<Spanned<RawQuantity>>,
 }
 
 /// A number, or an expression string over the constants `pi` and `deg`.

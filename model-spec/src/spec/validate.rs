@@ -2208,6 +2208,25 @@ impl Checker<'_, '_, '_> {
                 .then_some(*b.get_ref()),
             Some(_) => None,
         };
+        let wobble_budget = match &target.wobble_budget {
+            None => Some(None),
+            Some(budget) => match self.quantity(budget, "target.wobble_budget") {
+                Some(value) if value > 0.0 && value < std::f64::consts::FRAC_PI_2 => {
+                    Some(Some(value))
+                }
+                Some(value) => {
+                    self.c.error(
+                        budget.span(),
+                        "target.wobble_budget",
+                        format!(
+                            "must be a pitch angle in (0, pi/2) rad, got {value} (write degrees as \"2*deg\")"
+                        ),
+                    );
+                    None
+                }
+                None => None,
+            },
+        };
         if !(clock_ok && sample_ok) {
             return None;
         }
@@ -2217,6 +2236,7 @@ impl Checker<'_, '_, '_> {
             bus_clock_hz: *target.bus_clock_hz.get_ref(),
             sample_time: *target.sample_time.get_ref(),
             cpu_load_budget: budget?,
+            wobble_budget: wobble_budget?,
         })
     }
 
