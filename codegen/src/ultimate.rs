@@ -21,7 +21,7 @@
 //! shrinks. Each round's errors are no larger than the last's, so each box lies inside the
 //! one the errors were derived on: the bound is self-consistent (a loop inside the box has
 //! those errors, and so stays inside the smaller box). On the bundled robot this takes pole
-//! placement's bound from 6.82° to 1.50°.
+//! placement's bound from 6.83° to 1.37° (README, "Ultimate bounds beside the noise-free wobble").
 //!
 //! [`ultimate_bounds`] gives `twsbr design` its `<law>.ultimate_bound` certificates;
 //! [`error_source_table`] writes the same sources into a `twsbr verify` runner, whose suite
